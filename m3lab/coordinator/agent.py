@@ -303,6 +303,7 @@ class AssemblyAgent:
     def _on_trade_request(self, msg: Message, now: float, out: Output) -> None:
         k = msg.data[0]
         tiles = msg.data[1:1 + k]
+        parent = msg.data[1 + k] if len(msg.data) > 1 + k else None  # where the receiver attaches them
         head = tiles[0]
         f = self.forest
         ok = (
@@ -314,7 +315,7 @@ class AssemblyAgent:
         )
         self._send(msg.src, MsgType.TRADE_ANSWER, (1 if ok else 0, msg.seq), out)
         if ok:
-            self._give(list(tiles), msg.src, out, as_root=False)
+            self._give(list(tiles), msg.src, out, as_root=False, parent=parent)
             hear = set(self.n1_of.get(msg.src, ())) | {msg.src}
             for t in tiles:  # supports built by robots the receiver does not hear from
                 for s in self.ctx.cons_pred[t]:
@@ -322,8 +323,11 @@ class AssemblyAgent:
                     if s in f.built and builder is not None and builder not in hear:
                         self._send(msg.src, MsgType.SUPPORT_BUILT, (s, t), out)
 
-    def _give(self, tiles: list[int], receiver: int, out: Output, as_root: bool) -> None:
-        """Hand `tiles` (a head and its unbuilt subtree) to `receiver` and tell my N1 (type 5)."""
+    def _give(self, tiles: list[int], receiver: int, out: Output, as_root: bool, parent: int | None = None) -> None:
+        """Hand `tiles` (a head and its unbuilt subtree) to `receiver` and tell my N1 (type 5).
+
+        `parent` is the receiver's tile that the head will hang under, when the request named it.
+        """
         f = self.forest
         head = tiles[0]
         self.version += 1
@@ -332,8 +336,7 @@ class AssemblyAgent:
             self.unbuilt_children.pop(t, None)
             self.unbuilt_supports.pop(t, None)
             self.traded_to[t] = receiver
-        # where the head now hangs in the receiver's tree is not known yet (type 4 will tell)
-        f.move(tiles, head, None, receiver, as_root=as_root)
+        f.move(tiles, head, parent, receiver, as_root=as_root)
         if old_parent is not None and old_parent in self.unbuilt_children:
             self.unbuilt_children[old_parent] = sum(1 for c in f.children[old_parent] if c not in f.built)
             self._push_if_ready(old_parent)
@@ -379,7 +382,7 @@ class AssemblyAgent:
             if s_ not in self.forest.built:
                 self.forest.mark_built(s_)
                 self.builder_of[s_] = msg.src
-        self._receive(tiles, None, out, as_root=True)
+        self._receive(tiles, None, out, as_root=True, giver=msg.src)
 
     def _choose_split(self) -> list[int] | None:
         """My subtree with a root candidate at its head and nearest half my remaining work.
@@ -444,10 +447,14 @@ class AssemblyAgent:
         if not yes:
             self.refused[trade.head] = now
             return
-        self._receive(list(trade.tiles), trade.parent, out, as_root=False)
+        self._receive(list(trade.tiles), trade.parent, out, as_root=False, giver=msg.src)
 
-    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool) -> None:
-        """Take `tiles` (head first) into my tree under `parent`, or as a new root; tell my N1 (type 4)."""
+    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool, giver: int) -> None:
+        """Take `tiles` (head first) into my tree under `parent`, or as a new root; tell my N1 (type 4).
+
+        The giver is not told: it knows where the tiles hang, from the request (type 2 names the
+        parent) or because it chose the split itself.
+        """
         f = self.forest
         head = tiles[0]
         f.move(tiles, head, parent, self.me, as_root=as_root)
@@ -466,7 +473,8 @@ class AssemblyAgent:
             p = f.parent.get(t)
             pairs += [t, NO_PARENT if p is None else p]
         for r in self.n1:
-            self._send(r, MsgType.NODES_RECEIVED, tuple(pairs), out)
+            if r != giver:
+                self._send(r, MsgType.NODES_RECEIVED, tuple(pairs), out)
 
     def _on_nodes_received(self, msg: Message, now: float, out: Output) -> None:
         f = self.forest
@@ -613,7 +621,7 @@ class AssemblyAgent:
         trade = best_trade(f, self.n1, [self.me], self.settings.weights, attach_points=attach, unavailable=unavailable)
         if trade is None:
             return
-        msg = self._send(trade.giver, MsgType.TRADE_REQUEST, (len(trade.tiles), *trade.tiles), out)
+        msg = self._send(trade.giver, MsgType.TRADE_REQUEST, (len(trade.tiles), *trade.tiles, trade.parent), out)
         self.pending = PendingTrade(msg.seq, trade)
 
     def _likely_building(self, robot: int) -> int | None:

@@ -13,9 +13,9 @@ from enum import IntEnum
 
 class MsgType(IntEnum):
     BUILT = 1             # sender built a node: (node,)
-    TRADE_REQUEST = 2     # request to take nodes: (k, head, ..., k nodes)
+    TRADE_REQUEST = 2     # request to take nodes: (k, head, ..., k nodes, parent they will hang under)
     TRADE_ANSWER = 3      # answer to a trade or split request: (yes 1 / no 0, request seq)
-    NODES_RECEIVED = 4    # sender received nodes: (node, parent, node, parent, ...); parent -1 = new root
+    NODES_RECEIVED = 4    # to N1 but the giver: (node, parent, node, parent, ...); parent -1 = new root
     NODES_LOST = 5        # sender gave nodes away: (k, nodes...)
     SUPPORT_BUILT = 6     # built a support of a node the receiver holds: (built node, supported node)
     ACK = 7               # acknowledgement: (acknowledged seq,)
