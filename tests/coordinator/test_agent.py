@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PendingTrade, PlacementDone, StartSignal, TimerFired
 from m3lab.coordinator.messages import Message, MsgType
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.planner import make_plan
 from m3lab.planning.roots import ring_neighbours
+from m3lab.planning.trades import Trade
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
 from m3lab.structure.cube import cube
 
@@ -119,3 +120,35 @@ def test_accepted_trade_moves_the_subtree_and_forwards_later_support_messages():
     out = giver.handle(Message(3, 0, MsgType.SUPPORT_BUILT, 4, (support, head)), 2.0)
     fwd = [m for m in out.messages if m.type == MsgType.SUPPORT_BUILT]
     assert [(m.dst, m.data) for m in fwd] == [(receiver_id, (support, head))]
+
+
+def test_a_trade_leaves_the_giver_knowing_the_new_tree_without_a_type_4_back():
+    """Type 2 names the receiver's attach tile: the giver's model is exact, so type 4 skips it."""
+    ctx, plan, agents = team(n=4, robots=4)
+    for a in agents:
+        a.handle(StartSignal(), 0.0)
+    receiver = agents[0]
+    f = receiver.forest
+    g_r = ctx.structure.route_graph
+    trade = next(
+        Trade(0.0, head, parent, tuple(f.unbuilt_subtree(head)), f.owner[head], 0, 0.0)
+        for parent in sorted(f.members[0]) if parent != receiver.building
+        for head in sorted(g_r.predecessors(parent))
+        if f.owner.get(head) in receiver.n1 and head != f.roots[f.owner[head]]
+        and head != agents[f.owner[head]].building
+        and agents[f.owner[head]].building not in f.unbuilt_subtree(head)
+        and not f.creates_cycle(head, parent)
+    )
+    giver = agents[trade.giver]
+    request = Message(0, trade.giver, MsgType.TRADE_REQUEST, 7, (len(trade.tiles), *trade.tiles, trade.parent))
+    out = giver.handle(request, 1.0)
+    assert next(m for m in out.messages if m.type == MsgType.TRADE_ANSWER).data == (1, 7)
+    assert giver.forest.parent[trade.head] == trade.parent
+    assert trade.head in giver.forest.children[trade.parent]
+    assert all(giver.forest.owner[t] == 0 for t in trade.tiles)
+    receiver.pending = PendingTrade(7, trade)
+    out = receiver.handle(Message(trade.giver, 0, MsgType.TRADE_ANSWER, 3, (1, 7)), 1.1)
+    told = {m.dst for m in out.messages if m.type == MsgType.NODES_RECEIVED}
+    assert told == set(receiver.n1) - {trade.giver}
+    assert all(receiver.forest.owner[t] == 0 for t in trade.tiles)
+    assert receiver.forest.parent[trade.head] == trade.parent
