@@ -161,11 +161,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="3 seeds, fewer loss runs, plan sizes up to 16")
     ap.add_argument("--seeds", type=int, help="seeds per case (default 10, --quick 3)")
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds run from this one (default 0): a check on other draws")
     ap.add_argument("--plan-sizes", type=str, help="comma-separated N for the plan timing (default 8,12,16,20,25,30,35,40)")
     ap.add_argument("--plan-timeout", type=float, default=240.0, help="give up on one plan process after this many s")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
     args = ap.parse_args()
-    seeds = list(range(args.seeds or (3 if args.quick else 10)))
+    count = args.seeds or (3 if args.quick else 10)
+    seeds = list(range(args.first_seed, args.first_seed + count))
     sizes = ([int(x) for x in args.plan_sizes.split(",")] if args.plan_sizes
              else [8, 12, 16] if args.quick else [8, 12, 16, 20, 25, 30, 35, 40])
     mean_build = PAPER_DISTRIBUTION.mean
