@@ -70,7 +70,8 @@ def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], bool]:
         barred = s["structure_size"] >= RATIO_MIN_TILES
         ok = m["trading"]["wait_after_mean"]["mean"] <= bar
         ok_all &= ok or not barred
-        rows.append([s["example"], s["structure_size"], s["robots"], fmt(m["trading"]["wait_after_mean"], 1),
+        rows.append([s["example"], s["structure_size"], s["robots"], fmt(s["central"]["wait_after_mean"], 1),
+                     fmt(m["trading"]["wait_after_mean"], 1),
                      fmt(m["split"]["wait_after_mean"], 1), fmt(m["no_trading"]["wait_after_mean"], 1),
                      s["paper"]["wait_after_mean"], ("ok" if ok else "FAIL") if barred else "no bar"])
     return rows, ok_all
@@ -205,7 +206,8 @@ def main() -> int:
     print()
     print(f"mean wait after construction (s), mean [min, max] over {n} seeds "
           f"(bar: <= one mean build time, {mean_build:.2f} s, with >= {RATIO_MIN_TILES} tiles)")
-    print_table(["case", "tiles", "robots", "trading", "trading + split", "no trading", "paper", "bar"], left_aligned(waits))
+    print_table(["case", "tiles", "robots", "central list", "trading", "trading + split", "no trading", "paper", "bar"],
+                left_aligned(waits))
     print()
     print("messages sent (types 1-6, 8, 9; first sends only), mean [min, max]; bar: max <= the paper's count, "
           "0 violations and every tile built once in every run of every method")

@@ -23,7 +23,12 @@ def lower_bound(ctx: PlanningContext, times: dict[int, float], robots: int) -> f
 
 
 def central_list_schedule(ctx: PlanningContext, times: dict[int, float], robots: int) -> float:
-    """Makespan of a central list scheduler that sees all robots and knows only expected times.
+    """Makespan of a central list scheduler that sees all robots and knows only expected times."""
+    return max(central_list_completions(ctx, times, robots), default=0.0)
+
+
+def central_list_completions(ctx: PlanningContext, times: dict[int, float], robots: int) -> list[float]:
+    """Each robot's last finish under a central list scheduler that knows only expected times.
 
     Whenever a robot is free it takes the ready tile with the longest expected remaining chain
     (critical-path priority). It ignores tree access order, so it is an optimistic reference.
@@ -36,24 +41,23 @@ def central_list_schedule(ctx: PlanningContext, times: dict[int, float], robots:
     waiting = {t: sum(1 for p in g_c.predecessors(t) if p in build) for t in build}
     ready = [(-tail[t], t) for t in build if waiting[t] == 0]
     heapq.heapify(ready)
-    running: list[tuple[float, int]] = []
-    free = robots
+    running: list[tuple[float, int, int]] = []
+    free = list(range(robots - 1, -1, -1))
+    completion = [0.0] * robots
     now = 0.0
-    makespan = 0.0
     while ready or running:
         while free and ready:
             _, t = heapq.heappop(ready)
-            heapq.heappush(running, (now + times[t], t))
-            free -= 1
-        now, t = heapq.heappop(running)
-        makespan = now
-        free += 1
+            heapq.heappush(running, (now + times[t], t, free.pop()))
+        now, t, robot = heapq.heappop(running)
+        completion[robot] = now
+        free.append(robot)
         for s in g_c.successors(t):
             if s in build:
                 waiting[s] -= 1
                 if waiting[s] == 0:
                     heapq.heappush(ready, (-tail[s], s))
-    return makespan
+    return completion
 
 
 def _topological(ctx: PlanningContext) -> list[int]:

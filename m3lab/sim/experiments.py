@@ -317,7 +317,8 @@ def summarize_case(result: CaseResult) -> dict:
     methods = {m: summarize_method(runs) for m, runs in result.runs.items()}
     out["methods"] = methods
     out["central"] = {"makespan": spread(r["central_list_makespan"] for r in reference),
-                      "makespan_over_lb": spread(r["central_list_makespan"] / r["lower_bound"] for r in reference)}
+                      "makespan_over_lb": spread(r["central_list_makespan"] / r["lower_bound"] for r in reference),
+                      "wait_after_mean": spread(r["central_list_wait_after_mean"] for r in reference)}
     out["makespan_over_lb"] = {"central": out["central"]["makespan_over_lb"],
                                **{m: s["makespan_over_lb"] for m, s in methods.items()}}
     out["nodes_built_sorted"] = {m: [sorted(r["nodes_built"], reverse=True) for r in runs]

@@ -11,7 +11,7 @@ from m3lab.coordinator.messages import MsgType
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.planner import PlannerSettings, make_plan
-from m3lab.sim.baselines import central_list_schedule, lower_bound
+from m3lab.sim.baselines import central_list_completions, lower_bound
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution, actual_times, expected_times
 from m3lab.sim.engine import RunTrace, simulate
 from m3lab.sim.network import NetworkSettings
@@ -60,6 +60,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
     stats = [a.link.stats for a in trace.agents]
     sent = sum(sum(v for k, v in s.sent.items() if k != int(MsgType.ACK)) for s in stats)
     lb = lower_bound(ctx, actual, m)
+    central = central_list_completions(ctx, actual, m)
     return {
         "structure": structure.name,
         "structure_size": len(ctx.to_build),
@@ -78,7 +79,8 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "makespan": makespan,
         "lower_bound": lb,
         "makespan_over_lb": makespan / lb if lb else 0.0,
-        "central_list_makespan": central_list_schedule(ctx, actual, m),
+        "central_list_makespan": max(central),
+        "central_list_wait_after_mean": statistics.fmean(max(central) - c for c in central),
         "messages_sent": sent,
         "messages_by_type": {str(k): sum(s.sent.get(k, 0) for s in stats) for k in sorted({k for s in stats for k in s.sent})},
         "acks_sent": sum(s.acks for s in stats),
