@@ -2,7 +2,7 @@
 
 Prints, from the same draws per seed:
 - makespan / lower bound per Table 5/6 case for the ideal central list schedule, no trading, the
-  paper's method (trading) and trading with --split; bar <= 1.10 on cases with >= 125 tiles;
+  paper's method (trading) and m3lab's method (split, notices by 2); bar <= 1.10 on cases with >= 125 tiles;
 - mean wait after construction against one mean build time (8.07 s);
 - messages sent against the paper's count for the same case, and violations / built-once;
 - simulator speed on cube:8 with 7 robots (simulated makespan / sim_wall_s, median; bar >= 2000x);
@@ -41,8 +41,8 @@ def fmt(stat: dict, digits: int = 3) -> str:
 
 def tables(seeds: list[int]) -> list[dict]:
     """Table 5's cases, then Table 6's (its Ex. 6 is Table 5's, run once)."""
-    t5 = [summarize_case(r) for r in run_table(5, seeds, split=True)]
-    t6 = [summarize_case(r) for r in run_table(6, seeds, split=True, only=["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])]
+    t5 = [summarize_case(r) for r in run_table(5, seeds, m3lab=True)]
+    t6 = [summarize_case(r) for r in run_table(6, seeds, m3lab=True, only=["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])]
     for s in t5:
         s["tables"] = "5, 6" if s["example"] == "Ex. 6" else "5"
     for s in t6:
@@ -58,7 +58,7 @@ def ratio_rows(summaries: list[dict]) -> tuple[list[list], bool]:
         ok = r["trading"]["mean"] <= RATIO_BAR
         ok_all &= ok or not barred
         rows.append([s["example"], s["tables"], s["structure_size"], s["robots"], fmt(r["central"]),
-                     fmt(r["no_trading"]), fmt(r["trading"]), fmt(r["split"]),
+                     fmt(r["no_trading"]), fmt(r["trading"]), fmt(r["m3lab"]),
                      ("ok" if ok else "FAIL") if barred else "no bar"])
     return rows, ok_all
 
@@ -72,7 +72,7 @@ def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], bool]:
         ok_all &= ok or not barred
         rows.append([s["example"], s["structure_size"], s["robots"], fmt(s["central"]["wait_after_mean"], 1),
                      fmt(m["trading"]["wait_after_mean"], 1),
-                     fmt(m["split"]["wait_after_mean"], 1), fmt(m["no_trading"]["wait_after_mean"], 1),
+                     fmt(m["m3lab"]["wait_after_mean"], 1), fmt(m["no_trading"]["wait_after_mean"], 1),
                      s["paper"]["wait_after_mean"], ("ok" if ok else "FAIL") if barred else "no bar"])
     return rows, ok_all
 
@@ -86,7 +86,7 @@ def message_rows(summaries: list[dict]) -> tuple[list[list], bool]:
         ok = m["trading"]["messages_sent"]["max"] <= paper and safe
         ok_all &= ok
         rows.append([s["example"], s["structure_size"], s["robots"], fmt(m["trading"]["messages_sent"], 0),
-                     fmt(m["split"]["messages_sent"], 0), paper,
+                     fmt(m["m3lab"]["messages_sent"], 0), paper,
                      f"{m['trading']['messages_sent']['mean'] / paper:.2f}",
                      f"{m['trading']['acks_sent']['mean']:.0f}",
                      sum(m[k]["violations_total"] for k in m),
@@ -112,7 +112,7 @@ def lossy(seeds: list[int], loss: float = 0.3) -> list[dict]:
     out = []
     chosen = [c for t in (5, 6) for c in cases(t) if c.example in ("Ex. 3", "Ex. 6", "Ex. 7")]
     for case in {c.example: c for c in chosen}.values():
-        result = run_case(case, seeds, ("trading", "no_trading", "split"), base)
+        result = run_case(case, seeds, ("trading", "no_trading", "m3lab"), base)
         s = summarize_case(result)
         row = {"example": case.example, "structure": case.spec, "robots": case.robots, "loss": loss,
                "error": s["error"], "failures": result.failures}
@@ -202,16 +202,16 @@ def main() -> int:
     print(f"makespan / lower bound, mean [min, max] over {n} seeds, same draws for every column "
           f"(bar: paper's method <= {RATIO_BAR} with >= {RATIO_MIN_TILES} tiles)")
     print_table(["case", "table", "tiles", "robots", "central list", "no trading", "paper (trading)",
-                 "trading + split", "bar"], left_aligned(ratios))
+                 "m3lab", "bar"], left_aligned(ratios))
     print()
     print(f"mean wait after construction (s), mean [min, max] over {n} seeds "
           f"(bar: <= one mean build time, {mean_build:.2f} s, with >= {RATIO_MIN_TILES} tiles)")
-    print_table(["case", "tiles", "robots", "central list", "trading", "trading + split", "no trading", "paper", "bar"],
+    print_table(["case", "tiles", "robots", "central list", "trading", "m3lab", "no trading", "paper", "bar"],
                 left_aligned(waits))
     print()
     print("messages sent (types 1-6, 8, 9; first sends only), mean [min, max]; bar: max <= the paper's count, "
           "0 violations and every tile built once in every run of every method")
-    print_table(["case", "tiles", "robots", "trading", "trading + split", "paper", "ours/paper", "acks",
+    print_table(["case", "tiles", "robots", "trading", "m3lab", "paper", "ours/paper", "acks",
                  "violations", "built once", "failed runs", "bar"], left_aligned(messages))
     print()
     print(f"simulator speed, {sim_speed['case']}: median {sim_speed['median_speedup']:.0f}x real time "
@@ -220,10 +220,10 @@ def main() -> int:
     print()
     print("30 % message loss (all transmissions, acks included); makespan / lower bound mean [min, max]")
     print_table(["case", "robots", "runs ok", "failed", "violations", "built once", "trading", "no trading",
-                 "trading + split", "retransmissions", "unacked", "bar"],
+                 "m3lab", "retransmissions", "unacked", "bar"],
                 [[r["example"], r["robots"], r.get("runs", 0), len(r["failures"]), r.get("violations", "-"),
                   "yes" if r.get("built_once") else "NO",
-                  *([fmt(r["makespan_over_lb"][m]) for m in ("trading", "no_trading", "split")]
+                  *([fmt(r["makespan_over_lb"][m]) for m in ("trading", "no_trading", "m3lab")]
                     if not r["error"] else [r["error"], "", ""]),
                   fmt(r["retransmissions"], 0) if not r["error"] else "-",
                   fmt(r["messages_unacked"], 0) if not r["error"] else "-",

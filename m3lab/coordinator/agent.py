@@ -66,6 +66,7 @@ class AgentSettings:
     below_average_factor: float = 2.0   # trade when below the N1 average by this many mean build times
     compare_with: str = "average"       # "average" (the paper) or "max": the busiest N1 neighbour
     hold_root: bool = True          # a robot left with only its root looks for work before building it
+    built_batch: int = 1            # tell each N1 neighbour of my placements this many at a time (1: the paper)
     retry: RetrySettings = field(default_factory=RetrySettings)
     stuck_after_s: float = 30.0     # idle this long on a missing support before asking (type 8)
     refused_cooldown_s: float = 10.0
@@ -110,6 +111,7 @@ class AssemblyAgent:
         self.stop_scheduled = False
         self.start_relays = 0
         self.builder_of: dict[int, int] = {}
+        self.untold: dict[int, list[int]] = {r: [] for r in self.n1}  # my placements not yet told, per N1
         self.version = 0                  # bumps whenever my model changes; a failed search is not redone before
         self.searched_at_version = -1
         self.stuck_timer_set = False
@@ -220,9 +222,12 @@ class AssemblyAgent:
         assert tile == self.building, f"robot {self.me} placed {tile} but was building {self.building}"
         self.building = None
         self._learn_built(tile, self.me, now, out)
-        for r in self.n1:
-            self._send(r, MsgType.BUILT, (tile,), out)
         f = self.forest
+        for r in self.n1:
+            self.untold[r].append(tile)
+            supports_theirs = any(f.owner.get(s) == r and s not in f.built for s in self.ctx.cons_succ[tile])
+            if supports_theirs or len(self.untold[r]) >= self.settings.built_batch:
+                self._tell_built(r, out)
         told = set(self.n1)
         for s in self.ctx.cons_succ[tile]:
             owner = f.owner.get(s)
@@ -282,8 +287,22 @@ class AssemblyAgent:
         handler = _HANDLERS[msg.type]
         handler(self, msg, now, out)
 
+    def _tell_built(self, robot: int, out: Output) -> None:
+        """Send `robot` (an N1 neighbour) the placements I have not told it of, in one type 1.
+
+        With `built_batch` above 1 a neighbour hears of my placements a few at a time, except a
+        placement that supports one of its tiles, which is told at once; so are all untold ones
+        before it gets tiles from me, when its tree changes, and when I finish. What it may
+        miss for a while is only progress inside my own tree, which no tile of its waits on.
+        """
+        tiles = self.untold.get(robot)
+        if tiles:
+            self._send(robot, MsgType.BUILT, tuple(tiles), out)
+            tiles.clear()
+
     def _on_built_msg(self, msg: Message, now: float, out: Output) -> None:
-        self._learn_built(msg.data[0], msg.src, now, out)
+        for tile in msg.data:
+            self._learn_built(tile, msg.src, now, out)
 
     def _on_support_built(self, msg: Message, now: float, out: Output) -> None:
         built, supported = msg.data
@@ -331,6 +350,7 @@ class AssemblyAgent:
         f = self.forest
         head = tiles[0]
         self.version += 1
+        self._tell_built(receiver, out)
         old_parent = f.parent.get(head)
         for t in tiles:
             self.unbuilt_children.pop(t, None)
@@ -480,6 +500,7 @@ class AssemblyAgent:
         f = self.forest
         d = msg.data
         self.version += 1
+        self._tell_built(msg.src, out)  # it may now hold a tile that an untold placement supports
         for i in range(0, len(d), 2):
             t, p = d[i], d[i + 1]
             if f.owner.get(t) == self.me:
@@ -645,6 +666,8 @@ class AssemblyAgent:
     def _finish(self, out: Output) -> None:
         if self.finished:
             return
+        for r in self.n1:
+            self._tell_built(r, out)
         self.finished = True
         self.last_end_news = self.now
         self.known_finished.add(self.me)

@@ -12,7 +12,7 @@ from enum import IntEnum
 
 
 class MsgType(IntEnum):
-    BUILT = 1             # sender built a node: (node,)
+    BUILT = 1             # sender built these nodes: (node, ...); one each unless built_batch > 1
     TRADE_REQUEST = 2     # request to take nodes: (k, head, ..., k nodes, parent they will hang under)
     TRADE_ANSWER = 3      # answer to a trade or split request: (yes 1 / no 0, request seq)
     NODES_RECEIVED = 4    # to N1 but the giver: (node, parent, node, parent, ...); parent -1 = new root

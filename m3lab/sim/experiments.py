@@ -1,7 +1,8 @@
 """The paper's simulation experiments (Tables 5, 6 and 1), run from the same draws per seed.
 
 Each case is run, for every seed, with the paper's method (online trading), with no trading
-(each robot follows its planned order), and optionally with `--split`. The ideal central list
+(each robot follows its planned order), and optionally with m3lab's method (`--m3lab`: trading
+with `--split` and placement notices two at a time). The ideal central list
 schedule and the lower bound come from the same run's draws (`run.summarize`). Planning uses
 the expected build times only, so a case is planned once and its plan serves every seed.
 
@@ -38,9 +39,11 @@ from m3lab.structure.cube import cube, cube_id
 from m3lab.structure.loader import load_structure
 from m3lab.structure.model import Structure
 
-METHODS = ("trading", "no_trading", "split")
+METHODS = ("trading", "no_trading", "m3lab")
+#: m3lab's method: the paper's trading, plus splits (type 9) and placements told two at a time
+M3LAB_METHOD = {"trading": True, "split": True, "built_batch": 2}
 METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
-                "split": "trading + split"}
+                "m3lab": "m3lab (split, notices by 2)"}
 
 # Ex. 13: the paper's rows y = 4 and y = 5, counted from 1; our cube coordinates count from 0.
 EX13_BEFORE_ROW, EX13_AFTER_ROW = 3, 4
@@ -223,8 +226,8 @@ def method_config(cfg: SimConfig, method: str) -> SimConfig:
         return no_trading(cfg)
     if method == "trading":
         return replace(cfg, agent=replace(cfg.agent, trading=True, split=False))
-    if method == "split":
-        return replace(cfg, agent=replace(cfg.agent, trading=True, split=True))
+    if method == "m3lab":
+        return replace(cfg, agent=replace(cfg.agent, **M3LAB_METHOD))
     raise ConfigError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
 
 
@@ -259,7 +262,7 @@ def run_case(case: Case, seeds: Sequence[int], methods: Iterable[str] = ("tradin
     return out
 
 
-def run_table(table: int, seeds: Sequence[int], split: bool = False, base: SimConfig | None = None,
+def run_table(table: int, seeds: Sequence[int], m3lab: bool = False, base: SimConfig | None = None,
               progress_enabled: bool | None = None, only: Sequence[str] | None = None) -> list[CaseResult]:
     chosen = cases(table)
     if only:
@@ -268,7 +271,7 @@ def run_table(table: int, seeds: Sequence[int], split: bool = False, base: SimCo
         if unknown:
             raise ConfigError(f"--case {', '.join(unknown)}: Table {table} has {', '.join(sorted(known))}")
         chosen = [c for c in chosen if c.example in only]
-    methods = ["trading", "no_trading"] + (["split"] if split else [])
+    methods = ["trading", "no_trading"] + (["m3lab"] if m3lab else [])
     progress = Progress(len(chosen) * len(seeds) * len(methods), f"Table {table}", progress_enabled)
     try:
         return [run_case(c, seeds, methods, base, progress) for c in chosen]

@@ -68,6 +68,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "seed": cfg.seed,
         "trading": cfg.agent.trading,
         "split": cfg.agent.split,
+        "built_batch": cfg.agent.built_batch,
         "loss": cfg.network.loss,
         "build_time": str(cfg.distribution),
         "nodes_per_robot_mean": statistics.fmean(built),

@@ -152,3 +152,52 @@ def test_a_trade_leaves_the_giver_knowing_the_new_tree_without_a_type_4_back():
     assert told == set(receiver.n1) - {trade.giver}
     assert all(receiver.forest.owner[t] == 0 for t in trade.tiles)
     assert receiver.forest.parent[trade.head] == trade.parent
+
+
+def test_with_built_batch_placements_are_told_two_at_a_time_but_supports_of_a_neighbours_tile_at_once():
+    ctx, plan, agents = team(n=6, robots=7, built_batch=2)
+    agent = agents[0]
+    out = agent.handle(StartSignal(), 0.0)
+    untold = {r: [] for r in agent.n1}
+    urgent_seen = batched_seen = False
+    now = 0.0
+    while out.actions:
+        tile = out.actions[0].tile
+        f = agent.forest
+        urgent = {r for r in agent.n1 if any(f.owner.get(s) == r and s not in f.built for s in ctx.cons_succ[tile])}
+        now += 1.0
+        out = agent.handle(PlacementDone(tile), now)
+        told = {m.dst: m.data for m in out.messages if m.type == MsgType.BUILT}
+        for r in agent.n1:
+            untold[r].append(tile)
+            if r in urgent or len(untold[r]) == 2:
+                assert told.get(r) == tuple(untold[r]), (tile, r, told)
+                urgent_seen |= r in urgent and len(untold[r]) == 1
+                batched_seen |= len(untold[r]) == 2
+                untold[r] = []
+            else:
+                assert r not in told, (tile, r, told)
+        if agent.finished:
+            break
+    assert urgent_seen and batched_seen, "the plan had both kinds of placement"
+    if agent.finished:  # finishing tells everything still untold
+        assert all(not v for v in agent.untold.values())
+
+
+def test_with_built_batch_a_neighbour_hears_the_untold_placements_before_it_gets_tiles():
+    ctx, plan, agents = team(n=6, robots=7, built_batch=2)
+    agent = agents[0]
+    out = agent.handle(StartSignal(), 0.0)
+    tile = out.actions[0].tile
+    agent.handle(PlacementDone(tile), 1.0)
+    quiet = [r for r in agent.n1 if agent.untold[r] == [tile]]
+    assert quiet, "the first placement supports no neighbour's tile here"
+    receiver = quiet[0]
+    f = agent.forest
+    head = next(t for t in sorted(f.members[0], reverse=True) if t != f.roots[0] and t != agent.building
+                and f.unbuilt_subtree(t) and agent.building not in f.unbuilt_subtree(t))
+    tiles = f.unbuilt_subtree(head)
+    out = agent.handle(Message(receiver, 0, MsgType.TRADE_REQUEST, 3, (len(tiles), *tiles)), 2.0)
+    to_receiver = [m for m in out.messages if m.dst == receiver and m.type != MsgType.ACK]
+    assert [(m.type, m.data) for m in to_receiver][:2] == [(MsgType.TRADE_ANSWER, (1, 3)), (MsgType.BUILT, (tile,))]
+    assert agent.untold[receiver] == []

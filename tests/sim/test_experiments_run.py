@@ -16,14 +16,14 @@ M3LAB = [sys.executable, "-m", "m3lab.cli.main"]
 
 @pytest.fixture(scope="module")
 def small_table5():
-    return run_table(5, [0, 1], split=True, progress_enabled=False, only=["Ex. 1", "Ex. 2"])
+    return run_table(5, [0, 1], m3lab=True, progress_enabled=False, only=["Ex. 1", "Ex. 2"])
 
 
 def test_small_run_has_every_method_safe_and_complete(small_table5):
     assert [r.case.example for r in small_table5] == ["Ex. 1", "Ex. 2"]
     for result in small_table5:
         assert result.error is None
-        assert set(result.runs) == {"trading", "no_trading", "split"}
+        assert set(result.runs) == {"trading", "no_trading", "m3lab"}
         for method, runs in result.runs.items():
             assert [r["seed"] for r in runs] == [0, 1]
             for r in runs:
@@ -52,7 +52,7 @@ def test_summary_means_and_ranges_match_the_runs(small_table5):
     assert wait["mean"] == pytest.approx(sum(values) / 2)
     assert (wait["min"], wait["max"]) == (min(values), max(values))
     ratio = summary["makespan_over_lb"]
-    assert set(ratio) == {"central", "trading", "no_trading", "split"}
+    assert set(ratio) == {"central", "trading", "no_trading", "m3lab"}
     assert ratio["central"]["min"] >= 1.0 - 1e-9
     assert summary["paper"]["messages_sent"] == 193
     # a Gantt bar for every placement of the first trading run

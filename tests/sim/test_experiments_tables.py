@@ -10,7 +10,7 @@ from m3lab.sim.experiments import run_table, summarize_case
 @pytest.mark.slow
 @pytest.mark.parametrize("table", [5, 6, 1])
 def test_every_case_completes_safely(table):
-    for result in run_table(table, [0, 1, 2], split=True, progress_enabled=False):
+    for result in run_table(table, [0, 1, 2], m3lab=True, progress_enabled=False):
         summary = summarize_case(result)
         assert summary["error"] is None and not summary["failures"], result.case.example
         for method, stats in summary["methods"].items():

@@ -149,11 +149,27 @@ def test_split_survives_loss():
 
 
 @pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize("split", [False, True])
-def test_loss_and_duplication_together_always_end(seed, split):
+@pytest.mark.parametrize("split,built_batch", [(False, 1), (True, 1), (True, 2)])
+def test_loss_and_duplication_together_always_end(seed, split, built_batch):
     s = cube(5)
     cfg = SimConfig(robots=7, seed=seed, network=NetworkSettings(loss=0.3, duplication=0.1))
-    cfg.agent = replace(cfg.agent, split=split)
+    cfg.agent = replace(cfg.agent, split=split, built_batch=built_batch)
     result, trace = run(s, cfg)
     assert result["built_once"] and result["violations"] == 0
     assert all(a.stopped for a in trace.agents)
+
+
+def test_batched_placement_notices_halve_type_1_and_keep_every_run_safe():
+    """m3lab's method tells N1 of placements two at a time: about half the type 1 messages."""
+    s = cube(6)
+    for seed in range(3):
+        counts = {}
+        for batch in (1, 2):
+            cfg = SimConfig(robots=7, seed=seed)
+            cfg.agent = replace(cfg.agent, split=True, built_batch=batch)
+            result, trace = run(s, cfg)
+            assert result["built_once"] and result["violations"] == 0
+            assert all(a.stopped for a in trace.agents)
+            counts[batch] = result["messages_by_type"]["1"]
+        assert counts[1] == 2 * 216  # every placement to both N1 neighbours
+        assert counts[2] < 0.65 * counts[1]
