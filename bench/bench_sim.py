@@ -50,48 +50,61 @@ def tables(seeds: list[int]) -> list[dict]:
     return t5 + t6
 
 
-def ratio_rows(summaries: list[dict]) -> tuple[list[list], bool]:
-    rows, ok_all = [], True
+JUDGED = ("trading", "m3lab")  # the methods held to the bars: the paper's, and m3lab's own
+
+
+def bar_cell(ok: dict[str, bool], barred: bool = True) -> str:
+    if not barred:
+        return "no bar"
+    return ", ".join(f"{'paper' if m == 'trading' else m} {'ok' if ok[m] else 'FAIL'}" for m in JUDGED)
+
+
+def ratio_rows(summaries: list[dict]) -> tuple[list[list], dict[str, bool]]:
+    rows, ok_all = [], dict.fromkeys(JUDGED, True)
     for s in summaries:
         r = s["makespan_over_lb"]
         barred = s["structure_size"] >= RATIO_MIN_TILES
-        ok = r["trading"]["mean"] <= RATIO_BAR
-        ok_all &= ok or not barred
+        ok = {m: r[m]["mean"] <= RATIO_BAR for m in JUDGED}
+        for m in JUDGED:
+            ok_all[m] &= ok[m] or not barred
         rows.append([s["example"], s["tables"], s["structure_size"], s["robots"], fmt(r["central"]),
-                     fmt(r["no_trading"]), fmt(r["trading"]), fmt(r["m3lab"]),
-                     ("ok" if ok else "FAIL") if barred else "no bar"])
+                     fmt(r["no_trading"]), fmt(r["trading"]), fmt(r["m3lab"]), bar_cell(ok, barred)])
     return rows, ok_all
 
 
-def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], bool]:
-    rows, ok_all = [], True
+def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], dict[str, bool]]:
+    rows, ok_all = [], dict.fromkeys(JUDGED, True)
     for s in summaries:
         m = s["methods"]
         barred = s["structure_size"] >= RATIO_MIN_TILES
-        ok = m["trading"]["wait_after_mean"]["mean"] <= bar
-        ok_all &= ok or not barred
+        ok = {k: m[k]["wait_after_mean"]["mean"] <= bar for k in JUDGED}
+        for k in JUDGED:
+            ok_all[k] &= ok[k] or not barred
         rows.append([s["example"], s["structure_size"], s["robots"], fmt(s["central"]["wait_after_mean"], 1),
                      fmt(m["trading"]["wait_after_mean"], 1),
                      fmt(m["m3lab"]["wait_after_mean"], 1), fmt(m["no_trading"]["wait_after_mean"], 1),
-                     s["paper"]["wait_after_mean"], ("ok" if ok else "FAIL") if barred else "no bar"])
+                     s["paper"]["wait_after_mean"], bar_cell(ok, barred)])
     return rows, ok_all
 
 
-def message_rows(summaries: list[dict]) -> tuple[list[list], bool]:
-    rows, ok_all = [], True
+def message_rows(summaries: list[dict]) -> tuple[list[list], dict[str, bool]]:
+    """Messages against the paper's count: the mean over the seeds, as every outcome here; the max is shown."""
+    rows, ok_all = [], dict.fromkeys(JUDGED, True)
     for s in summaries:
         m = s["methods"]
         paper = s["paper"]["messages_sent"]
         safe = not s["failures"] and all(m[k]["violations_total"] == 0 and m[k]["built_once_all"] for k in m)
-        ok = m["trading"]["messages_sent"]["max"] <= paper and safe
-        ok_all &= ok
+        ok = {k: m[k]["messages_sent"]["mean"] <= paper and safe for k in JUDGED}
+        barred = s["structure_size"] >= RATIO_MIN_TILES  # the issue's "same cases"; safety is checked everywhere
+        for k in JUDGED:
+            ok_all[k] &= (ok[k] or not barred) and safe
         rows.append([s["example"], s["structure_size"], s["robots"], fmt(m["trading"]["messages_sent"], 0),
                      fmt(m["m3lab"]["messages_sent"], 0), paper,
-                     f"{m['trading']['messages_sent']['mean'] / paper:.2f}",
+                     f"{m['trading']['messages_sent']['mean'] / paper:.2f} / {m['m3lab']['messages_sent']['mean'] / paper:.2f}",
                      f"{m['trading']['acks_sent']['mean']:.0f}",
                      sum(m[k]["violations_total"] for k in m),
                      "yes" if all(m[k]["built_once_all"] for k in m) else "NO", len(s["failures"]),
-                     "ok" if ok else "FAIL"])
+                     bar_cell(ok) if barred or not safe else "no bar (" + bar_cell(ok) + ")"])
     return rows, ok_all
 
 
@@ -186,8 +199,10 @@ def main() -> int:
     loss_ok = all(not r["error"] and not r["failures"] and r["violations"] == 0 and r["built_once"]
                   for r in loss_rows)
     verdict = {
-        "makespan_over_lb_le_1.10": ratio_ok, "wait_after_le_mean_build_time": wait_ok,
-        "messages_le_paper_and_safe": msg_ok, "speed_ge_2000x": sim_speed["ok"], "loss_0.3_complete_and_safe": loss_ok,
+        **{f"{'paper' if m == 'trading' else m}: makespan_over_lb_le_1.10": ratio_ok[m] for m in JUDGED},
+        **{f"{'paper' if m == 'trading' else m}: wait_after_le_mean_build_time": wait_ok[m] for m in JUDGED},
+        **{f"{'paper' if m == 'trading' else m}: messages_le_paper_and_safe": msg_ok[m] for m in JUDGED},
+        "speed_ge_2000x": sim_speed["ok"], "loss_0.3_complete_and_safe": loss_ok,
         "plan_cube40_le_60s": plan_verdict(plans),
     }
     if args.json:
@@ -200,7 +215,7 @@ def main() -> int:
 
     n = len(seeds)
     print(f"makespan / lower bound, mean [min, max] over {n} seeds, same draws for every column "
-          f"(bar: paper's method <= {RATIO_BAR} with >= {RATIO_MIN_TILES} tiles)")
+          f"(bar: mean <= {RATIO_BAR} with >= {RATIO_MIN_TILES} tiles)")
     print_table(["case", "table", "tiles", "robots", "central list", "no trading", "paper (trading)",
                  "m3lab", "bar"], left_aligned(ratios))
     print()
@@ -209,9 +224,9 @@ def main() -> int:
     print_table(["case", "tiles", "robots", "central list", "trading", "m3lab", "no trading", "paper", "bar"],
                 left_aligned(waits))
     print()
-    print("messages sent (types 1-6, 8, 9; first sends only), mean [min, max]; bar: max <= the paper's count, "
+    print("messages sent (types 1-6, 8, 9; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
           "0 violations and every tile built once in every run of every method")
-    print_table(["case", "tiles", "robots", "trading", "m3lab", "paper", "ours/paper", "acks",
+    print_table(["case", "tiles", "robots", "trading", "m3lab", "paper", "ours/paper (paper / m3lab)", "acks",
                  "violations", "built once", "failed runs", "bar"], left_aligned(messages))
     print()
     print(f"simulator speed, {sim_speed['case']}: median {sim_speed['median_speedup']:.0f}x real time "

@@ -4,9 +4,12 @@ For Table 5 and 6 cases with 125 tiles or more: makespan / lower bound, mean wai
 construction and messages sent, mean [min, max] over seeds, for
 - the paper's method (the default: trade when below the N1 average by 2 mean build times);
 - `--split` (the paper's future work, type 9);
-- `--split --trigger max --trigger-factor 3` (compare with the busiest N1 neighbour instead).
+- `--split --trigger max --trigger-factor 3` (compare with the busiest N1 neighbour instead);
+- `--built-batch 2` alone (placements told to N1 two at a time), and m3lab's method
+  (`--m3lab`: `--split --built-batch 2`);
+- `--m3lab --trigger-factor 1` (trade sooner: better balance, more messages).
 
-Run: .venv/bin/python bench/bench_trading_options.py [--seeds K] [--json]
+Run: .venv/bin/python bench/bench_trading_options.py [--seeds K] [--first-seed S] [--json]
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import json
 import sys
 from dataclasses import replace
 
-from m3lab.sim.experiments import spread
+from m3lab.sim.experiments import M3LAB_METHOD, spread
 from m3lab.sim.paper import PAPER_MEAN_BUILD_TIME_S, paper_case
 from m3lab.sim.run import SimConfig, prepare, run
 from m3lab.structure.cube import cube
@@ -27,11 +30,15 @@ OPTIONS = {
     "paper": {},
     "split": {"split": True},
     "split, max x3": {"split": True, "compare_with": "max", "below_average_factor": 3.0},
+    "notices by 2": {"built_batch": 2},
+    "m3lab": M3LAB_METHOD,
+    "m3lab, x1": {**M3LAB_METHOD, "below_average_factor": 1.0},
 }
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds run from this one (default 0)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     out: dict[str, dict] = {}
@@ -43,7 +50,7 @@ def main() -> int:
         out[name] = {}
         for label, options in OPTIONS.items():
             rows = []
-            for seed in range(args.seeds):
+            for seed in range(args.first_seed, args.first_seed + args.seeds):
                 cfg = replace(base, seed=seed, agent=replace(base.agent, **options))
                 r, _ = run(s, cfg, prepared)
                 assert r["built_once"] and r["violations"] == 0, (name, label, seed)
