@@ -1,8 +1,8 @@
 """The paper's simulation experiments (Tables 5, 6 and 1), run from the same draws per seed.
 
 Each case is run, for every seed, with the paper's method (online trading), with no trading
-(each robot follows its planned order), and optionally with m3lab's method (`--m3lab`: trading
-with `--split` and placement notices two at a time). The ideal central list
+(each robot follows its planned order), and with m3lab's method (the paper's trading with
+splits and placement notices two at a time). The ideal central list
 schedule and the lower bound come from the same run's draws (`run.summarize`). Planning uses
 the expected build times only, so a case is planned once and its plan serves every seed.
 
@@ -33,6 +33,7 @@ from m3lab.progress import Progress
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
+from m3lab.coordinator.methods import METHODS as TRADING_METHODS
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.admissibility import check_admissible
 from m3lab.structure.cube import cube, cube_id
@@ -41,7 +42,7 @@ from m3lab.structure.model import Structure
 
 METHODS = ("trading", "no_trading", "m3lab")
 #: m3lab's method: the paper's trading, plus splits (type 9) and placements told two at a time
-M3LAB_METHOD = {"trading": True, "split": True, "built_batch": 2}
+M3LAB_METHOD = {"trading": True, **TRADING_METHODS["m3lab"]}
 METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
                 "m3lab": "m3lab (split, notices by 2)"}
 

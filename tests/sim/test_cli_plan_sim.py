@@ -50,6 +50,7 @@ def test_sim_log_is_written_and_never_overwritten(tmp_path, capsys):
     (["plan", "--structure", "nosuch.yaml", "--robots", "2"], "unknown structure"),
     (["sim", "--structure", "cube:3", "--robots", "3", "--build-time", "gauss:1"], "build-time"),
     (["plan", "--structure", "cube:2", "--robots", "9"], "root candidates"),
+    (["sim", "--structure", "cube:3", "--robots", "3", "--built-batch", "0"], "--built-batch"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, needle):
     proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", *argv], capture_output=True, text=True)
@@ -57,3 +58,20 @@ def test_bad_input_is_one_line_and_exit_2(argv, needle):
     assert "Traceback" not in proc.stderr
     assert needle in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv, split, batch", [
+    ([], True, 2),                                   # m3lab's method is the default
+    (["--method", "paper"], False, 1),
+    (["--method", "paper", "--split"], True, 1),
+    (["--no-split", "--built-batch", "3"], False, 3),
+])
+def test_sim_method_presets_and_overrides(argv, split, batch, capsys):
+    assert main(["sim", "--structure", "cube:4", "--robots", "4", "--json", *argv]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["split"], data["built_batch"]) == (split, batch)
+    assert data["built_once"] and data["violations"] == 0
+    if batch > 1:  # fewer type 1 messages than one per placement per N1 neighbour
+        assert data["messages_by_type"]["1"] < 2 * data["structure_size"]
+    else:
+        assert data["messages_by_type"]["1"] == 2 * data["structure_size"]

@@ -69,7 +69,7 @@ def test_cli_json_parses_and_holds_paper_and_ours(tmp_path, capsys):
     (case,) = data["cases"]
     assert case["example"] == "Ex. 1" and case["structure_size"] == 27 and case["robots"] == 7
     assert case["paper"]["completion_mean"] == 44.0
-    assert set(case["methods"]) == {"trading", "no_trading"}
+    assert set(case["methods"]) == {"trading", "no_trading", "m3lab"}
     assert len(case["runs"]["trading"]) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig5.png", "gantt_ex1.png"]
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in tmp_path.iterdir())

@@ -2,7 +2,8 @@
 
 Until the full testbed demo (simulated devices under the behaviours) exists, the demo is the
 paper's Table 5 experiment: cubes of 27 to 512 tiles built by seven simulated robots with the
-online node trading (and with m3lab's method: --split and --built-batch 2), printed beside the paper's own figures.
+online node trading: the paper's method and m3lab's (splits, placements told two at a time),
+printed beside the paper's own figures.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from m3lab.cli.main import main
 
-    argv = ["experiments", "--table", "5", "--seeds", str(args.seeds), "--m3lab"]
+    argv = ["experiments", "--table", "5", "--seeds", str(args.seeds)]
     if args.plot:
         argv += ["--plot", args.plot, "--overwrite"]
     print("m3lab demo: the paper's Table 5 (section 4, Appendix A), ours beside the paper's.\n")

@@ -25,17 +25,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "experiments",
         help="run the paper's simulation tables (5, 6, 1) and print ours beside the paper's",
-        description="Run the paper's cases for every seed with the paper's method (trading) and with no "
-        "trading, from the same build-time draws, and print the paper's figures beside ours (means over "
-        "the seeds) with makespan / lower bound for the ideal central list schedule, no trading and "
-        "trading. Progress goes to stderr.",
+        description="Run the paper's cases for every seed with the paper's method (trading), m3lab's method "
+        "(trading with splits and placements told two at a time) and no trading, from the same build-time "
+        "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
+        "for the ideal central list schedule and each method. Progress goes to stderr.",
     )
     p.add_argument("--table", type=int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
     p.add_argument("--seeds", type=int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--case", action="append", metavar="EX", help="run only this case, e.g. 'Ex. 6' (repeatable)")
-    p.add_argument("--m3lab", "--split", dest="m3lab", action="store_true",
-                   help="also run m3lab's method: trading with --split and --built-batch 2")
     p.add_argument("--loss", type=float, default=0.0, metavar="P",
                    help="drop this fraction of all transmissions, acks included (default 0)")
     p.add_argument("--build-time", default=str(PAPER_DISTRIBUTION), metavar="SPEC",
@@ -59,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
                      network=NetworkSettings(loss=args.loss))
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     targets = plot_targets(args)
-    results = run_table(args.table, seeds, m3lab=args.m3lab, base=base, only=args.case)
+    results = run_table(args.table, seeds, m3lab=True, base=base, only=args.case)
     summaries = [summarize_case(r) for r in results]
     written = write_plots(args.table, results, summaries, targets) if args.plot else []
     if args.json:

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
+from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
@@ -48,10 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--latency", type=float, default=NetworkSettings.latency_s, help="network latency, s")
     p.add_argument("--jitter", type=float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
-    p.add_argument("--split", action="store_true", help="idle robots may split off a subtree with its own root (type 9)")
-    p.add_argument("--built-batch", type=int, default=1, metavar="K",
-                   help="tell N1 neighbours of placements K at a time, supports of their tiles at once (default 1, the paper)")
-    p.add_argument("--m3lab", action="store_true", help="m3lab's method: the same as --split --built-batch 2")
+    add_method_arguments(p)
     p.add_argument("--trigger", choices=("average", "max"), default="average",
                    help="trade when below the N1 average (the paper, default) or below the busiest N1 neighbour")
     p.add_argument("--trigger-factor", type=float, default=2.0, metavar="K",
@@ -81,13 +79,7 @@ def run_sim(args: argparse.Namespace) -> int:
                     network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
     if args.rto <= 0 or args.rto_max < args.rto:
         raise ConfigError(f"--rto {args.rto} / --rto-max {args.rto_max}: need 0 < rto <= rto-max")
-    if args.built_batch < 1:
-        raise ConfigError(f"--built-batch {args.built_batch}: need at least 1")
-    if args.m3lab and (args.no_trading or args.built_batch != 1):
-        raise ConfigError("--m3lab sets --split --built-batch 2: give it alone, or those flags instead")
-    if args.m3lab:
-        args.split, args.built_batch = True, 2
-    cfg.agent = replace(cfg.agent, split=args.split, built_batch=args.built_batch, compare_with=args.trigger, below_average_factor=args.trigger_factor,
+    cfg.agent = replace(agent_settings(args), compare_with=args.trigger, below_average_factor=args.trigger_factor,
                         retry=replace(cfg.agent.retry, timeout_s=args.rto, max_timeout_s=args.rto_max))
     if args.no_trading:
         cfg = no_trading(cfg)
@@ -99,9 +91,7 @@ def run_sim(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result)
         return 0
-    mode = "no trading" if args.no_trading else ("trading + split" if args.split else "trading")
-    if args.built_batch > 1 and not args.no_trading:
-        mode += f", notices by {args.built_batch}"
+    mode = "no trading" if args.no_trading else describe_method(cfg.agent)
     print(f"{result['structure']}, {args.robots} robots, seed {args.seed}, {mode}, loss {args.loss:g}")
     width = max(len(label) for _, label, _ in ROWS)
     for key, label, fmt in ROWS:

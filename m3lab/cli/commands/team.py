@@ -6,8 +6,8 @@ import argparse
 from dataclasses import replace
 
 from m3lab.cli.commands.plan import add_structure_arguments
+from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
-from m3lab.coordinator.agent import AgentSettings
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.planner import make_plan
 from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speedup", type=float, default=100.0, help="divide every build time by this (default 100)")
     p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
     p.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+    add_method_arguments(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -37,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     plan = make_plan(ctx, args.robots).plan
     k = max(args.speedup, 1e-6)
     durations = {t: d / k for t, d in actual_times(structure, dist, args.seed).items()}
-    s = AgentSettings()
+    s = agent_settings(args)
     settings = replace(s, retry=replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k),
                        stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
