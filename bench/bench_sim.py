@@ -109,11 +109,14 @@ def message_rows(summaries: list[dict]) -> tuple[list[list], dict[str, bool]]:
 
 
 def speed(summaries: list[dict]) -> dict:
-    """cube:8 with 7 robots: simulated makespan over the simulation's own wall time, per run."""
+    """cube:8 with 7 robots: simulated makespan over the simulation's own wall time, per run.
+
+    Over the runs of both judged methods, so the slower of the two cannot hide behind the other.
+    """
     ex6 = next(s for s in summaries if s["example"] == "Ex. 6")
-    runs = ex6["runs"]["trading"]
+    runs = [r for m in JUDGED for r in ex6["runs"][m]]
     factors = [r["makespan"] / r["sim_wall_s"] for r in runs]
-    return {"case": "cube:8, 7 robots, trading", "runs": len(runs),
+    return {"case": "cube:8, 7 robots, paper's and m3lab's methods", "runs": len(runs),
             "median_speedup": statistics.median(factors), "min_speedup": min(factors),
             "median_sim_wall_s": statistics.median(r["sim_wall_s"] for r in runs),
             "ok": statistics.median(factors) >= SPEED_BAR}
