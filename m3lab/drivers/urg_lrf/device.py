@@ -9,6 +9,7 @@ is the sensor's error code, so its range is NaN and the code is kept beside it.
 from __future__ import annotations
 
 import math
+import select
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -26,7 +27,7 @@ DEFAULT_BAUD = 19200
 PROBE_BAUDS = (19200, 57600, 115200)  # the order the field notes give for urg_library
 ERROR_CODE_LIMIT = 20  # readings below this are error codes, not millimetres
 FRAME_BYTES = 2200  # about one 682-step MD/GD reply
-READ_SLICE_S = 0.02  # the port's read timeout: how often a waiting loop checks its deadline
+READ_SLICE_S = 0.02  # the port's read timeout: how often a waiting loop checks its deadline (ports without a descriptor)
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,7 @@ class Urg:
         self._pending: list[list[bytes]] = []
         self._laser_on = False
         self._streaming = False
+        self._fd: int | None = None
 
     # --- opening ---------------------------------------------------------------------------
     def __enter__(self) -> "Urg":
@@ -170,6 +172,7 @@ class Urg:
         if self.port is not None:
             raise DeviceError(f"URG on {self.url} is already open")
         self.port = open_port(self.url, self.baudrate, timeout=READ_SLICE_S)
+        self._fd = _descriptor(self.port)
         try:
             self._connect()
         except BaseException:
@@ -224,6 +227,7 @@ class Urg:
             except (serial.SerialException, OSError):
                 pass
             self.port = None
+            self._fd = None
 
     def reconnect(self) -> None:
         """Close and reopen the port, and set the sensor up again (after a cable glitch or a stall)."""
@@ -395,15 +399,28 @@ class Urg:
                 continue
             if time.monotonic() >= deadline:
                 return
-            data = self._read()
+            data = self._read(deadline)
             if data:
                 self._pending.extend(self._framer.feed(data))
 
-    def _read(self) -> bytes:
+    def _read(self, deadline: float) -> bytes:
+        """What has arrived, waiting for it until `deadline` at most.
+
+        On a port with a file descriptor the wait is one select() up to the deadline, so an idle
+        stream costs one wake-up per burst of bytes instead of one every READ_SLICE_S; the bytes
+        are still read through the port's own read() (spy:// and record:// see them). A URL
+        handler without a descriptor (replay://) waits in its read() timeout, READ_SLICE_S.
+        """
         port = self._port()
         try:
-            return port.read(max(1, port.in_waiting))
-        except (serial.SerialException, OSError) as exc:
+            waiting = port.in_waiting
+            if not waiting and self._fd is not None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([self._fd], [], [], remaining)[0]:
+                    return b""
+                waiting = port.in_waiting
+            return port.read(max(1, waiting))
+        except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f"{self.url}: read failed: {exc}") from None
 
     def _write(self, data: bytes) -> None:
@@ -446,3 +463,12 @@ class Urg:
             ranges_mm=raw,
             codes=np.where(is_code, raw, -1),
         )
+
+
+def _descriptor(port: serial.SerialBase) -> int | None:
+    """The port's file descriptor if it has one that select() can wait on (a tty, a pty, spy://)."""
+    try:
+        fd = port.fileno()
+    except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
+        return None
+    return fd if isinstance(fd, int) and fd >= 0 else None
