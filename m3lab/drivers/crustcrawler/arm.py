@@ -33,6 +33,7 @@ from m3lab.errors import DeviceError, M3labError, ProtocolError
 REFUSALS = ErrorFlag.INSTRUCTION | ErrorFlag.RANGE | ErrorFlag.ANGLE_LIMIT | ErrorFlag.CHECKSUM
 _STATE_START = ct.AX["present_position"].address  # 36 .. 46: position, speed, load, voltage, temperature, moving
 _STATE_LENGTH = ct.AX["moving"].address + 1 - _STATE_START
+_POSITION = ct.AX["present_position"]
 STATE_REGISTERS = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature", "moving")
 
 
@@ -115,6 +116,15 @@ class Arm:
                 self.stats.retries += 1
             self.stats.transactions += 1
             *value, result, error = call()
+            if result == COMM_SUCCESS and not error:  # the common case, without building ErrorFlag values
+                value = value[0] if value else None
+                if valid is None or valid(value):
+                    if self.stats.alarms:
+                        self.stats.alarms.pop(servo_id, None)
+                    return value
+                self.stats.corrupt += 1
+                result = COMM_RX_CORRUPT
+                continue
             if result == COMM_SUCCESS:
                 flags = ErrorFlag(error & 0x7F)
                 if flags & ErrorFlag.CHECKSUM or (valid is not None and not valid(value[0] if value else None)):
@@ -299,7 +309,7 @@ class Arm:
         )
 
     def servo_position(self, servo_id: int) -> float:
-        return ct.AX["present_position"].to_si(self.read_raw(servo_id, "present_position"))
+        return _POSITION.to_si(self.read_raw(servo_id, "present_position"))
 
     def joint_positions(self) -> np.ndarray:
         """Present joint angles (rad) of the five joints."""

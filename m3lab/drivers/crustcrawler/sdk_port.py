@@ -2,7 +2,7 @@
 
 The SDK's own `setupPort` calls `serial.Serial(port=name)`, so pyserial URLs fail and every
 device would need a real tty. This subclass opens the port through `m3lab.serialio.open_port`
-and leaves the rest of the SDK (packet handling, sync write) as it is. Two timing changes:
+and leaves the rest of the SDK (packet handling, sync write) as it is. Timing changes:
 
 * The SDK waits for a status packet for 2 x LATENCY_TIMER + 2 ms, with LATENCY_TIMER hard-coded
   to 16 ms for FTDI adapters (DynamixelSDK issue #288). `latency_timer_ms` makes it a setting;
@@ -10,18 +10,28 @@ and leaves the rest of the SDK (packet handling, sync write) as it is. Two timin
 * The SDK polls the port with zero-timeout reads in a busy loop, which burns a core while it
   waits. When the port has a file descriptor, `readPort` sleeps in select() until a byte
   arrives or the packet timeout ends; the bytes read and the timeouts are the same.
+* On a plain tty or pty (`serial.Serial` itself, not a URL handler) the port is driven with
+  os.read/os.write on its descriptor: one select() and one read() per status packet. What a
+  read brings beyond the bytes the SDK asked for waits in `_rx` for its next readPort, which is
+  the same as leaving it in the driver's input buffer: `clearPort` (called by the SDK before
+  every instruction) drops both, so stale bytes are still thrown away. URL handlers (spy://,
+  record://, replay://, loop://) keep going through their own read() and write().
 """
 
 from __future__ import annotations
 
+import os
 import select
+import termios
 
+import serial
 from dynamixel_sdk import PortHandler
 from dynamixel_sdk.port_handler import LATENCY_TIMER
 
 from m3lab.serialio import open_port
 
 SDK_LATENCY_TIMER_MS = float(LATENCY_TIMER)
+READ_CHUNK = 4096
 
 
 class UrlPortHandler(PortHandler):
@@ -31,6 +41,8 @@ class UrlPortHandler(PortHandler):
         super().__init__(url)
         self.latency_timer_ms = latency_timer_ms
         self._fd: int | None = None
+        self._direct = False  # a plain serial.Serial: read and write its descriptor directly
+        self._rx = bytearray()
 
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)
         if self.is_open:
@@ -38,18 +50,50 @@ class UrlPortHandler(PortHandler):
         self.ser = open_port(self.port_name, self.baudrate, timeout=0)
         self.is_open = True
         self.ser.reset_input_buffer()
+        self._rx.clear()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         try:
             self._fd = self.ser.fileno()
-        except (AttributeError, NotImplementedError, OSError, ValueError):
+        except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
             self._fd = None  # e.g. a URL handler without a descriptor: fall back to the SDK's polling
+        self._direct = self._fd is not None and type(self.ser) is serial.Serial
         return True
+
+    def closePort(self) -> None:  # noqa: N802
+        self._rx.clear()
+        self._direct = False
+        self._fd = None
+        super().closePort()
+
+    def clearPort(self) -> None:  # noqa: N802
+        self._rx.clear()
+        if self._direct:
+            termios.tcflush(self._fd, termios.TCIFLUSH)  # what serial.Serial.reset_input_buffer does
+        else:
+            self.ser.reset_input_buffer()
+
+    def getBytesAvailable(self) -> int:  # noqa: N802
+        return len(self._rx) + self.ser.in_waiting
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_timer_ms * 2.0) + 2.0
 
+    def writePort(self, packet) -> int:  # type: ignore[no-untyped-def]  # noqa: N802
+        if not self._direct:
+            return self.ser.write(packet)
+        data = bytes(packet)
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(self._fd, view):]
+        except OSError as exc:
+            raise serial.SerialException(f"write failed: {exc}") from None
+        return len(data)
+
     def readPort(self, length: int) -> bytes:  # noqa: N802
+        if self._direct:
+            return self._read_direct(length)
         data = self.ser.read(length)
         if data or self._fd is None:
             return data
@@ -57,4 +101,26 @@ class UrlPortHandler(PortHandler):
         if remaining_ms > 0:
             select.select([self._fd], [], [], remaining_ms / 1000.0)
             data = self.ser.read(length)
+        return data
+
+    def _read_direct(self, length: int) -> bytes:
+        rx = self._rx
+        if not rx:
+            remaining_ms = self.packet_timeout - self.getTimeSinceStart()
+            if not select.select([self._fd], [], [], max(0.0, remaining_ms) / 1000.0)[0]:
+                return b""
+            try:
+                chunk = os.read(self._fd, READ_CHUNK)
+            except OSError as exc:
+                raise serial.SerialException(f"read failed: {exc}") from None
+            if not chunk:  # ready but empty: what serial.Serial.read reports for an unplugged device
+                raise serial.SerialException(
+                    "device reports readiness to read but returned no data "
+                    "(device disconnected or multiple access on port?)"
+                )
+            if len(chunk) <= length:
+                return chunk
+            rx += chunk
+        data = bytes(rx[:length])
+        del rx[:length]
         return data
