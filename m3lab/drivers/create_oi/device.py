@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import queue
+import select
 import threading
 import time
 from collections.abc import Sequence
@@ -370,9 +372,23 @@ class Create:
         port = self._port
         readings = self._readings
         length = parser.layout.length
+        # On a plain tty or pty the reader waits in select() and reads the descriptor itself: one
+        # wake-up and two system calls a frame, without pyserial's per-read Python. URL handlers
+        # (spy://, record://, replay://) keep going through their own read().
+        fd = _descriptor(port) if type(port) is serial.Serial else None
+        timeout = port.timeout
         while self._reading_stream.is_set():
             # Ask for the rest of the frame in progress: a whole frame then costs one read.
-            data = port.read(length - parser.pending % length)
+            want = length - parser.pending % length
+            if fd is None:
+                data = port.read(want)
+            elif not select.select((fd,), (), (), timeout)[0]:
+                continue
+            else:
+                data = os.read(fd, want)
+                if not data:  # ready but empty, as serial.Serial.read reports it
+                    raise serial.SerialException("device reports readiness to read but returned no data "
+                                                 "(device disconnected or multiple access on port?)")
             if not data:
                 continue
             self._rx_since_frame += len(data)
@@ -382,16 +398,18 @@ class Create:
             self._rx_since_frame = parser.pending
             self._checksum_errors_at_frame = parser.stats.checksum_errors
             now = time.monotonic()
+            new = []
             for values in frames:
                 self._seq += 1
-                reading = Reading(values, now, self._seq, self._update_odometry(values))
-                readings.put(reading)
-            self._latest = reading
+                new.append(Reading(values, now, self._seq, self._update_odometry(values)))
+            self._latest = new[-1]
             try:
-                while readings.qsize() > MAX_BACKLOG:
+                while readings.qsize() > max(0, MAX_BACKLOG - len(new)):
                     readings.get_nowait()  # nobody is reading: keep the newest
             except queue.Empty:
                 pass
+            for reading in new[-MAX_BACKLOG:]:  # handed over last, so that the caller wakes to an idle reader
+                readings.put(reading)
 
     def _update_odometry(self, values: SensorValues) -> Pose | None:
         if isinstance(self.odometry, Create2Odometry):
@@ -456,3 +474,12 @@ class Create:
         deadline = time.monotonic() + limit_s
         while self._read_some(quiet_s) and time.monotonic() < deadline:
             pass
+
+
+def _descriptor(port: serial.SerialBase) -> int | None:
+    """The port's file descriptor if select() can wait on it, else None."""
+    try:
+        fd = port.fileno()
+    except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
+        return None
+    return fd if isinstance(fd, int) and fd >= 0 else None
