@@ -367,10 +367,11 @@ class AssemblyAgent:
     def _on_split_message(self, msg: Message, now: float, out: Output) -> None:
         """Type 9, the split of the paper's future work, chosen by the robot that gives.
 
-        (0,) asks for a subtree with its own valid root; (1, request seq, k, tiles..., m,
-        built supports...) offers one, its head first; (2, request seq, busy) declines, busy 0
-        meaning that the giver has nothing left at all. The giver
-        chooses because only it knows its tree exactly and which tile it is placing.
+        (0,) asks for a subtree with its own valid root; (1, request seq, k, head, then the k - 1
+        other tiles each with its parent, m, built supports...) offers one; (2, request seq, busy)
+        declines, busy 0 meaning that the giver has nothing left at all. The giver chooses
+        because only it knows its tree exactly and which tile it is placing, and it sends the
+        subtree's parents because the asker may be an N2 robot with an old model of its tree.
         """
         kind = msg.data[0]
         if kind == 0:
@@ -381,7 +382,10 @@ class AssemblyAgent:
                 return
             f = self.forest
             built = sorted({s for t in tiles for s in self.ctx.cons_pred[t] if s in f.built and s not in tiles})
-            self._send(msg.src, MsgType.SPLIT_REQUEST, (1, msg.seq, len(tiles), *tiles, len(built), *built), out)
+            parents = [f.parent.get(t) for t in tiles[1:]]
+            pairs = [x for t, p in zip(tiles[1:], parents) for x in (t, NO_PARENT if p is None else p)]
+            self._send(msg.src, MsgType.SPLIT_REQUEST,
+                       (1, msg.seq, len(tiles), tiles[0], *pairs, len(built), *built), out)
             self._give(tiles, msg.src, out, as_root=True)
             return
         pending = self.pending_split
@@ -396,13 +400,15 @@ class AssemblyAgent:
                 self.split_declined.add(msg.src)
             return
         k = msg.data[2]
-        tiles = list(msg.data[3:3 + k])
-        m = msg.data[3 + k]
-        for s_ in msg.data[4 + k:4 + k + m]:
+        body = msg.data[4:2 + 2 * k]  # (tile, parent) pairs after the head
+        tiles = [msg.data[3], *body[0::2]]
+        parents = {t: (None if p == NO_PARENT else p) for t, p in zip(body[0::2], body[1::2])}
+        m = msg.data[2 + 2 * k]
+        for s_ in msg.data[3 + 2 * k:3 + 2 * k + m]:
             if s_ not in self.forest.built:
                 self.forest.mark_built(s_)
                 self.builder_of[s_] = msg.src
-        self._receive(tiles, None, out, as_root=True, giver=msg.src)
+        self._receive(tiles, None, out, as_root=True, giver=msg.src, parents=parents)
 
     def _choose_split(self) -> list[int] | None:
         """My subtree with a root candidate at its head and nearest half my remaining work.
@@ -469,15 +475,20 @@ class AssemblyAgent:
             return
         self._receive(list(trade.tiles), trade.parent, out, as_root=False, giver=msg.src)
 
-    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool, giver: int) -> None:
+    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool, giver: int,
+                 parents: dict[int, int | None] | None = None) -> None:
         """Take `tiles` (head first) into my tree under `parent`, or as a new root; tell my N1 (type 4).
 
-        The giver is not told: it knows where the tiles hang, from the request (type 2 names the
-        parent) or because it chose the split itself.
+        `parents` gives the tree inside the subtree when the giver sent it (a split may come from
+        an N2 robot, whose tree my model knows only from the preplan). The giver is not told: it
+        knows where the tiles hang, from the request (type 2 names the parent) or because it
+        chose the split itself.
         """
         f = self.forest
         head = tiles[0]
         f.move(tiles, head, parent, self.me, as_root=as_root)
+        for t, p in (parents or {}).items():
+            f.assign(t, self.me, p)
         moved = set(tiles)
         for t in tiles:
             f.prune_children(t, moved)

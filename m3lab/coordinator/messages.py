@@ -20,7 +20,7 @@ class MsgType(IntEnum):
     SUPPORT_BUILT = 6     # built a support of a node the receiver holds: (built node, supported node)
     ACK = 7               # acknowledgement: (acknowledged seq,)
     CONFIRM_REQUEST = 8   # is this node built? then resend type 1: (node, asking robot)
-    SPLIT_REQUEST = 9     # split: (0,) ask; (1, seq, k, nodes..., m, built supports...) offer; (2, seq) no
+    SPLIT_REQUEST = 9     # split: (0,) ask; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
 

@@ -173,3 +173,23 @@ def test_batched_placement_notices_halve_type_1_and_keep_every_run_safe():
             counts[batch] = result["messages_by_type"]["1"]
         assert counts[1] == 2 * 216  # every placement to both N1 neighbours
         assert counts[2] < 0.65 * counts[1]
+
+
+@pytest.mark.parametrize("method", ["paper", "m3lab"])
+def test_example11_completes_for_every_seed(method):
+    """Regression: a split from an N2 robot once left the receiver with the preplan's parents.
+
+    On example11 with 4 robots, seed 4, robot 1 took a subtree from robot 3 and hung a tile
+    under robot 0's tile 37 (its old model of the tree), so robot 0 waited on 37's children for
+    ever. The offer now carries the subtree's parents.
+    """
+    from m3lab.coordinator.methods import method_settings
+    from m3lab.structure.loader import load_structure
+
+    s = load_structure("example11")
+    for seed in range(10):
+        cfg = SimConfig(robots=4, seed=seed)
+        cfg.agent = method_settings(method)
+        result, trace = run(s, cfg)  # raises SimulationError on a deadlock
+        assert result["built_once"] and result["violations"] == 0, seed
+        assert all(a.stopped for a in trace.agents)
