@@ -39,9 +39,10 @@ ARM_POLL_HZ = 50.0
 @contextmanager
 def simulator(device: str, *args: str, cpu: int | None = None) -> Iterator[str]:
     """Run `m3lab fake DEVICE` in its own process (pinned to `cpu` if given) and yield the pty path it prints."""
+    # the simulators start before any benchmark thread, so preexec_fn is safe here
     pin = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
     proc = subprocess.Popen([*M3LAB, "fake", device, *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True, preexec_fn=pin)
+                            text=True, preexec_fn=pin)  # noqa: PLW1509
     try:
         assert proc.stdout is not None
         path = proc.stdout.readline().strip()

@@ -74,9 +74,7 @@ def test_urg_streams_on_a_pty_and_on_url_handlers(tmp_path: Path, scheme: str) -
         with Urg(url) as urg:
             if not scheme:
                 assert type(urg.port) is serial.Serial and urg._fd is not None
-            scans = []
-            for scan in urg.stream(scans=3):
-                scans.append(scan)
+            scans = list(urg.stream(scans=3))
             assert len(scans) == 3 and all(s.ranges.size == 682 for s in scans)
             assert urg.stats.bad_frames == 0
     if scheme == "record":

@@ -59,27 +59,27 @@ class UrlPortHandler(PortHandler):
         self._direct = self._fd is not None and type(self.ser) is serial.Serial
         return True
 
-    def closePort(self) -> None:  # noqa: N802
+    def closePort(self) -> None:
         self._rx.clear()
         self._direct = False
         self._fd = None
         super().closePort()
 
-    def clearPort(self) -> None:  # noqa: N802
+    def clearPort(self) -> None:
         self._rx.clear()
         if self._direct:
             termios.tcflush(self._fd, termios.TCIFLUSH)  # what serial.Serial.reset_input_buffer does
         else:
             self.ser.reset_input_buffer()
 
-    def getBytesAvailable(self) -> int:  # noqa: N802
+    def getBytesAvailable(self) -> int:
         return len(self._rx) + self.ser.in_waiting
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_timer_ms * 2.0) + 2.0
 
-    def writePort(self, packet) -> int:  # type: ignore[no-untyped-def]  # noqa: N802
+    def writePort(self, packet) -> int:  # type: ignore[no-untyped-def]
         if not self._direct:
             return self.ser.write(packet)
         data = bytes(packet)
