@@ -227,7 +227,7 @@ def main() -> int:
     print_table(["case", "tiles", "robots", "central list", "trading", "m3lab", "no trading", "paper", "bar"],
                 left_aligned(waits))
     print()
-    print("messages sent (types 1-6, 8, 9; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
+    print("messages sent (types 1-6, 8, 9, 10; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
           "0 violations and every tile built once in every run of every method")
     print_table(["case", "tiles", "robots", "trading", "m3lab", "paper", "ours/paper (paper / m3lab)", "acks",
                  "violations", "built once", "failed runs", "bar"], left_aligned(messages))

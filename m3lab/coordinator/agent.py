@@ -297,10 +297,11 @@ class AssemblyAgent:
         """
         tiles = self.untold.get(robot)
         if tiles:
-            self._send(robot, MsgType.BUILT, tuple(tiles), out)
+            self._send(robot, MsgType.BUILT if len(tiles) == 1 else MsgType.BUILT_LIST, tuple(tiles), out)
             tiles.clear()
 
     def _on_built_msg(self, msg: Message, now: float, out: Output) -> None:
+        """Type 1 (one node) and m3lab's type 10 (several)."""
         for tile in msg.data:
             self._learn_built(tile, msg.src, now, out)
 
@@ -322,7 +323,6 @@ class AssemblyAgent:
     def _on_trade_request(self, msg: Message, now: float, out: Output) -> None:
         k = msg.data[0]
         tiles = msg.data[1:1 + k]
-        parent = msg.data[1 + k] if len(msg.data) > 1 + k else None  # where the receiver attaches them
         head = tiles[0]
         f = self.forest
         ok = (
@@ -334,7 +334,7 @@ class AssemblyAgent:
         )
         self._send(msg.src, MsgType.TRADE_ANSWER, (1 if ok else 0, msg.seq), out)
         if ok:
-            self._give(list(tiles), msg.src, out, as_root=False, parent=parent)
+            self._give(list(tiles), msg.src, out, as_root=False)
             hear = set(self.n1_of.get(msg.src, ())) | {msg.src}
             for t in tiles:  # supports built by robots the receiver does not hear from
                 for s in self.ctx.cons_pred[t]:
@@ -342,11 +342,8 @@ class AssemblyAgent:
                     if s in f.built and builder is not None and builder not in hear:
                         self._send(msg.src, MsgType.SUPPORT_BUILT, (s, t), out)
 
-    def _give(self, tiles: list[int], receiver: int, out: Output, as_root: bool, parent: int | None = None) -> None:
-        """Hand `tiles` (a head and its unbuilt subtree) to `receiver` and tell my N1 (type 5).
-
-        `parent` is the receiver's tile that the head will hang under, when the request named it.
-        """
+    def _give(self, tiles: list[int], receiver: int, out: Output, as_root: bool) -> None:
+        """Hand `tiles` (a head and its unbuilt subtree) to `receiver` and tell my N1 (type 5)."""
         f = self.forest
         head = tiles[0]
         self.version += 1
@@ -356,7 +353,9 @@ class AssemblyAgent:
             self.unbuilt_children.pop(t, None)
             self.unbuilt_supports.pop(t, None)
             self.traded_to[t] = receiver
-        f.move(tiles, head, parent, receiver, as_root=as_root)
+        # after a trade, where the head now hangs in the receiver's tree is not known yet (type 4
+        # will tell, as section 3.2.2 has it); after a split it is the receiver's new root
+        f.move(tiles, head, None, receiver, as_root=as_root)
         if old_parent is not None and old_parent in self.unbuilt_children:
             self.unbuilt_children[old_parent] = sum(1 for c in f.children[old_parent] if c not in f.built)
             self._push_if_ready(old_parent)
@@ -408,7 +407,7 @@ class AssemblyAgent:
             if s_ not in self.forest.built:
                 self.forest.mark_built(s_)
                 self.builder_of[s_] = msg.src
-        self._receive(tiles, None, out, as_root=True, giver=msg.src, parents=parents)
+        self._receive(tiles, None, out, as_root=True, parents=parents, giver_knows=msg.src)
 
     def _choose_split(self) -> list[int] | None:
         """My subtree with a root candidate at its head and nearest half my remaining work.
@@ -473,16 +472,16 @@ class AssemblyAgent:
         if not yes:
             self.refused[trade.head] = now
             return
-        self._receive(list(trade.tiles), trade.parent, out, as_root=False, giver=msg.src)
+        self._receive(list(trade.tiles), trade.parent, out, as_root=False)
 
-    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool, giver: int,
-                 parents: dict[int, int | None] | None = None) -> None:
+    def _receive(self, tiles: list[int], parent: int | None, out: Output, as_root: bool,
+                 parents: dict[int, int | None] | None = None, giver_knows: int | None = None) -> None:
         """Take `tiles` (head first) into my tree under `parent`, or as a new root; tell my N1 (type 4).
 
         `parents` gives the tree inside the subtree when the giver sent it (a split may come from
-        an N2 robot, whose tree my model knows only from the preplan). The giver is not told: it
-        knows where the tiles hang, from the request (type 2 names the parent) or because it
-        chose the split itself.
+        an N2 robot, whose tree my model knows only from the preplan). `giver_knows` is a giver
+        that already knows where the tiles hang (it chose the split) and is not told; after a
+        trade every N1 neighbour is told, the giver included, as section 3.2.2 has it.
         """
         f = self.forest
         head = tiles[0]
@@ -504,7 +503,7 @@ class AssemblyAgent:
             p = f.parent.get(t)
             pairs += [t, NO_PARENT if p is None else p]
         for r in self.n1:
-            if r != giver:
+            if r != giver_knows:
                 self._send(r, MsgType.NODES_RECEIVED, tuple(pairs), out)
 
     def _on_nodes_received(self, msg: Message, now: float, out: Output) -> None:
@@ -653,7 +652,7 @@ class AssemblyAgent:
         trade = best_trade(f, self.n1, [self.me], self.settings.weights, attach_points=attach, unavailable=unavailable)
         if trade is None:
             return
-        msg = self._send(trade.giver, MsgType.TRADE_REQUEST, (len(trade.tiles), *trade.tiles, trade.parent), out)
+        msg = self._send(trade.giver, MsgType.TRADE_REQUEST, (len(trade.tiles), *trade.tiles), out)
         self.pending = PendingTrade(msg.seq, trade)
 
     def _likely_building(self, robot: int) -> int | None:
@@ -734,6 +733,7 @@ class AssemblyAgent:
 
 _HANDLERS = {
     MsgType.BUILT: AssemblyAgent._on_built_msg,
+    MsgType.BUILT_LIST: AssemblyAgent._on_built_msg,
     MsgType.TRADE_REQUEST: AssemblyAgent._on_trade_request,
     MsgType.SPLIT_REQUEST: AssemblyAgent._on_split_message,
     MsgType.TRADE_ANSWER: AssemblyAgent._on_trade_answer,

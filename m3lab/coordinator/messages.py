@@ -1,4 +1,7 @@
-"""The messages of section 3.2.2, plus type 9 for splitting (the paper's future work).
+"""The messages of section 3.2.2, plus type 9 for splitting (the paper's future work) and type 10.
+
+Types 1 to 8 keep the paper's semantics in every method; m3lab's additions have their own
+types: 9 (splits) and 10 (several placements in one notice, with `built_batch` above 1).
 
 Every message carries {src, dst, type, seq, data}; seq is the sender's own counter, and an
 acknowledgement (type 7) names the (src, seq) it acknowledges through its dst and data.
@@ -12,15 +15,16 @@ from enum import IntEnum
 
 
 class MsgType(IntEnum):
-    BUILT = 1             # sender built these nodes: (node, ...); one each unless built_batch > 1
-    TRADE_REQUEST = 2     # request to take nodes: (k, head, ..., k nodes, parent they will hang under)
+    BUILT = 1             # sender built a node: (node,)
+    TRADE_REQUEST = 2     # request to take nodes: (k, head, ..., k nodes)
     TRADE_ANSWER = 3      # answer to a trade or split request: (yes 1 / no 0, request seq)
-    NODES_RECEIVED = 4    # to N1 but the giver: (node, parent, node, parent, ...); parent -1 = new root
+    NODES_RECEIVED = 4    # sender received nodes: (node, parent, node, parent, ...); parent -1 = new root
     NODES_LOST = 5        # sender gave nodes away: (k, nodes...)
     SUPPORT_BUILT = 6     # built a support of a node the receiver holds: (built node, supported node)
     ACK = 7               # acknowledgement: (acknowledged seq,)
     CONFIRM_REQUEST = 8   # is this node built? then resend type 1: (node, asking robot)
     SPLIT_REQUEST = 9     # split: (0,) ask; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
+    BUILT_LIST = 10       # m3lab's: sender built these nodes (node, node, ...), with built_batch > 1
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
 
@@ -32,7 +36,7 @@ NO_PARENT = -1
 #: types sent point to point and acknowledged; these are the ones counted in messages_sent
 POINT_TO_POINT = frozenset({MsgType.BUILT, MsgType.TRADE_REQUEST, MsgType.TRADE_ANSWER, MsgType.NODES_RECEIVED,
                             MsgType.NODES_LOST, MsgType.SUPPORT_BUILT, MsgType.CONFIRM_REQUEST,
-                            MsgType.SPLIT_REQUEST})
+                            MsgType.SPLIT_REQUEST, MsgType.BUILT_LIST})
 
 
 @dataclass(frozen=True, slots=True)

@@ -43,7 +43,7 @@ def _scaling_figure(summaries: Sequence[dict], x_key: str, x_label: str, title: 
     _with_range(right, xs, [s["methods"]["trading"]["messages_sent"] for s in rows], "ours, trading", OURS)
     _with_range(right, xs, [s["methods"]["no_trading"]["messages_sent"] for s in rows], "ours, no trading",
                 STATIC, ":^")
-    right.set(xlabel=x_label, ylabel="messages sent (types 1-6, 8, 9)", title="Messages sent")
+    right.set(xlabel=x_label, ylabel="messages sent (types 1-6, 8-10)", title="Messages sent")
     right.set_ylim(bottom=0)
     for ax in (left, right):
         ax.grid(alpha=0.3)

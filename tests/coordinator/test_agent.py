@@ -122,8 +122,8 @@ def test_accepted_trade_moves_the_subtree_and_forwards_later_support_messages():
     assert [(m.dst, m.data) for m in fwd] == [(receiver_id, (support, head))]
 
 
-def test_a_trade_leaves_the_giver_knowing_the_new_tree_without_a_type_4_back():
-    """Type 2 names the receiver's attach tile: the giver's model is exact, so type 4 skips it."""
+def test_a_trade_is_told_with_type_4_to_every_n1_neighbour_the_giver_included():
+    """Section 3.2.2: the giver does not know where the nodes will hang until type 4 says so."""
     ctx, plan, agents = team(n=4, robots=4)
     for a in agents:
         a.handle(StartSignal(), 0.0)
@@ -140,18 +140,20 @@ def test_a_trade_leaves_the_giver_knowing_the_new_tree_without_a_type_4_back():
         and not f.creates_cycle(head, parent)
     )
     giver = agents[trade.giver]
-    request = Message(0, trade.giver, MsgType.TRADE_REQUEST, 7, (len(trade.tiles), *trade.tiles, trade.parent))
+    request = Message(0, trade.giver, MsgType.TRADE_REQUEST, 7, (len(trade.tiles), *trade.tiles))
     out = giver.handle(request, 1.0)
     assert next(m for m in out.messages if m.type == MsgType.TRADE_ANSWER).data == (1, 7)
-    assert giver.forest.parent[trade.head] == trade.parent
-    assert trade.head in giver.forest.children[trade.parent]
     assert all(giver.forest.owner[t] == 0 for t in trade.tiles)
+    assert giver.forest.parent[trade.head] is None  # not known yet
     receiver.pending = PendingTrade(7, trade)
     out = receiver.handle(Message(trade.giver, 0, MsgType.TRADE_ANSWER, 3, (1, 7)), 1.1)
-    told = {m.dst for m in out.messages if m.type == MsgType.NODES_RECEIVED}
-    assert told == set(receiver.n1) - {trade.giver}
-    assert all(receiver.forest.owner[t] == 0 for t in trade.tiles)
+    told = [m for m in out.messages if m.type == MsgType.NODES_RECEIVED]
+    assert {m.dst for m in told} == set(receiver.n1)
     assert receiver.forest.parent[trade.head] == trade.parent
+    to_giver = next(m for m in told if m.dst == trade.giver)
+    giver.handle(to_giver, 1.2)
+    assert giver.forest.parent[trade.head] == trade.parent
+    assert trade.head in giver.forest.children[trade.parent]
 
 
 def test_with_built_batch_placements_are_told_two_at_a_time_but_supports_of_a_neighbours_tile_at_once():
@@ -167,7 +169,8 @@ def test_with_built_batch_placements_are_told_two_at_a_time_but_supports_of_a_ne
         urgent = {r for r in agent.n1 if any(f.owner.get(s) == r and s not in f.built for s in ctx.cons_succ[tile])}
         now += 1.0
         out = agent.handle(PlacementDone(tile), now)
-        told = {m.dst: m.data for m in out.messages if m.type == MsgType.BUILT}
+        told = {m.dst: m.data for m in out.messages if m.type in (MsgType.BUILT, MsgType.BUILT_LIST)}
+        assert all(len(m.data) == 1 for m in out.messages if m.type == MsgType.BUILT)  # type 1 stays one node
         for r in agent.n1:
             untold[r].append(tile)
             if r in urgent or len(untold[r]) == 2:

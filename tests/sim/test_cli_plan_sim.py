@@ -71,7 +71,8 @@ def test_sim_method_presets_and_overrides(argv, split, batch, capsys):
     data = json.loads(capsys.readouterr().out)
     assert (data["split"], data["built_batch"]) == (split, batch)
     assert data["built_once"] and data["violations"] == 0
-    if batch > 1:  # fewer type 1 messages than one per placement per N1 neighbour
-        assert data["messages_by_type"]["1"] < 2 * data["structure_size"]
+    notices = data["messages_by_type"].get("1", 0) + data["messages_by_type"].get("10", 0)
+    if batch > 1:  # fewer notices than one per placement per N1 neighbour, several in a type 10
+        assert notices < 2 * data["structure_size"] and data["messages_by_type"].get("10", 0) > 0
     else:
-        assert data["messages_by_type"]["1"] == 2 * data["structure_size"]
+        assert notices == 2 * data["structure_size"] and "10" not in data["messages_by_type"]

@@ -160,7 +160,7 @@ def test_loss_and_duplication_together_always_end(seed, split, built_batch):
 
 
 def test_batched_placement_notices_halve_type_1_and_keep_every_run_safe():
-    """m3lab's method tells N1 of placements two at a time: about half the type 1 messages."""
+    """m3lab's method tells N1 of placements two at a time (type 10): about half the notices."""
     s = cube(6)
     for seed in range(3):
         counts = {}
@@ -170,8 +170,9 @@ def test_batched_placement_notices_halve_type_1_and_keep_every_run_safe():
             result, trace = run(s, cfg)
             assert result["built_once"] and result["violations"] == 0
             assert all(a.stopped for a in trace.agents)
-            counts[batch] = result["messages_by_type"]["1"]
-        assert counts[1] == 2 * 216  # every placement to both N1 neighbours
+            by_type = result["messages_by_type"]
+            counts[batch] = by_type.get("1", 0) + by_type.get("10", 0)  # placement notices
+        assert counts[1] == 2 * 216  # every placement to both N1 neighbours, one type 1 each
         assert counts[2] < 0.65 * counts[1]
 
 
