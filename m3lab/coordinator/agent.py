@@ -111,6 +111,7 @@ class AssemblyAgent:
         self.stop_scheduled = False
         self.start_relays = 0
         self.builder_of: dict[int, int] = {}
+        self.last_notice_at: dict[int, float] = {}
         self.untold: dict[int, list[int]] = {r: [] for r in self.n1}  # my placements not yet told, per N1
         self.version = 0                  # bumps whenever my model changes; a failed search is not redone before
         self.searched_at_version = -1
@@ -302,6 +303,7 @@ class AssemblyAgent:
 
     def _on_built_msg(self, msg: Message, now: float, out: Output) -> None:
         """Type 1 (one node) and m3lab's type 10 (several)."""
+        self.last_notice_at[msg.src] = now
         for tile in msg.data:
             self._learn_built(tile, msg.src, now, out)
 
@@ -632,13 +634,29 @@ class AssemblyAgent:
         out.actions.append(Build(tile))
 
     def _below_average(self) -> bool:
-        rem = self.forest.remaining
+        rem = self._estimated_remaining()
         group = [self.me, *self.n1]
         if self.settings.compare_with == "max":
             ref = max(rem[r] for r in group)
         else:
             ref = sum(rem[r] for r in group) / len(group)
         return rem[self.me] < ref - self.settings.below_average_factor * self.ctx.mean_build_time
+
+    def _estimated_remaining(self) -> list[float]:
+        """Each robot's remaining work in my model, my N1 neighbours' less what they have
+        likely placed since their last notice.
+
+        With `built_batch` K above 1 a neighbour tells of its placements K at a time, so my
+        model of it runs up to K - 1 placements behind; without this discount it looks busier
+        than it is, and I would propose trades it does not need (measured: about twice the
+        type 2 requests, and a longer end game on the 343- and 512-tile cubes).
+        """
+        rem = list(self.forest.remaining)
+        if self.settings.built_batch > 1:
+            lag = (self.settings.built_batch - 1) * self.ctx.mean_build_time
+            for r in self.n1:
+                rem[r] -= min(max(self.now - self.last_notice_at.get(r, 0.0), 0.0), lag)
+        return rem
 
     def _propose_trade(self, now: float, out: Output) -> None:
         if self.searched_at_version == self.version:

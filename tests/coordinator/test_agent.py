@@ -204,3 +204,23 @@ def test_with_built_batch_a_neighbour_hears_the_untold_placements_before_it_gets
     to_receiver = [m for m in out.messages if m.dst == receiver and m.type != MsgType.ACK]
     assert [(m.type, m.data) for m in to_receiver][:2] == [(MsgType.TRADE_ANSWER, (1, 3)), (MsgType.BUILT, (tile,))]
     assert agent.untold[receiver] == []
+
+
+def test_with_built_batch_a_neighbours_remaining_work_is_discounted_by_its_untold_progress():
+    ctx, plan, agents = team(n=6, robots=7, built_batch=2)
+    agent = agents[0]
+    agent.handle(StartSignal(), 0.0)
+    r = agent.n1[0]
+    tile = next(t for t in sorted(agent.forest.members[r]) if t not in agent.forest.built)
+    agent.handle(Message(r, 0, MsgType.BUILT, 1, (tile,)), 10.0)
+    model = agent.forest.remaining[r]
+    mean = ctx.mean_build_time
+    agent.now = 13.0
+    assert agent._estimated_remaining()[r] == model - 3.0
+    agent.now = 40.0  # at most one placement (K - 1) can be untold
+    assert abs(agent._estimated_remaining()[r] - (model - mean)) < 1e-9
+    assert agent._estimated_remaining()[0] == agent.forest.remaining[0]  # my own work is exact
+    paper = team(n=6, robots=7)[2][0]
+    paper.handle(StartSignal(), 0.0)
+    paper.now = 40.0
+    assert paper._estimated_remaining() == list(paper.forest.remaining)
