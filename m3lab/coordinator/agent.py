@@ -289,7 +289,8 @@ class AssemblyAgent:
         handler(self, msg, now, out)
 
     def _tell_built(self, robot: int, out: Output) -> None:
-        """Send `robot` (an N1 neighbour) the placements I have not told it of, in one type 1.
+        """Send `robot` (an N1 neighbour) the placements I have not told it of: type 1 for one,
+        m3lab's type 10 for several.
 
         With `built_batch` above 1 a neighbour hears of my placements a few at a time, except a
         placement that supports one of its tiles, which is told at once; so are all untold ones
@@ -655,7 +656,8 @@ class AssemblyAgent:
         if self.settings.built_batch > 1:
             lag = (self.settings.built_batch - 1) * self.ctx.mean_build_time
             for r in self.n1:
-                rem[r] -= min(max(self.now - self.last_notice_at.get(r, 0.0), 0.0), lag)
+                untold = min(max(self.now - self.last_notice_at.get(r, 0.0), 0.0), lag)
+                rem[r] = max(rem[r] - untold, 0.0)
         return rem
 
     def _propose_trade(self, now: float, out: Output) -> None:
