@@ -145,23 +145,29 @@ def lossy(seeds: list[int], loss: float = 0.3) -> list[dict]:
     return out
 
 
-def plan_times(sizes: list[int], timeout_s: float) -> list[dict]:
-    """Wall time of whole `m3lab plan` processes; stops growing once one passes the timeout."""
+def plan_times(sizes: list[int], timeout_s: float, repeats: int = 3) -> list[dict]:
+    """Median wall time of `repeats` whole `m3lab plan` processes per size; stops growing once
+    one passes the timeout."""
     out = []
     for n in sizes:
         cmd = [str(M3LAB), "plan", "--structure", f"cube:{n}", "--robots", str(PLAN_ROBOTS), "--json"]
-        t0 = time.perf_counter()
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            out.append({"n": n, "tiles": n ** 3, "wall_s": None, "status": f"timeout > {timeout_s:.0f} s"})
-            print(f"plan cube:{n}: no result within {timeout_s:.0f} s; larger sizes skipped", file=sys.stderr)
-            break
-        wall = time.perf_counter() - t0
-        status = "ok" if proc.returncode == 0 else f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}"
-        out.append({"n": n, "tiles": n ** 3, "wall_s": wall, "status": status})
-        print(f"plan cube:{n}: {wall:.1f} s ({status})", file=sys.stderr)
-        if proc.returncode != 0:
+        walls, status = [], "ok"
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                status = f"timeout > {timeout_s:.0f} s"
+                break
+            walls.append(time.perf_counter() - t0)
+            if proc.returncode != 0:
+                status = f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}"
+                break
+        wall = statistics.median(walls) if walls and status == "ok" else None
+        out.append({"n": n, "tiles": n ** 3, "wall_s": wall, "runs": walls, "status": status})
+        print(f"plan cube:{n}: " + (f"median {wall:.1f} s of {len(walls)}" if wall is not None else status),
+              file=sys.stderr)
+        if status != "ok":
             break
     return out
 
@@ -180,6 +186,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, help="seeds per case (default 10, --quick 3)")
     ap.add_argument("--first-seed", type=int, default=0, help="seeds run from this one (default 0): a check on other draws")
     ap.add_argument("--plan-sizes", type=str, help="comma-separated N for the plan timing (default 8,12,16,20,25,30,35,40)")
+    ap.add_argument("--plan-repeats", type=int, default=3, help="whole plan processes per size, median (default 3)")
     ap.add_argument("--plan-timeout", type=float, default=240.0, help="give up on one plan process after this many s")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
     args = ap.parse_args()
@@ -193,7 +200,7 @@ def main() -> int:
     summaries = tables(seeds)
     sim_speed = speed(summaries)
     loss_rows = lossy(seeds[:2] if args.quick else seeds[:5])
-    plans = plan_times(sizes, args.plan_timeout)
+    plans = plan_times(sizes, args.plan_timeout, args.plan_repeats)
     elapsed = time.perf_counter() - t0
 
     ratios, ratio_ok = ratio_rows(summaries)
@@ -252,8 +259,8 @@ def main() -> int:
             print(f"  {r['example']} FAILED: seed {f['seed']}, {f['method']}: {f['error']}")
     print()
     print(f"planning time: whole `m3lab plan --structure cube:N --robots {PLAN_ROBOTS} --json` processes "
-          f"(wall time, one run each; bar: cube:40 <= {PLAN_BAR_S:.0f} s)")
-    print_table(["N", "tiles", "wall s", "status"],
+          f"(wall time, median of {args.plan_repeats} runs each; bar: cube:40 <= {PLAN_BAR_S:.0f} s)")
+    print_table(["N", "tiles", "median wall s", "status"],
                 [[p["n"], p["tiles"], f"{p['wall_s']:.1f}" if p["wall_s"] is not None else "-", p["status"]]
                  for p in plans])
     print()
