@@ -18,6 +18,13 @@ from m3lab.mocks.pty_device import PtyDevice
 
 M3LAB = [sys.executable, "-m", "m3lab.cli.main"]
 
+def _sigint_default() -> None:
+    """A child of a shell without job control inherits SIGINT ignored (POSIX, for `cmd &`), and
+    Python then never raises KeyboardInterrupt; give the child the default so the test's SIGINT
+    is the Ctrl-C it stands for, however the suite was started."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 
 def _fake(*options: str) -> Iterator[str]:
     proc = subprocess.Popen([*M3LAB, "fake", "arm", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -42,7 +49,7 @@ def test_ctrl_c_during_a_move_holds_the_arm(bus: AxBus, pty_bus: PtyDevice) -> N
     target = ct.AX["goal_position"].from_si(math.radians(90.0))
     move = subprocess.Popen(
         [*M3LAB, "arm", "move", "--port", pty_bus.path, "--joints-deg", "90,0,0,0,0", "--speed-deg-s", "15"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default,
     )
     servo = bus.servo(1)
     deadline = time.monotonic() + 30

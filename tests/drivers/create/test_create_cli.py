@@ -15,6 +15,13 @@ from m3lab.cli.main import main
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.pty_device import Faults, PtyDevice
 
+def _sigint_default() -> None:
+    """A child of a shell without job control inherits SIGINT ignored (POSIX, for `cmd &`), and
+    Python then never raises KeyboardInterrupt; give the child the default so the test's SIGINT
+    is the Ctrl-C it stands for, however the suite was started."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 
 class BadChecksumCreate(FakeCreate):
     """A Create whose stream frames all carry a wrong checksum."""
@@ -133,7 +140,7 @@ def test_ctrl_c_stops_the_wheels() -> None:
         proc = subprocess.Popen(
             [sys.executable, "-m", "m3lab.cli.main", "create", "drive", "--port", device.path, "--velocity", "150",
              "--radius", "ccw", "--duration", "30"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default)
         deadline = time.monotonic() + 20
         while sim.requested["right"] != 150 and time.monotonic() < deadline:
             time.sleep(0.02)
