@@ -40,7 +40,10 @@ def test_sim_log_is_written_and_never_overwritten(tmp_path, capsys):
     log = tmp_path / "run.jsonl"
     assert main(["sim", "--structure", "cube:3", "--robots", "3", "--log", str(log), "--json"]) == 0
     lines = [json.loads(line) for line in log.read_text().splitlines()]
-    assert {"t", "src", "dst", "type", "seq", "data"} <= set(lines[0])
+    assert lines[0]["kind"] == "run" and lines[0]["settings"]["robots"] == 3
+    assert {"t", "src", "dst", "type", "seq", "data"} <= set(lines[1]) and lines[1]["kind"] == "message"
+    assert sum(1 for line in lines if line["kind"] == "placement") == 27
+    assert lines[-1]["kind"] == "summary" and lines[-1]["built_once"]
     assert main(["sim", "--structure", "cube:3", "--robots", "3", "--log", str(log)]) == 2
     assert "exists" in capsys.readouterr().err
 

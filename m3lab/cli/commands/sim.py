@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +12,9 @@ from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.network import NetworkSettings
+from m3lab.sim.engine import RunTrace
 from m3lab.sim.run import SimConfig, no_trading, run
+from m3lab.sim.runlog import RunLog
 from m3lab.structure.loader import load_structure
 
 ROWS = [
@@ -56,7 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="... by at least K mean build times (default 2, the paper's)")
     p.add_argument("--rto", type=float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
     p.add_argument("--rto-max", type=float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
-    p.add_argument("--log", metavar="FILE.jsonl", help="write every delivered message, one JSON object a line")
+    p.add_argument("--log", metavar="FILE.jsonl",
+                   help="write the run's settings, every delivered message and every placement, one JSON object "
+                        "a line (`m3lab replay FILE` reads it and can run it again)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run_sim)
 
@@ -71,23 +74,25 @@ def probability(text: str) -> float:
     return value
 
 
+#: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
+RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
+                "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max")
+
+
+def run_settings(args: argparse.Namespace) -> dict:
+    """The run-deciding options, with a structure file's path made absolute so a log replays anywhere."""
+    settings = {key: getattr(args, key) for key in RUN_SETTINGS}
+    if Path(args.structure).is_file():
+        settings["structure"] = str(Path(args.structure).resolve())
+    return settings
+
+
 def run_sim(args: argparse.Namespace) -> int:
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
-    structure = load_structure(args.structure)
-    cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
-                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
-    if args.rto <= 0 or args.rto_max < args.rto:
-        raise ConfigError(f"--rto {args.rto} / --rto-max {args.rto_max}: need 0 < rto <= rto-max")
-    cfg.agent = replace(agent_settings(args), compare_with=args.trigger, below_average_factor=args.trigger_factor,
-                        retry=replace(cfg.agent.retry, timeout_s=args.rto, max_timeout_s=args.rto_max))
-    if args.no_trading:
-        cfg = no_trading(cfg)
-    result, trace = run(structure, cfg, record_log=bool(args.log))
+    cfg, result, trace = simulate_from(args, record_log=bool(args.log))
     if args.log:
-        with open(args.log, "x") as fh:
-            for entry in trace.log:
-                fh.write(json.dumps(entry) + "\n")
+        RunLog.of(run_settings(args), result, trace).write(Path(args.log))
     if args.json:
         print_json(result)
         return 0
@@ -99,3 +104,18 @@ def run_sim(args: argparse.Namespace) -> int:
     print(f"  {'Every tile built once'.ljust(width)}  {'yes' if result['built_once'] else 'NO'}")
     print(f"  {'Simulated / wall time'.ljust(width)}  {result['makespan'] / max(result['sim_wall_s'], 1e-9):.0f}x")
     return 0
+
+
+def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
+    """One run from `m3lab sim`'s options (also what `m3lab replay` runs again)."""
+    structure = load_structure(args.structure)
+    cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
+                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
+    if args.rto <= 0 or args.rto_max < args.rto:
+        raise ConfigError(f"--rto {args.rto} / --rto-max {args.rto_max}: need 0 < rto <= rto-max")
+    cfg.agent = replace(agent_settings(args), compare_with=args.trigger, below_average_factor=args.trigger_factor,
+                        retry=replace(cfg.agent.retry, timeout_s=args.rto, max_timeout_s=args.rto_max))
+    if args.no_trading:
+        cfg = no_trading(cfg)
+    result, trace = run(structure, cfg, record_log=record_log)
+    return cfg, result, trace

@@ -1,0 +1,99 @@
+"""`m3lab replay`: read a run log of `m3lab sim --log`, summarize it, and run it again to check it."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
+from m3lab.cli.output import print_json
+from m3lab.coordinator.messages import MsgType
+from m3lab.errors import ConfigError
+from m3lab.sim.runlog import RunLog, first_difference, read_run_log
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="summarize a `m3lab sim --log` run log, and run it again with --verify",
+                       description="Reads a run log (settings, every delivered message, every placement, the "
+                                   "result) and prints what happened per robot and per message type. --verify "
+                                   "runs the same simulation again from the logged settings and checks that "
+                                   "every message and placement comes out the same; --plot draws the timeline.")
+    p.add_argument("log", type=Path, metavar="FILE.jsonl", help="a log written by `m3lab sim --log`")
+    p.add_argument("--verify", action="store_true",
+                   help="run the logged settings again; exit 1 and name the first difference if any")
+    p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw every placement on its robot's row")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    log = read_run_log(args.log)
+    missing = [k for k in RUN_SETTINGS if k not in log.settings]
+    if missing:
+        raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
+    report = summarize(log)
+    if args.verify:
+        settings = argparse.Namespace(**log.settings)
+        _, result, trace = simulate_from(settings, record_log=True)
+        difference = first_difference(log, RunLog.of(log.settings, result, trace))
+        report["verify"] = {"identical": difference is None, "difference": difference}
+    if args.plot:
+        _plot(log, args.plot)
+        report["plot"] = str(args.plot)
+    if args.json:
+        print_json(report)
+    else:
+        _print(report)
+    return 1 if args.verify and not report["verify"]["identical"] else 0
+
+
+def summarize(log: RunLog) -> dict:
+    robots = int(log.settings["robots"])
+    per_robot = []
+    for r in range(robots):
+        mine = [p for p in log.placements if p["robot"] == r]
+        per_robot.append({"robot": r, "placements": len(mine),
+                          "first_start_s": min((p["start"] for p in mine), default=None),
+                          "last_end_s": max((p["end"] for p in mine), default=None),
+                          "busy_s": sum(p["end"] - p["start"] for p in mine),
+                          "messages_received": sum(1 for m in log.messages if m["dst"] == r)})
+    by_type = {_type_name(t): n for t, n in log.messages_by_type().items()}
+    return {"log": log.settings, "m3lab_logged": log.m3lab_version, "deliveries": len(log.messages),
+            "deliveries_by_type": by_type, "placements": len(log.placements),
+            "makespan_s": max((p["end"] for p in log.placements), default=0.0), "robots": per_robot,
+            "summary": log.summary}
+
+
+def _type_name(t: int) -> str:
+    try:
+        return f"{t} {MsgType(t).name.lower()}"
+    except ValueError:
+        return str(t)
+
+
+def _print(report: dict) -> None:
+    s = report["log"]
+    print(f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, loss {s['loss']:g} "
+          f"(logged by m3lab {report['m3lab_logged'] or '?'})")
+    print(f"  {report['placements']} placements, makespan {report['makespan_s']:.1f} s; "
+          f"{report['deliveries']} deliveries (acks and broadcasts included)")
+    print("  deliveries by type: " + ", ".join(f"{k}: {v}" for k, v in report["deliveries_by_type"].items()))
+    for r in report["robots"]:
+        end = "-" if r["last_end_s"] is None else f"{r['last_end_s']:.1f} s"
+        print(f"  robot {r['robot']}: {r['placements']} placements, busy {r['busy_s']:.1f} s, done at {end}, "
+              f"{r['messages_received']} deliveries received")
+    if "verify" in report:
+        v = report["verify"]
+        print("  verify: " + ("ran again, identical" if v["identical"] else f"ran again, DIFFERS: {v['difference']}"))
+    if "plot" in report:
+        print(f"  timeline written to {report['plot']}")
+
+
+def _plot(log: RunLog, path: Path) -> None:
+    from m3lab.sim.plots import gantt
+
+    if path.exists():
+        raise ConfigError(f"--plot {path}: the file exists; m3lab does not overwrite it")
+    s = log.settings
+    bars = [(p["robot"], p["tile"], p["start"], p["end"], False) for p in log.placements]
+    gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, {s['method']}", path)

@@ -1,0 +1,73 @@
+"""`m3lab sim --log` then `m3lab replay`: a run log holds the whole run and runs again identically."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from m3lab.cli.main import main
+
+
+def _log(tmp_path, *extra: str):
+    path = tmp_path / "run.jsonl"
+    assert main(["sim", "--structure", "cube:4", "--robots", "4", "--seed", "3", "--loss", "0.1",
+                 "--log", str(path), "--json", *extra]) == 0
+    return path
+
+
+def test_replay_summarizes_the_log_and_verifies_it_by_running_it_again(tmp_path, capsys):
+    path = _log(tmp_path)
+    result = json.loads(capsys.readouterr().out)
+    assert main(["replay", str(path), "--verify", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["verify"] == {"identical": True, "difference": None}
+    assert report["placements"] == 64
+    assert report["makespan_s"] == result["makespan"]
+    assert sum(r["placements"] for r in report["robots"]) == 64
+    assert [r["placements"] for r in report["robots"]] == result["nodes_built"]
+    assert report["log"]["loss"] == 0.1 and report["log"]["method"] == "m3lab"
+
+
+def test_the_paper_method_log_replays_with_its_own_settings(tmp_path, capsys):
+    path = _log(tmp_path, "--method", "paper")
+    capsys.readouterr()
+    assert main(["replay", str(path), "--verify"]) == 0
+    out = capsys.readouterr().out
+    assert "method paper" in out and "identical" in out
+
+
+def test_a_changed_line_is_found_and_named(tmp_path, capsys):
+    path = _log(tmp_path)
+    lines = path.read_text().splitlines()
+    k = next(i for i, line in enumerate(lines) if json.loads(line)["kind"] == "placement")
+    entry = json.loads(lines[k])
+    entry["end"] += 1.0
+    lines[k] = json.dumps(entry)
+    path.write_text("\n".join(lines) + "\n")
+    capsys.readouterr()
+    assert main(["replay", str(path), "--verify", "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["verify"]["identical"] is False
+    assert report["verify"]["difference"].startswith("placement 1 differs")
+
+
+def test_plot_writes_a_png_and_never_overwrites(tmp_path, capsys):
+    path = _log(tmp_path)
+    png = tmp_path / "timeline.png"
+    assert main(["replay", str(path), "--plot", str(png)]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG")
+    assert main(["replay", str(path), "--plot", str(png)]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+def test_a_corrupt_log_is_one_line_naming_the_line_and_exit_2(tmp_path):
+    path = tmp_path / "bad.jsonl"
+    path.write_text('{"kind": "run", "log_version": 1, "settings": {}}\n{not json\n')
+    proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "line 2" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    old = tmp_path / "old.jsonl"
+    old.write_text('{"t": 0.1, "src": 0, "dst": 1, "type": 1, "seq": 1, "data": [3]}\n')
+    proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(old)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "starts with its settings" in proc.stderr
