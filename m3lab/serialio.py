@@ -27,3 +27,13 @@ def open_port(url: str, baudrate: int, timeout: float | None = 0.1, **kwargs: ob
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout, **kwargs)
     except (serial.SerialException, OSError, ValueError) as exc:
         raise DeviceError(f"cannot open port {url!r}: {exc}") from None
+
+
+def descriptor(port: serial.SerialBase) -> int | None:
+    """The port's file descriptor if select() can wait on it (a tty, a pty, spy://), else None
+    (URL handlers without one, such as replay://)."""
+    try:
+        fd = port.fileno()
+    except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
+        return None
+    return fd if isinstance(fd, int) and fd >= 0 else None

@@ -27,7 +27,7 @@ from m3lab.drivers.create_oi.models import ModelSpec, model_spec
 from m3lab.drivers.create_oi.odometry import Create1Odometry, Create2Odometry, Pose
 from m3lab.drivers.create_oi.stream import StreamParser, StreamStats
 from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import open_port
+from m3lab.serialio import descriptor, open_port
 
 log = logging.getLogger(__name__)
 
@@ -375,7 +375,7 @@ class Create:
         # On a plain tty or pty the reader waits in select() and reads the descriptor itself: one
         # wake-up and two system calls a frame, without pyserial's per-read Python. URL handlers
         # (spy://, record://, replay://) keep going through their own read().
-        fd = _descriptor(port) if type(port) is serial.Serial else None
+        fd = descriptor(port) if type(port) is serial.Serial else None
         timeout = port.timeout
         while self._reading_stream.is_set():
             # Ask for the rest of the frame in progress: a whole frame then costs one read.
@@ -475,11 +475,3 @@ class Create:
         while self._read_some(quiet_s) and time.monotonic() < deadline:
             pass
 
-
-def _descriptor(port: serial.SerialBase) -> int | None:
-    """The port's file descriptor if select() can wait on it, else None."""
-    try:
-        fd = port.fileno()
-    except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
-        return None
-    return fd if isinstance(fd, int) and fd >= 0 else None

@@ -21,7 +21,7 @@ import serial
 from m3lab.drivers.urg_lrf import scip
 from m3lab.drivers.urg_lrf.timesync import SensorClock
 from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import open_port
+from m3lab.serialio import descriptor, open_port
 
 DEFAULT_BAUD = 19200
 PROBE_BAUDS = (19200, 57600, 115200)  # the order the field notes give for urg_library
@@ -172,7 +172,7 @@ class Urg:
         if self.port is not None:
             raise DeviceError(f"URG on {self.url} is already open")
         self.port = open_port(self.url, self.baudrate, timeout=READ_SLICE_S)
-        self._fd = _descriptor(self.port)
+        self._fd = descriptor(self.port)
         try:
             self._connect()
         except BaseException:
@@ -464,11 +464,3 @@ class Urg:
             codes=np.where(is_code, raw, -1),
         )
 
-
-def _descriptor(port: serial.SerialBase) -> int | None:
-    """The port's file descriptor if it has one that select() can wait on (a tty, a pty, spy://)."""
-    try:
-        fd = port.fileno()
-    except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
-        return None
-    return fd if isinstance(fd, int) and fd >= 0 else None
