@@ -19,7 +19,8 @@ import json
 import sys
 from dataclasses import replace
 
-from m3lab.sim.experiments import M3LAB_METHOD, spread
+from m3lab.coordinator.methods import METHODS
+from m3lab.sim.experiments import spread
 from m3lab.sim.paper import PAPER_MEAN_BUILD_TIME_S, paper_case
 from m3lab.sim.run import SimConfig, prepare, run
 from m3lab.structure.cube import cube
@@ -31,8 +32,8 @@ OPTIONS = {
     "split": {"split": True},
     "split, max x3": {"split": True, "compare_with": "max", "below_average_factor": 3.0},
     "notices by 2": {"built_batch": 2},
-    "m3lab": M3LAB_METHOD,
-    "m3lab, x1": {**M3LAB_METHOD, "below_average_factor": 1.0},
+    "m3lab": METHODS["m3lab"],
+    "m3lab, x1": {**METHODS["m3lab"], "below_average_factor": 1.0},
 }
 
 def main() -> int:

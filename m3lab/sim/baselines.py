@@ -22,13 +22,9 @@ def lower_bound(ctx: PlanningContext, times: dict[int, float], robots: int) -> f
     return max(sum(times.values()) / robots, critical_path(ctx, times))
 
 
-def central_list_schedule(ctx: PlanningContext, times: dict[int, float], robots: int) -> float:
-    """Makespan of a central list scheduler that sees all robots and knows only expected times."""
-    return max(central_list_completions(ctx, times, robots), default=0.0)
-
-
 def central_list_completions(ctx: PlanningContext, times: dict[int, float], robots: int) -> list[float]:
-    """Each robot's last finish under a central list scheduler that knows only expected times.
+    """Each robot's last finish under a central list scheduler that sees all robots and knows
+    only expected times; the makespan is the largest.
 
     Whenever a robot is free it takes the ready tile with the longest expected remaining chain
     (critical-path priority). It ignores tree access order, so it is an optimistic reference.

@@ -33,7 +33,7 @@ from m3lab.progress import Progress
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
-from m3lab.coordinator.methods import METHODS as TRADING_METHODS
+from m3lab.coordinator.methods import method_settings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.admissibility import check_admissible
 from m3lab.structure.cube import cube, cube_id
@@ -41,8 +41,6 @@ from m3lab.structure.loader import load_structure
 from m3lab.structure.model import Structure
 
 METHODS = ("trading", "no_trading", "m3lab")
-#: m3lab's method: the paper's trading, plus splits (type 9) and placements told two at a time
-M3LAB_METHOD = {"trading": True, **TRADING_METHODS["m3lab"]}
 METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
                 "m3lab": "m3lab (split, notices by 2)"}
 
@@ -228,7 +226,7 @@ def method_config(cfg: SimConfig, method: str) -> SimConfig:
     if method == "trading":
         return replace(cfg, agent=replace(cfg.agent, trading=True, split=False))
     if method == "m3lab":
-        return replace(cfg, agent=replace(cfg.agent, **M3LAB_METHOD))
+        return replace(cfg, agent=method_settings("m3lab", replace(cfg.agent, trading=True)))
     raise ConfigError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from m3lab.planning.context import PlanningContext
-from m3lab.sim.baselines import central_list_completions, central_list_schedule, lower_bound
+from m3lab.sim.baselines import central_list_completions, lower_bound
 from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
 from m3lab.structure.cube import cube
 
@@ -25,5 +25,5 @@ def test_central_list_with_three_robots_leaves_one_idle_for_the_last_step():
     ctx, times = _cube2(3)
     done = central_list_completions(ctx, times, 3)
     assert sorted(done) == [2.0, 3.0, 3.0]
-    assert central_list_schedule(ctx, times, 3) == 3.0
+    assert max(done) == 3.0  # the makespan
     assert lower_bound(ctx, times, 3) == 8 / 3
