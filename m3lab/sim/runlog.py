@@ -7,7 +7,8 @@ deterministic per seed). The lines, in order:
 - `{"kind": "run", "log_version": 1, "m3lab": "<version>", "settings": {...}}`: the `m3lab sim`
   options that made the run;
 - `{"kind": "message", "t": s, "src", "dst", "type", "seq", "data"}`: each delivery, in time order;
-- `{"kind": "placement", "robot", "tile", "start", "end"}`: each placement, by start time;
+- `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"}`: each placement, by
+  start time, with the robot the preplan gave the tile to;
 - `{"kind": "summary", ...}`: the result dict of `m3lab sim --json`.
 """
 
@@ -26,7 +27,7 @@ LOG_VERSION = 1
 #: summary keys that measure the machine, not the run: never compared
 UNREPEATABLE = frozenset({"sim_wall_s", "version"})
 MESSAGE_KEYS = ("t", "src", "dst", "type", "seq", "data")
-PLACEMENT_KEYS = ("robot", "tile", "start", "end")
+PLACEMENT_KEYS = ("robot", "tile", "start", "end", "planned_owner")
 
 
 @dataclass
@@ -40,7 +41,8 @@ class RunLog:
     @classmethod
     def of(cls, settings: dict, result: dict, trace: RunTrace) -> "RunLog":
         messages = [{"kind": "message", **entry} for entry in trace.log]
-        placements = [{"kind": "placement", "robot": p.robot, "tile": p.tile, "start": p.start, "end": p.end}
+        placements = [{"kind": "placement", "robot": p.robot, "tile": p.tile, "start": p.start, "end": p.end,
+                       "planned_owner": trace.initial_owner[p.tile]}
                       for p in sorted(trace.placements, key=lambda p: (p.start, p.robot))]
         return cls(settings, m3lab.__version__, messages, placements, dict(result))
 

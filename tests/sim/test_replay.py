@@ -27,6 +27,10 @@ def test_replay_summarizes_the_log_and_verifies_it_by_running_it_again(tmp_path,
     assert sum(r["placements"] for r in report["robots"]) == 64
     assert [r["placements"] for r in report["robots"]] == result["nodes_built"]
     assert report["log"]["loss"] == 0.1 and report["log"]["method"] == "m3lab"
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    moved = {p["tile"] for p in lines if p["kind"] == "placement" and p["robot"] != p["planned_owner"]}
+    # a tile built away from its planned owner changed owner (some change back, so <=)
+    assert 0 < len(moved) <= result["nodes_traded"]
 
 
 def test_the_paper_method_log_replays_with_its_own_settings(tmp_path, capsys):

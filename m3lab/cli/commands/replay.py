@@ -95,5 +95,5 @@ def _plot(log: RunLog, path: Path) -> None:
     if path.exists():
         raise ConfigError(f"--plot {path}: the file exists; m3lab does not overwrite it")
     s = log.settings
-    bars = [(p["robot"], p["tile"], p["start"], p["end"], False) for p in log.placements]
+    bars = [(p["robot"], p["tile"], p["start"], p["end"], p["robot"] != p["planned_owner"]) for p in log.placements]
     gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, {s['method']}", path)
