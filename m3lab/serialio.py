@@ -8,6 +8,8 @@ pyserial's `protocol_handler_packages`, the mechanism pyserial provides for this
 
 from __future__ import annotations
 
+import os
+
 import serial
 
 from m3lab.errors import DeviceError
@@ -37,3 +39,13 @@ def descriptor(port: serial.SerialBase) -> int | None:
     except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
         return None
     return fd if isinstance(fd, int) and fd >= 0 else None
+
+
+def read_descriptor(fd: int, size: int) -> bytes:
+    """os.read on a port's descriptor after select() said it is ready; an empty read there means
+    the device went away, which becomes the SerialException serial.Serial.read raises for it."""
+    data = os.read(fd, size)
+    if not data:
+        raise serial.SerialException("device reports readiness to read but returned no data "
+                                     "(device disconnected or multiple access on port?)")
+    return data

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import queue
 import select
 import threading
@@ -27,7 +26,7 @@ from m3lab.drivers.create_oi.models import ModelSpec, model_spec
 from m3lab.drivers.create_oi.odometry import Create1Odometry, Create2Odometry, Pose
 from m3lab.drivers.create_oi.stream import StreamParser, StreamStats
 from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import descriptor, open_port
+from m3lab.serialio import descriptor, open_port, read_descriptor
 
 log = logging.getLogger(__name__)
 
@@ -385,10 +384,7 @@ class Create:
             elif not select.select((fd,), (), (), timeout)[0]:
                 continue
             else:
-                data = os.read(fd, want)
-                if not data:  # ready but empty, as serial.Serial.read reports it
-                    raise serial.SerialException("device reports readiness to read but returned no data "
-                                                 "(device disconnected or multiple access on port?)")
+                data = read_descriptor(fd, want)
             if not data:
                 continue
             self._rx_since_frame += len(data)
@@ -474,4 +470,3 @@ class Create:
         deadline = time.monotonic() + limit_s
         while self._read_some(quiet_s) and time.monotonic() < deadline:
             pass
-

@@ -28,7 +28,7 @@ import serial
 from dynamixel_sdk import PortHandler
 from dynamixel_sdk.port_handler import LATENCY_TIMER
 
-from m3lab.serialio import open_port
+from m3lab.serialio import descriptor, open_port, read_descriptor
 
 SDK_LATENCY_TIMER_MS = float(LATENCY_TIMER)
 READ_CHUNK = 4096
@@ -52,10 +52,7 @@ class UrlPortHandler(PortHandler):
         self.ser.reset_input_buffer()
         self._rx.clear()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        try:
-            self._fd = self.ser.fileno()
-        except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
-            self._fd = None  # e.g. a URL handler without a descriptor: fall back to the SDK's polling
+        self._fd = descriptor(self.ser)  # None for a URL handler without one: the SDK's polling then
         self._direct = self._fd is not None and type(self.ser) is serial.Serial
         return True
 
@@ -110,14 +107,9 @@ class UrlPortHandler(PortHandler):
             if not select.select([self._fd], [], [], max(0.0, remaining_ms) / 1000.0)[0]:
                 return b""
             try:
-                chunk = os.read(self._fd, READ_CHUNK)
+                chunk = read_descriptor(self._fd, READ_CHUNK)
             except OSError as exc:
                 raise serial.SerialException(f"read failed: {exc}") from None
-            if not chunk:  # ready but empty: what serial.Serial.read reports for an unplugged device
-                raise serial.SerialException(
-                    "device reports readiness to read but returned no data "
-                    "(device disconnected or multiple access on port?)"
-                )
             if len(chunk) <= length:
                 return chunk
             rx += chunk

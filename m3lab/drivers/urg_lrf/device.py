@@ -463,4 +463,3 @@ class Urg:
             ranges_mm=raw,
             codes=np.where(is_code, raw, -1),
         )
-
