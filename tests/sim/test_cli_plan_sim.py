@@ -54,6 +54,11 @@ def test_sim_log_is_written_and_never_overwritten(tmp_path, capsys):
     (["sim", "--structure", "cube:3", "--robots", "3", "--build-time", "gauss:1"], "build-time"),
     (["plan", "--structure", "cube:2", "--robots", "9"], "root candidates"),
     (["sim", "--structure", "cube:3", "--robots", "3", "--built-batch", "0"], "--built-batch"),
+    # argparse's own errors: one line too, not the usage block before it
+    (["sim", "--structure", "cube:3", "--robots", "3", "--method", "bogus"], "invalid choice: 'bogus'"),
+    (["sim", "--structure", "cube:3"], "--robots"),
+    (["urg", "scan", "--port", "loop://", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    (["no-such-command"], "invalid choice"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, needle):
     proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", *argv], capture_output=True, text=True)
