@@ -77,19 +77,26 @@ class ZenohTransport:
 class WallClockRunner:
     """Drives one agent from a thread: messages, timers on the host clock, and placements."""
 
-    def __init__(self, agent: AssemblyAgent, placer: Callable[[int, Callable[[], None]], None]) -> None:
+    def __init__(self, agent: AssemblyAgent, placer: Callable[[int, Callable[[], None]], None],
+                 clock: Callable[[], float] | None = None,
+                 on_delivery: Callable[[Message, float], None] | None = None) -> None:
+        """`clock` (default: seconds since this runner was made) is the agent's `now`; a team
+        shares one so that its robots' times compare. `on_delivery(msg, now)` sees each message
+        as the agent gets it: what a run log records."""
         self.agent = agent
         self.placer = placer
         self.transport: Transport | None = None
         self.events: queue.Queue = queue.Queue()
         self._timers: list[tuple[float, int, tuple]] = []
         self._counter = itertools.count()
-        self._t0 = time.monotonic()
+        t0 = time.monotonic()
+        self._clock = clock or (lambda: time.monotonic() - t0)
+        self._on_delivery = on_delivery
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._loop, name=f"robot-{agent.me}", daemon=True)
 
     def now(self) -> float:
-        return time.monotonic() - self._t0
+        return self._clock()
 
     def deliver(self, msg: Message) -> None:
         self.events.put(msg)
@@ -122,7 +129,10 @@ class WallClockRunner:
             self.error = exc
 
     def _handle(self, event: object) -> None:
-        out = self.agent.handle(event, self.now())
+        now = self.now()
+        if self._on_delivery is not None and isinstance(event, Message):
+            self._on_delivery(event, now)
+        out = self.agent.handle(event, now)
         for msg in out.messages:
             assert self.transport is not None
             self.transport.send(msg)

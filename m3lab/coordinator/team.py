@@ -25,6 +25,7 @@ class TeamRecord:
 
     placements: dict[int, list[tuple[int, float, float]]] = field(default_factory=dict)  # tile -> (robot, start, end)
     violations: int = 0
+    log: list[dict] = field(default_factory=list)  # with record_log: each delivery, {"t", src, dst, type, seq, data}
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -43,14 +44,22 @@ def free_tcp_ports(n: int) -> list[int]:
 
 
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
-             base_port: int | None = None, timeout_s: float = 120.0) -> TeamRecord:
-    """`base_port` None lets the OS choose one free port per robot."""
+             base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False) -> TeamRecord:
+    """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
+    in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it."""
     import zenoh
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
     record = TeamRecord()
     placed: set[int] = set(ctx.structure.prebuilt)
     t0 = time.monotonic()
+
+    def clock() -> float:
+        return time.monotonic() - t0
+
+    def log_delivery(msg, now: float) -> None:
+        with record.lock:
+            record.log.append({"t": now, **msg.to_dict()})
     sessions, runners = [], []
     ports = free_tcp_ports(plan.robots) if base_port is None else [base_port + r for r in range(plan.robots)]
     endpoints = [f"tcp/127.0.0.1:{port}" for port in ports]
@@ -61,7 +70,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         agent.n1_of = {q: n1[q] for q in range(plan.robots)}
 
         def placer(tile: int, done, robot=r) -> None:
-            start = time.monotonic() - t0
+            start = clock()
             with record.lock:
                 if any(s not in placed for s in ctx.cons_pred[tile]):
                     record.violations += 1
@@ -69,12 +78,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             def finish() -> None:
                 with record.lock:
                     placed.add(tile)
-                    record.placements.setdefault(tile, []).append((robot, start, time.monotonic() - t0))
+                    record.placements.setdefault(tile, []).append((robot, start, clock()))
                 done()
 
             threading.Timer(durations[tile], finish).start()
 
-        runner = WallClockRunner(agent, placer)
+        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None)
         runner.transport = ZenohTransport(r, sessions[r], runner.deliver)
         runners.append(runner)
     time.sleep(0.5)  # let the peers connect before the start broadcast
@@ -93,4 +102,5 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
                 runner.transport.close()
         for s in sessions:
             s.close()
+    record.log.sort(key=lambda e: e["t"])
     return record

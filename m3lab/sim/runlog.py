@@ -10,6 +10,10 @@ deterministic per seed). The lines, in order:
 - `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"}`: each placement, by
   start time, with the robot the preplan gave the tile to;
 - `{"kind": "summary", ...}`: the result dict of `m3lab sim --json`.
+
+`m3lab team --log` writes the same lines for a run in wall time over Zenoh; its settings say
+`"runner": "team"`, and its times are seconds of wall time on the team's one clock. Such a run
+cannot be repeated exactly, so what `m3lab replay --verify` checks of it is `check_placements`.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from pathlib import Path
 import m3lab
 from m3lab.errors import ConfigError
 from m3lab.sim.engine import RunTrace
+from m3lab.structure.model import Structure
 
 LOG_VERSION = 1
 #: summary keys that measure the machine, not the run: never compared
@@ -113,6 +118,48 @@ def first_difference(logged: RunLog, replayed: RunLog) -> str | None:
         if logged.summary.get(key) != replayed.summary.get(key):
             return f"summary {key!r} differs: logged {logged.summary.get(key)!r}, replayed {replayed.summary.get(key)!r}"
     return None
+
+
+def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-6) -> list[str]:
+    """What a log's placements show wrong, in words: a tile never placed or placed twice, a tile
+    started before one of its supports was in place, a robot placing two tiles at once."""
+    problems: list[str] = []
+    placed: dict[int, list[dict]] = {}
+    for p in log.placements:
+        placed.setdefault(int(p["tile"]), []).append(p)
+    to_build = set(structure.to_build())
+    missing = sorted(to_build - set(placed))
+    if missing:
+        problems.append(f"{len(missing)} tiles never placed: {_some(missing)}")
+    twice = sorted(t for t, ps in placed.items() if len(ps) > 1)
+    if twice:
+        problems.append(f"{len(twice)} tiles placed more than once: {_some(twice)}")
+    unknown = sorted(set(placed) - to_build)
+    if unknown:
+        problems.append(f"{len(unknown)} placements of tiles the structure does not build: {_some(unknown)}")
+    early = []
+    for tile, ps in sorted(placed.items()):
+        if tile not in to_build:
+            continue
+        for s in structure.constraint_graph.predecessors(tile):
+            if s in structure.prebuilt:
+                continue
+            support_end = min((q["end"] for q in placed.get(s, [])), default=None)
+            if support_end is None or ps[0]["start"] < support_end - tolerance_s:
+                early.append(f"{tile} before {s}")
+    if early:
+        problems.append(f"{len(early)} placements started before a support was in place: {_some(early)}")
+    for robot in sorted({int(p["robot"]) for p in log.placements}):
+        mine = sorted((p for p in log.placements if p["robot"] == robot), key=lambda p: p["start"])
+        overlaps = [f"{a['tile']} and {b['tile']}" for a, b in zip(mine, mine[1:]) if b["start"] < a["end"] - tolerance_s]
+        if overlaps:
+            problems.append(f"robot {robot} placed two tiles at once: {_some(overlaps)}")
+    return problems
+
+
+def _some(items: list, shown: int = 5) -> str:
+    head = ", ".join(str(x) for x in items[:shown])
+    return head + (f" and {len(items) - shown} more" if len(items) > shown else "")
 
 
 def _require(line: dict, keys: tuple[str, ...], where: str) -> None:

@@ -21,7 +21,7 @@ def test_replay_summarizes_the_log_and_verifies_it_by_running_it_again(tmp_path,
     result = json.loads(capsys.readouterr().out)
     assert main(["replay", str(path), "--verify", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report["verify"] == {"identical": True, "difference": None}
+    assert report["verify"] == {"checked": "ran again", "ok": True, "identical": True, "difference": None}
     assert report["placements"] == 64
     assert report["makespan_s"] == result["makespan"]
     assert sum(r["placements"] for r in report["robots"]) == 64
@@ -75,3 +75,40 @@ def test_a_corrupt_log_is_one_line_naming_the_line_and_exit_2(tmp_path):
     old.write_text('{"t": 0.1, "src": 0, "dst": 1, "type": 1, "seq": 1, "data": [3]}\n')
     proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(old)], capture_output=True, text=True)
     assert proc.returncode == 2 and "starts with its settings" in proc.stderr
+
+
+def test_a_simulator_log_passes_the_placement_checks(tmp_path):
+    from m3lab.sim.runlog import check_placements, read_run_log
+    from m3lab.structure.cube import cube
+
+    log = read_run_log(_log(tmp_path))
+    assert check_placements(log, cube(4)) == []
+    log.placements = [p for p in log.placements if p["tile"] != 1] + [dict(log.placements[-1])]
+    problems = check_placements(log, cube(4))
+    assert any("never placed: 1" in p for p in problems)
+    assert any("more than once" in p for p in problems)
+    assert any("before a support" in p and "17 before 1" in p for p in problems)  # 17 rests on 1
+
+
+def test_a_team_log_over_zenoh_replays_and_its_placements_are_checked(tmp_path, capsys):
+    path = tmp_path / "team.jsonl"
+    assert main(["team", "--structure", "cube:3", "--robots", "3", "--seed", "2", "--speedup", "400",
+                 "--log", str(path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert main(["replay", str(path), "--verify", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["log"]["runner"] == "team" and report["log"]["speedup"] == 400
+    assert report["verify"] == {"checked": "placements", "ok": True, "problems": []}
+    assert report["placements"] == result["placed"] == 27
+    assert abs(report["makespan_s"] - result["makespan_wall_s"]) < 1e-9
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    times = [m["t"] for m in lines if m["kind"] == "message"]
+    assert times == sorted(times) and len(times) == report["deliveries"]
+    assert {m["src"] for m in lines if m["kind"] == "message"} == {0, 1, 2}
+    # a placement moved before its support's end is found and named, exit 1
+    placements = [i for i, m in enumerate(lines) if m["kind"] == "placement"]
+    top = next(i for i in placements if lines[i]["tile"] == 19)   # 19 rests on 10, which rests on 1
+    lines[top]["start"] = 0.0
+    path.write_text("".join(json.dumps(m) + "\n" for m in lines))
+    assert main(["replay", str(path), "--verify"]) == 1
+    assert "19 before 10" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""`m3lab replay`: read a run log of `m3lab sim --log`, summarize it, and run it again to check it."""
+"""`m3lab replay`: read a run log of `m3lab sim --log` or `m3lab team --log`, summarize it, and check it."""
 
 from __future__ import annotations
 
@@ -9,18 +9,22 @@ from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
 from m3lab.cli.output import print_json
 from m3lab.coordinator.messages import MsgType
 from m3lab.errors import ConfigError
-from m3lab.sim.runlog import RunLog, first_difference, read_run_log
+from m3lab.cli.commands.team import TEAM_SETTINGS
+from m3lab.sim.runlog import RunLog, check_placements, first_difference, read_run_log
+from m3lab.structure.loader import load_structure
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("replay", help="summarize a `m3lab sim --log` run log, and run it again with --verify",
+    p = sub.add_parser("replay", help="summarize a run log of `m3lab sim --log` or `m3lab team --log`, and check it",
                        description="Reads a run log (settings, every delivered message, every placement, the "
                                    "result) and prints what happened per robot and per message type. --verify "
-                                   "runs the same simulation again from the logged settings and checks that "
-                                   "every message and placement comes out the same; --plot draws the timeline.")
-    p.add_argument("log", type=Path, metavar="FILE.jsonl", help="a log written by `m3lab sim --log`")
+                                   "runs a simulator log again from the logged settings and checks that every "
+                                   "message and placement comes out the same; a `m3lab team` log, in wall time, "
+                                   "cannot be repeated, so --verify checks its placements: every tile once, none "
+                                   "before its supports, one at a time per robot. --plot draws the timeline.")
+    p.add_argument("log", type=Path, metavar="FILE.jsonl", help="a log written by `m3lab sim --log` or `m3lab team --log`")
     p.add_argument("--verify", action="store_true",
-                   help="run the logged settings again; exit 1 and name the first difference if any")
+                   help="run a simulator log again (a team log: check its placements); exit 1 naming what differs")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw every placement on its robot's row")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
@@ -28,15 +32,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     log = read_run_log(args.log)
-    missing = [k for k in RUN_SETTINGS if k not in log.settings]
+    team = log.settings.get("runner") == "team"
+    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
-    if args.verify:
+    if args.verify and team:
+        # a run in wall time over a network cannot be repeated exactly: check what it did instead
+        problems = check_placements(log, load_structure(log.settings["structure"]))
+        report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
+    elif args.verify:
         settings = argparse.Namespace(**log.settings)
         _, result, trace = simulate_from(settings, record_log=True)
         difference = first_difference(log, RunLog.of(log.settings, result, trace))
-        report["verify"] = {"identical": difference is None, "difference": difference}
+        report["verify"] = {"checked": "ran again", "ok": difference is None,
+                            "identical": difference is None, "difference": difference}
     if args.plot:
         _plot(log, args.plot)
         report["plot"] = str(args.plot)
@@ -44,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         print_json(report)
     else:
         _print(report)
-    return 1 if args.verify and not report["verify"]["identical"] else 0
+    return 1 if args.verify and not report["verify"]["ok"] else 0
 
 
 def summarize(log: RunLog) -> dict:
@@ -73,7 +83,9 @@ def _type_name(t: int) -> str:
 
 def _print(report: dict) -> None:
     s = report["log"]
-    print(f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, loss {s['loss']:g} "
+    where = (f"over Zenoh in wall time, speedup {s['speedup']:g}" if s.get("runner") == "team"
+             else f"loss {s['loss']:g}")
+    print(f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, {where} "
           f"(logged by m3lab {report['m3lab_logged'] or '?'})")
     print(f"  {report['placements']} placements, makespan {report['makespan_s']:.1f} s; "
           f"{report['deliveries']} deliveries (acks and broadcasts included)")
@@ -84,7 +96,11 @@ def _print(report: dict) -> None:
               f"{r['messages_received']} deliveries received")
     if "verify" in report:
         v = report["verify"]
-        print("  verify: " + ("ran again, identical" if v["identical"] else f"ran again, DIFFERS: {v['difference']}"))
+        if v["checked"] == "placements":
+            print("  verify: placements checked, " + ("every tile once, none before its supports, one at a time per robot"
+                                                      if v["ok"] else "PROBLEMS: " + "; ".join(v["problems"])))
+        else:
+            print("  verify: " + ("ran again, identical" if v["ok"] else f"ran again, DIFFERS: {v['difference']}"))
     if "plot" in report:
         print(f"  timeline written to {report['plot']}")
 

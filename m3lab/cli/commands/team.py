@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
+from m3lab.errors import ConfigError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.planner import make_plan
 from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
@@ -25,13 +27,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
     p.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
     add_method_arguments(p)
+    p.add_argument("--log", metavar="FILE.jsonl",
+                   help="write the settings, every delivered message and every placement, in wall time, as "
+                        "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
+
+
+#: the options of `m3lab team` that a run log records
+TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split", "built_batch", "speedup")
 
 
 def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.team import run_team
 
+    if args.log and Path(args.log).exists():
+        raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))
@@ -42,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     settings = replace(s, retry=replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k),
                        stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
-    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout)
+    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
+                      record_log=bool(args.log))
     ends = {}
     for placements in record.placements.values():
         for robot, _, end in placements:
@@ -52,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
               "built_once": all(len(p) == 1 for p in record.placements.values()) and len(record.placements) == len(ctx.to_build),
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
               "makespan_scaled_s": max(ends.values(), default=0.0) * k}
+    if args.log:
+        _write_log(Path(args.log), args, record, plan.owner, result)
     if args.json:
         print_json(result)
     else:
@@ -59,3 +73,18 @@ def run(args: argparse.Namespace) -> int:
               f"built once: {'yes' if result['built_once'] else 'NO'}, violations: {result['violations']}, "
               f"makespan {result['makespan_wall_s']:.2f} s wall = {result['makespan_scaled_s']:.0f} s at full scale")
     return 0
+
+
+def _write_log(path: Path, args: argparse.Namespace, record, planned_owner: dict[int, int], result: dict) -> None:
+    import m3lab
+    from m3lab.sim.runlog import RunLog
+
+    settings = {"runner": "team", **{key: getattr(args, key) for key in TEAM_SETTINGS}}
+    if Path(args.structure).is_file():
+        settings["structure"] = str(Path(args.structure).resolve())
+    messages = [{"kind": "message", **entry} for entry in record.log]
+    placements = sorted(({"kind": "placement", "robot": robot, "tile": tile, "start": start, "end": end,
+                          "planned_owner": planned_owner[tile]}
+                         for tile, ps in record.placements.items() for robot, start, end in ps),
+                        key=lambda p: (p["start"], p["robot"]))
+    RunLog(settings, m3lab.__version__, messages, placements, dict(result)).write(path)
