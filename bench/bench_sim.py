@@ -82,7 +82,8 @@ def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], dict[str, 
             ok_all[k] &= ok[k] or not barred
         rows.append([s["example"], s["structure_size"], s["robots"], fmt(s["central"]["wait_after_mean"], 1),
                      fmt(m["trading"]["wait_after_mean"], 1),
-                     fmt(m["m3lab"]["wait_after_mean"], 1), fmt(m["no_trading"]["wait_after_mean"], 1),
+                     fmt(m["m3lab"]["wait_after_mean"], 1), fmt(m["m3lab"]["wait_after_stranded_mean"], 1),
+                     fmt(m["no_trading"]["wait_after_mean"], 1),
                      s["paper"]["wait_after_mean"], bar_cell(ok, barred)])
     return rows, ok_all
 
@@ -231,8 +232,10 @@ def main() -> int:
     print()
     print(f"mean wait after construction (s), mean [min, max] over {n} seeds "
           f"(bar: <= one mean build time, {mean_build:.2f} s, with >= {RATIO_MIN_TILES} tiles)")
-    print_table(["case", "tiles", "robots", "central list", "trading", "m3lab", "no trading", "paper", "bar"],
-                left_aligned(waits))
+    print_table(["case", "tiles", "robots", "central list", "trading", "m3lab", "m3lab: while others start",
+                 "no trading", "paper", "bar"], left_aligned(waits))
+    print("  (m3lab: while others start = the part of the wait after during which other robots were still "
+          "starting tiles; the rest is waiting for placements already begun)")
     print()
     print("messages sent (types 1-6, 8, 9, 10; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
           "0 violations and every tile built once in every run of every method")

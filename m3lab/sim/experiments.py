@@ -286,7 +286,7 @@ def spread(values: Iterable[float]) -> dict[str, float]:
 
 
 SUMMARY_KEYS = ("nodes_per_robot_mean", "nodes_per_robot_std", "nodes_traded", "wait_during_mean",
-                "wait_after_mean", "completion_mean", "makespan", "lower_bound", "messages_sent",
+                "wait_after_mean", "wait_after_stranded_mean", "completion_mean", "makespan", "lower_bound", "messages_sent",
                 "acks_sent", "retransmissions", "broadcasts", "messages_unacked", "violations", "sim_wall_s")
 
 

@@ -55,6 +55,10 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         completion[p.robot] = max(completion[p.robot], p.end)
         builder[p.tile] = p.robot
     makespan = max(completion)
+    # the part of each robot's wait after during which others still started tiles: work that
+    # existed but was not ready, or not given to it; the rest is others finishing what they began
+    last_start = sorted(((p.start, p.robot) for p in trace.placements), reverse=True)
+    stranded = [max(0.0, next((t for t, r in last_start if r != robot), 0.0) - completion[robot]) for robot in range(m)]
     traded = sorted({t for agent in trace.agents for t in agent.traded_to}
                     | {t for t, r in builder.items() if r != trace.initial_owner[t]})
     stats = [a.link.stats for a in trace.agents]
@@ -76,6 +80,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "nodes_traded": len(traded),
         "wait_during_mean": statistics.fmean(c - b for c, b in zip(completion, busy)),
         "wait_after_mean": statistics.fmean(makespan - c for c in completion),
+        "wait_after_stranded_mean": statistics.fmean(stranded),
         "completion_mean": statistics.fmean(completion),
         "makespan": makespan,
         "lower_bound": lb,

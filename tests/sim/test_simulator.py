@@ -194,3 +194,20 @@ def test_example11_completes_for_every_seed(method):
         result, trace = run(s, cfg)  # raises SimulationError on a deadlock
         assert result["built_once"] and result["violations"] == 0, seed
         assert all(a.stopped for a in trace.agents)
+
+
+def test_the_stranded_part_of_the_wait_after_is_idle_time_while_others_still_start_tiles():
+    s = cube(5)
+    cfg = SimConfig(robots=7, seed=3)
+    result, trace = run(s, cfg)
+    done = {r: max(p.end for p in trace.placements if p.robot == r) for r in range(7)}
+    starts = [(p.start, p.robot) for p in trace.placements]
+    by_robot = []
+    for r, end in done.items():
+        later = [t for t, q in starts if q != r and t > end]
+        by_robot.append(max(later) - end if later else 0.0)
+        assert (max(later) if later else end) <= max(done.values())
+    assert result["wait_after_stranded_mean"] == pytest.approx(statistics.fmean(by_robot))
+    assert 0.0 <= result["wait_after_stranded_mean"] <= result["wait_after_mean"]
+    alone, _ = run(s, SimConfig(robots=1, seed=3))
+    assert alone["wait_after_stranded_mean"] == 0.0 == alone["wait_after_mean"]

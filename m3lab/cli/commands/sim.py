@@ -25,6 +25,7 @@ ROWS = [
     ("nodes_traded", "# of nodes traded", "{:.0f}"),
     ("wait_during_mean", "Ave. wait time during construction (s)", "{:.1f}"),
     ("wait_after_mean", "Ave. wait time after construction (s)", "{:.1f}"),
+    ("wait_after_stranded_mean", "  of it, while others still start tiles (s)", "{:.1f}"),
     ("completion_mean", "Ave. completion time (s)", "{:.1f}"),
     ("messages_sent", "# of messages sent", "{:.0f}"),
     ("messages_unacked", "# of messages not acknowledged", "{:.0f}"),
