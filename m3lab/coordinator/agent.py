@@ -74,6 +74,7 @@ class AgentSettings:
     grace_s: float = 30.0           # after learning that everyone finished, keep answering this long
     end_give_up_s: float = 900.0    # a finished robot that hears no end broadcast for this long stops
     start_repeats: int = 2
+    cut_columns: bool = False       # a split may cut off the column I am placing in, when nothing else fits
 
 
 @dataclass
@@ -415,10 +416,15 @@ class AssemblyAgent:
     def _choose_split(self) -> list[int] | None:
         """My subtree with a root candidate at its head and nearest half my remaining work.
 
-        The tile I am placing cannot go. When it lies inside the chosen subtree and is itself a
-        root candidate, it is cut off and stays with me as a root of its own: both trees then
-        end in a valid root, and the receiver need not wait for it. This is what lets a robot
-        hand over the last stretch of its top layer, whose tiles otherwise wait on each other.
+        The tile I am placing cannot go. When it lies inside the chosen subtree, the branch that
+        holds it is cut off at the nearest root candidate above it (it, or the top of its
+        column) and stays with me as a tree of its own: both trees then end in a valid root, and
+        the receiver need not wait for my placement. This is what lets a robot hand over the
+        last stretch of its top layer, whose tiles otherwise wait on each other. Cutting above
+        the placed tile (`cut_columns`) also lets its root go while it places a lower tile of
+        another column; that is tried only when no subtree fits otherwise (seeds 0-39, wait
+        after: Ex. 3 8.8 -> 8.3 s, Ex. 4 8.6 -> 8.8 s, Ex. 5 7.9 -> 7.8 s; always cutting
+        made Ex. 5 worse, 8.4 s).
         """
         f = self.forest
         left = f.remaining[self.me]
@@ -426,43 +432,49 @@ class AssemblyAgent:
             return None
         roots_ok = self.root_candidates
         building = self.building
-        cuttable = building is not None and building in roots_ok
         blocked = {building, self.pending.trade.parent if self.pending else None}
-        best: tuple[float, int] | None = None
+        best: tuple[bool, float, int] | None = None
         for t in f.members[self.me]:
             if t in f.built or t not in roots_ok or t in blocked:
                 continue
             work = f.work[t]
-            inside = building is not None and self._in_subtree(building, t)
+            inside, kept = self._branch_kept(t)
             if inside:
-                if not cuttable:
+                if kept is None or (kept != building and not self.settings.cut_columns):
                     continue
-                work -= f.work[building]
+                work -= f.work[kept]
             elif t == f.roots[self.me] and not (building is not None and f.parent.get(building) is None):
                 continue  # my root may go only when the tile I am placing is, or becomes, a root
             if work > left / 2 + 1e-6:
                 continue
-            key = (work, -t)
+            whole = not inside or kept == building  # no column of mine is cut: preferred
+            key = (whole, work, -t)
             if best is None or key > best:
                 best = key
         if best is None:
             return None
-        head = -best[1]
-        if building is not None and self._in_subtree(building, head):
-            above = f.parent[building]
-            f.prune_children(above, set(f.children[above]) - {building})
+        head = -best[2]
+        _, kept = self._branch_kept(head)
+        if kept is not None:
+            above = f.parent[kept]
+            f.prune_children(above, set(f.children[above]) - {kept})
             self.unbuilt_children[above] = sum(1 for c in f.children[above] if c not in f.built)
         if head == f.roots[self.me]:
-            f.roots[self.me] = building
+            f.roots[self.me] = kept if kept is not None else building
         return f.unbuilt_subtree(head)
 
-    def _in_subtree(self, tile: int, head: int) -> bool:
-        node = tile
+    def _branch_kept(self, head: int) -> tuple[bool, int | None]:
+        """Whether the tile I am placing lies in `head`'s subtree, and if so the branch I keep:
+        the root candidate nearest above that tile (itself included) and below `head`, or None
+        when there is none and the subtree cannot go."""
+        node, kept = self.building, None
         while node is not None:
             if node == head:
-                return True
+                return True, kept
+            if kept is None and node in self.root_candidates:
+                kept = node
             node = self.forest.parent.get(node)
-        return False
+        return False, None
 
     def _on_trade_answer(self, msg: Message, now: float, out: Output) -> None:
         yes, seq = msg.data

@@ -16,8 +16,9 @@ from m3lab.errors import ConfigError
 METHODS: dict[str, dict[str, object]] = {
     "paper": {},
     # splits (type 9): an idle robot takes a subtree with its own root from a busy one;
-    # placements are told to N1 two at a time, and at once when they support a neighbour's tile
-    "m3lab": {"split": True, "built_batch": 2},
+    # placements are told to N1 two at a time, and at once when they support a neighbour's tile;
+    # when no other subtree fits, a split may cut off the column the giver is placing in
+    "m3lab": {"split": True, "built_batch": 2, "cut_columns": True},
 }
 DEFAULT_METHOD = "m3lab"
 

@@ -224,3 +224,34 @@ def test_with_built_batch_a_neighbours_remaining_work_is_discounted_by_its_untol
     paper.handle(StartSignal(), 0.0)
     paper.now = 40.0
     assert paper._estimated_remaining() == list(paper.forest.remaining)
+
+
+def _placing_a_lower_tile_under_my_root(cut_columns: bool):
+    """cube:3, 2 robots: robot 0 (root 24) has left only 24, the top 27 of the column next to
+    it and 18 under 27, which it is placing; 27 hangs under 24, so 24's subtree holds 18."""
+    ctx, plan, agents = team(n=3, robots=2, split=True, cut_columns=cut_columns)
+    giver = agents[0]
+    f = giver.forest
+    assert f.roots[0] == 24 and f.parent[27] == 24 and f.parent[18] == 27
+    for t in sorted(f.members[0] - {24, 27, 18}):
+        f.mark_built(t)
+    for t in sorted(f.members[1]):
+        f.mark_built(t)
+    giver.started, giver.building = True, 18
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 7, (0,)), 1.0)
+    return giver, [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
+
+
+def test_a_split_may_cut_off_the_column_being_placed_to_hand_over_the_root():
+    giver, replies = _placing_a_lower_tile_under_my_root(cut_columns=True)
+    assert replies == [(1, 7, 1, 24, 1, 15)]      # offer: the root alone, and 15 under it is built
+    f = giver.forest
+    assert f.owner[24] == 1 and f.parent[27] is None and f.roots[0] == 27
+    assert sorted(giver.own_unbuilt) == [18, 27]  # the column stays, under its own valid root
+    assert not f.creates_cycle(18, 27)
+
+
+def test_without_column_cuts_that_split_is_declined():
+    giver, replies = _placing_a_lower_tile_under_my_root(cut_columns=False)
+    assert replies == [(2, 7, 1)]                 # declined, still busy
+    assert giver.forest.owner[24] == 0
