@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -179,6 +179,13 @@ class FakeUrg:
         self._truth_mm = self._measure(steps)
 
     # --- measuring ---
+    def place_sensor(self, pose: tuple[float, float, float]) -> None:
+        """Move the sensor to (x, y, yaw) in the scene's frame: the scans from now on see the
+        scene from there (a simulated robot moves its laser this way)."""
+        if pose != self.scene.sensor:
+            self.scene = replace(self.scene, sensor=pose)
+            self._truth_mm = self._measure(np.arange(MAX_STEP + 1))
+
     def _measure(self, steps: np.ndarray) -> np.ndarray:
         """Noise-free readings of every step in mm, with the error codes a 04LX gives."""
         metres = self.scene.cast((steps - self.afrt) * (2 * np.pi / self.ares))

@@ -1,4 +1,5 @@
-"""`m3lab fake create|urg|arm`: run a simulated device on a pty and print the pty's path.
+"""`m3lab fake create|urg|arm|robot`: run a simulated device on a pty and print the pty's path
+(for `robot`, a JSON line with the paths of its Create, URG and arm bus).
 
 Each simulator module `m3lab.mocks.fake_<device>` provides `add_arguments(parser)` and
 `build_model(args) -> DeviceModel`; the fault switches are common to all of them.
@@ -8,13 +9,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import signal
 import sys
 import threading
 
 from m3lab.mocks.pty_device import Faults, PtyDevice
 
-DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm"}
+DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm",
+           "robot": "assembly robot: a Create with its URG mounted on it and the arm's bus, three ptys"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,8 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     faults = Faults(args.drop_byte_rate, args.corrupt_byte_rate, args.delay, args.no_reply, args.unplugged, args.seed)
-    device = PtyDevice(args.fake_module.build_model(args), faults)
-    print(device.path, flush=True)
+    if hasattr(args.fake_module, "build_robot"):  # several ptys: their paths as one JSON line
+        device = args.fake_module.build_robot(args, faults)
+        print(json.dumps(device.paths), flush=True)
+    else:
+        device = PtyDevice(args.fake_module.build_model(args), faults)
+        print(device.path, flush=True)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     device.start()
