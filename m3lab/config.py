@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 from typing import Any
 
@@ -53,3 +55,14 @@ def number_list(value: Any, length: int | None, where: str) -> list[float]:
 
 def _as_tuple(kind: type | tuple[type, ...]) -> tuple[type, ...]:
     return kind if isinstance(kind, tuple) else (kind,)
+
+
+def parse_pose2d(text: str, what: str) -> tuple[float, float, float]:
+    """`X,Y,YAW` (metres, radians) from a command line; a ConfigError naming `what` otherwise."""
+    try:
+        x, y, yaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{what} {text!r}: expected X,Y,YAW in metres and radians, e.g. 0.12,0,0") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise ConfigError(f"{what} {text!r}: every value must be finite")
+    return x, y, yaw

@@ -33,18 +33,20 @@ class Face:
 
     `yaw_rad` is the normal's angle from the laser's x axis: 0 when the laser faces the face
     squarely, positive when the face's normal points to the left (turn left to square up).
-    `lateral_m` is where the face's seen points are centred along y.
+    `lateral_m` is the y of the middle of the seen stretch of the face, and `width_m` that
+    stretch's length: when the whole face is in view they are its centre and its width.
     """
 
     distance_m: float
     yaw_rad: float
     lateral_m: float
+    width_m: float
     points: int
     rms_m: float
 
     def to_json(self) -> dict[str, float | int]:
         return {"distance_m": self.distance_m, "yaw_rad": self.yaw_rad, "lateral_m": self.lateral_m,
-                "points": self.points, "rms_m": self.rms_m}
+                "width_m": self.width_m, "points": self.points, "rms_m": self.rms_m}
 
 
 def find_face(angles: np.ndarray, ranges: np.ndarray, window: FaceWindow = FaceWindow()) -> Face | None:
@@ -86,5 +88,9 @@ def _fit(pts: np.ndarray) -> Face:
     if c < 0:
         n, c = -n, -c
     residuals = (pts - centre) @ n
-    return Face(distance_m=c, yaw_rad=math.atan2(n[1], n[0]), lateral_m=float(centre[1]),
-                points=len(pts), rms_m=float(np.sqrt(np.mean(residuals ** 2))))
+    t = np.array([-n[1], n[0]])
+    along = (pts - centre) @ t  # the ends, not the mean: rays crowd where the face is nearest
+    middle = centre + (along.min() + along.max()) / 2 * t
+    return Face(distance_m=c, yaw_rad=math.atan2(n[1], n[0]), lateral_m=float(middle[1]),
+                width_m=float(along.max() - along.min()), points=len(pts),
+                rms_m=float(np.sqrt(np.mean(residuals ** 2))))

@@ -37,6 +37,7 @@ class AxServo:
     voltage_v: float = 12.0
     temperature_c: int = 32
     external_load: float = 0.0  # fraction of max torque, + is counter-clockwise
+    obstacle: tuple[float, float] | None = None  # ticks the horn cannot enter (a tile between the fingers)
     memory: bytearray = field(default_factory=lambda: bytearray(ct.TABLE_SIZE))
     _registered: tuple[int, bytes] | None = None
     _last_time: float | None = None
@@ -180,10 +181,27 @@ class AxServo:
             ticks_per_s = rpm * 360.0 / 60.0 / 300.0 * ct.TICKS
             error = goal - self.position
             step = min(abs(error), ticks_per_s * dt)
-            self.position += step if error > 0 else -step
-            if abs(goal - self.position) > 1e-9:
+            old = self.position
+            self.position = self._blocked(old, old + (step if error > 0 else -step))
+            if abs(goal - self.position) > 1e-9 and self.position != old:
                 speed = (rpm if error > 0 else -rpm) / ct.RPM_PER_SPEED_UNIT
         self._refresh(speed)
+
+    def _blocked(self, old: float, new: float) -> float:
+        """Where the horn ends moving from `old` toward `new` with the obstacle in the way: at its
+        edge, pushing (a stalled servo still reports moving, with a load, as a real AX does)."""
+        if self.obstacle is None:
+            return new
+        lo, hi = self.obstacle
+        if old >= hi and new < hi:
+            self.external_load = 0.6
+            return hi
+        if old <= lo and new > lo:
+            self.external_load = -0.6
+            return lo
+        if not (lo < new < hi):
+            self.external_load = 0.0
+        return new
 
     def _refresh(self, speed_units: float) -> None:
         self.set("present_position", min(1023, max(0, round(self.position))))

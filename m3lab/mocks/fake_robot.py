@@ -13,13 +13,18 @@ import argparse
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
+from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+from m3lab.config import parse_pose2d
+from m3lab.drivers.crustcrawler import control_table as ct
+from m3lab.drivers.crustcrawler.config import ArmConfig, default_config
+from m3lab.drivers.crustcrawler.kinematics import forward
 from m3lab.mocks.fake_arm import AxBus, AxServo
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg, Scene, default_scene, load_scene
 from m3lab.mocks.pty_device import Faults, PtyDevice
 
-#: where the laser sits on the Create's base_link (x forward, y left, yaw), metres and radians
-DEFAULT_LASER_MOUNT = (0.12, 0.0, 0.0)
 
 
 def compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -56,21 +61,90 @@ class MountedUrg:
 
 
 @dataclass
+class Tile:
+    """A tile in the world (truth): where its grasp point is, and whether the gripper holds it."""
+
+    position: np.ndarray          # the grasp point between the fingers, world frame (z up), m
+    width_rad: float = 0.1        # the gripper angle at which the fingers meet its sides
+    held: bool = False
+
+
+class GraspingArm:
+    """The arm's bus with the world around the gripper: a tile whose grasp point is within
+    `reach_m` of the fingers blocks the gripper at the tile's width, and once gripped it moves
+    with the fingers until they open again. The arm's geometry is the physical arm's, here the
+    default config, which the driver under test merely happens to share."""
+
+    def __init__(self, bus: AxBus, laser: MountedUrg, tiles: list[Tile], config: ArmConfig | None = None,
+                 reach_m: float = 0.015) -> None:
+        self.bus, self.laser, self.tiles, self.reach_m = bus, laser, tiles, reach_m
+        self.config = config or default_config()
+
+    def fingers(self) -> np.ndarray:
+        """The grasp point in the world (truth), from the servos' present positions."""
+        cfg = self.config
+        q = [j.from_servo(ct.AX["present_position"].to_si(self.bus.servo(j.servo_id).get("present_position")))
+             for j in cfg.joints]
+        point = (cfg.arm_to_base_link() @ forward(cfg, q))[:3, 3]
+        x, y, yaw = self.laser.body_pose()
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([x + c * point[0] - s * point[1], y + s * point[0] + c * point[1], point[2]])
+
+    def gripper_rad(self) -> float:
+        g = self.config.gripper
+        return g.from_servo(ct.AX["present_position"].to_si(self.bus.servo(g.servo_id).get("present_position")))
+
+    def _update(self) -> None:
+        g = self.config.gripper
+        servo = self.bus.servo(g.servo_id)
+        fingers = self.fingers()
+        held = next((t for t in self.tiles if t.held), None)
+        if held is not None:
+            if self.gripper_rad() > held.width_rad + 0.05:  # opened: let go where it is
+                held.held = False
+                servo.obstacle = None
+            else:
+                held.position = fingers
+            return
+        near = next((t for t in self.tiles if np.linalg.norm(t.position - fingers) <= self.reach_m), None)
+        if near is None or self.gripper_rad() < near.width_rad:
+            servo.obstacle = None
+            return
+        edge = ct.AX["goal_position"].from_si(g.to_servo(near.width_rad))
+        servo.obstacle = (0.0, float(edge)) if g.sign > 0 else (float(edge), 1023.0)
+        if abs(servo.position - edge) <= 1.0:
+            near.held = True
+
+    def feed(self, data: bytes, now: float) -> bytes:
+        self._update()
+        out = self.bus.feed(data, now)
+        self._update()
+        return out
+
+    def tick(self, now: float) -> bytes:
+        return self.bus.tick(now)
+
+
+@dataclass
 class FakeRobot:
     """The three simulated devices of one assembly robot, served on ptys (`paths`)."""
 
     create: FakeCreate
     laser: MountedUrg
-    arm: AxBus
+    arm: GraspingArm
     devices: dict[str, PtyDevice]
 
     @classmethod
     def build(cls, scene: Scene | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
               model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
-              faults: Faults | None = None) -> "FakeRobot":
+              faults: Faults | None = None, tiles: list[Tile] | None = None) -> "FakeRobot":
+        """`tiles` default: one tile on the default scene's parts cache at (1.5, 0.8), its grasp
+        point 4 cm behind the cache's front face and 5 cm up."""
         create = FakeCreate(model)
         laser = MountedUrg(FakeUrg(scene or default_scene(), noise_mm=noise_mm, seed=seed), create, start)
-        arm = AxBus([AxServo(i, 12) for i in range(1, 7)])
+        if tiles is None:
+            tiles = [Tile(np.array([1.39, 0.8, 0.05]))]
+        arm = GraspingArm(AxBus([AxServo(i, 12) for i in range(1, 7)]), laser, tiles)
         devices = {name: PtyDevice(model_, replace(faults) if faults else None) for name, model_ in
                    (("create", create), ("urg", laser), ("arm", arm))}  # each its own fault generator
         return cls(create, laser, arm, devices)
@@ -108,16 +182,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-mm", type=float, default=0.0, help="standard deviation of laser range noise, mm")
 
 
-def parse_pose(text: str) -> tuple[float, float, float]:
-    from m3lab.errors import ConfigError
-
-    try:
-        x, y, yaw = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ConfigError(f"--start {text!r}: expected X,Y,YAW in metres and radians, e.g. 0.2,0.8,0.1") from None
-    return x, y, yaw
-
-
 def build_robot(args: argparse.Namespace, faults: Faults) -> FakeRobot:
     scene = load_scene(args.scene) if args.scene else default_scene()
-    return FakeRobot.build(scene, parse_pose(args.start), args.model, args.noise_mm, args.seed, faults)
+    return FakeRobot.build(scene, parse_pose2d(args.start, "--start"), args.model, args.noise_mm, args.seed, faults)

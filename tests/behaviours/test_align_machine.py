@@ -15,7 +15,7 @@ WALL_X = 1.5  # the face: the line x = 1.5 in the world, normal +x
 
 def seen_from(x: float, yaw: float) -> Face:
     """What the laser at (x, ·, yaw) sees of the wall: distance along its normal, normal angle."""
-    return Face(distance_m=(WALL_X - x) * math.cos(yaw), yaw_rad=-yaw, lateral_m=0.0, points=100, rms_m=0.0)
+    return Face(distance_m=(WALL_X - x) * math.cos(yaw), yaw_rad=-yaw, lateral_m=0.0, width_m=0.3, points=100, rms_m=0.0)
 
 
 def drive(machine: LrfAlign, x: float, yaw: float, dt: float = 0.1, steps: int = 600, blind=lambda t: False):

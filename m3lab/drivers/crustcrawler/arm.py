@@ -360,6 +360,37 @@ class Arm:
         self.move(q, gripper, speed_rad_s, timeout_s)
         return q
 
+    def grip(self, angle_rad: float, timeout_s: float = 3.0, poll_s: float = 0.02, still_polls: int = 3) -> float:
+        """Drive the gripper toward `angle_rad` and return where it stopped (rad).
+
+        A gripper closing on a tile stalls short of its goal, and an AX servo then still reports
+        that it is moving, so `move` would wait for ever: this waits until the goal is reached or
+        the position has not changed for `still_polls` polls. Holds the arm on any error.
+        """
+        g = self.config.gripper
+        if not (math.isfinite(angle_rad) and g.within_limits(angle_rad)):
+            lo, hi = g.limits_rad
+            raise UnreachableError(f"gripper would be {math.degrees(angle_rad):.1f} deg, outside its limits "
+                                   f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f} deg")
+        goal = self._servo_goal(g, angle_rad)
+        with self.motion_guard():
+            self.write_raw(g.servo_id, "goal_position", goal)
+            self.torque(True, [g.servo_id])
+            start = time.monotonic()
+            last, still = None, 0
+            while True:
+                tick = self.read_raw(g.servo_id, "present_position")
+                if abs(tick - goal) <= 1:
+                    break
+                still = still + 1 if last is not None and abs(tick - last) <= 1 else 0
+                if still >= still_polls:
+                    break
+                if time.monotonic() - start > timeout_s:
+                    raise DeviceError(f"the gripper on {self.url} neither reached its goal nor stopped in {timeout_s:.1f} s")
+                last = tick
+                time.sleep(poll_s)
+        return self.gripper_position()
+
     def poll(self, q: Sequence[float] | None = None) -> np.ndarray:
         """One control cycle: sync-write the goals (if given), then read every servo's present position (rad)."""
         if q is not None:
