@@ -26,6 +26,10 @@ from m3lab.errors import ConfigError
 #: mount, and the default until the lab's robot is measured (`m3lab behave pickup --laser-mount`)
 DEFAULT_LASER_MOUNT = (0.12, 0.0, 0.0)
 
+#: the alignment distance (laser to the cache's face) that puts a tile 4 cm behind the face at
+#: 0.29 m ahead of base_link, inside the default arm's reach with the tool pointing down
+PICKUP_DISTANCE_M = 0.13
+
 
 @dataclass(frozen=True)
 class PickupSettings:

@@ -16,7 +16,7 @@ import sys
 
 from m3lab.behaviours.align import AlignSettings, LrfAlign
 from m3lab.behaviours.lrf_face import Face
-from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
 from m3lab.behaviours.runner import run_alignment
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.create_oi.device import Create
@@ -50,10 +50,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     p.set_defaults(func=cmd_pickup)
-
-
-#: the alignment distance that puts a tile 4 cm behind the cache's face at 0.29 m ahead of base_link
-PICKUP_DISTANCE_M = 0.13
 
 
 def _ports(p: argparse.ArgumentParser, arm: bool = False) -> None:
