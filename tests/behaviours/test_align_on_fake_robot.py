@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -60,17 +58,8 @@ def test_facing_nothing_it_fails_without_moving():
     assert math.hypot(x - 0.3, y) < 1e-3 and yaw == pytest.approx(math.pi)
 
 
-def test_the_cli_aligns_the_fake_robot_and_reports_json():
-    fake = subprocess.Popen([sys.executable, "-m", "m3lab.cli.main", "fake", "robot", "--start", "0.4,0.8,0.1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        paths = json.loads(fake.stdout.readline())
-        proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "behave", "align", "--create", paths["create"],
-                               "--urg", paths["urg"], "--target-m", "0.4", "--json"], capture_output=True, text=True,
-                              timeout=60)
-    finally:
-        fake.terminate()
-        fake.wait(10)
+def test_the_cli_aligns_the_fake_robot_and_reports_json(behave_on_fake_robot):
+    proc = behave_on_fake_robot("0.4,0.8,0.1", "align", "--target-m", "0.4", "--json")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["aligned"] and abs(result["face"]["distance_m"] - 0.4) <= 0.005

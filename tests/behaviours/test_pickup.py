@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -95,17 +93,8 @@ def test_a_tile_off_where_the_cache_says_is_missed():
     assert outcome.state == "failed" and not tiles[0].held
 
 
-def test_the_cli_picks_the_tile_and_reports_json():
-    fake = subprocess.Popen([sys.executable, "-m", "m3lab.cli.main", "fake", "robot", "--start", "0.95,0.8,0.05"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        paths = json.loads(fake.stdout.readline())
-        proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "behave", "pickup", "--create", paths["create"],
-                               "--urg", paths["urg"], "--arm", paths["arm"], "--json"],
-                              capture_output=True, text=True, timeout=90)
-    finally:
-        fake.terminate()
-        fake.wait(10)
+def test_the_cli_picks_the_tile_and_reports_json(behave_on_fake_robot):
+    proc = behave_on_fake_robot("0.95,0.8,0.05", "pickup", "--json", arm=True)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["align"]["aligned"] and result["pickup"]["holding"]
