@@ -125,14 +125,14 @@ class LrfAlign(StateMachine):
                 if self.still_scans >= s.settle_scans:
                     self.send("settled")
                     return STOP
-        angular = _clip(s.k_angular * yaw_error, s.max_angular_rad_s)
+        angular = clip(s.k_angular * yaw_error, s.max_angular_rad_s)
         if self.turning.is_active:
             return Twist(0.0, angular)
         if self.approaching.is_active:
-            speed = _clip(s.k_linear * distance_error, s.max_linear_m_s)
+            speed = clip(s.k_linear * distance_error, s.max_linear_m_s)
             return Twist(math.copysign(max(abs(speed), s.min_linear_m_s), distance_error), angular)
         return STOP  # settling: wheels still, watching
 
 
-def _clip(value: float, limit: float) -> float:
+def clip(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))

@@ -53,7 +53,8 @@ class PickupSettings:
 
 def grasp_point(face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings) -> np.ndarray:
     """The tile's grasp point in base_link: `behind_face_m` beyond the face's centre along its
-    normal, seen from the laser at `laser_mount` (x, y, yaw in base_link)."""
+    normal, seen from the laser at `laser_mount` (x, y, yaw in base_link), at `grasp_z_m`.
+    Placement puts a tile's grasp point at the same kind of point behind the base's face."""
     n = np.array([math.cos(face.yaw_rad), math.sin(face.yaw_rad)])  # the face's normal, laser frame
     t = np.array([-n[1], n[0]])
     foot = face.distance_m * n

@@ -13,8 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from m3lab.behaviours.align import AlignSettings, LrfAlign
+from m3lab.behaviours.cycle import FetchAndPlace, Frames
+from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings
 from m3lab.behaviours.lrf_face import Face, FaceWindow, find_face
 from m3lab.behaviours.pickup import CachePickup, PickupSettings, grasp_point
+from m3lab.behaviours.place import Placement
 from m3lab.drivers.crustcrawler.kinematics import UnreachableError, from_base_link
 
 
@@ -60,7 +63,9 @@ def run_alignment(create, urg, settings: AlignSettings | None = None, window: Fa
 
 @dataclass
 class PickupOutcome:
-    state: str                       # "holding" or "failed"
+    """How a pickup or a placement ended."""
+
+    state: str                       # "holding" / "placed", or "failed"
     reason: str
     grasp_point_base_link: list[float]
     gripper_rad: float | None
@@ -70,8 +75,12 @@ class PickupOutcome:
     def holding(self) -> bool:
         return self.state == "holding"
 
+    @property
+    def ok(self) -> bool:
+        return self.state in ("holding", "placed")
+
     def to_json(self) -> dict:
-        return {"state": self.state, "holding": self.holding, "reason": self.reason,
+        return {"state": self.state, "ok": self.ok, "holding": self.holding, "reason": self.reason,
                 "grasp_point_base_link_m": self.grasp_point_base_link, "gripper_rad": self.gripper_rad,
                 "elapsed_s": self.elapsed_s}
 
@@ -84,6 +93,26 @@ def run_pickup(arm, face: Face, laser_mount: tuple[float, float, float], setting
     point = grasp_point(face, laser_mount, settings)
     machine = CachePickup(from_base_link(arm.config, point), settings)
     t0 = time.monotonic()
+    _run_arm(arm, machine, on_step)
+    return PickupOutcome(machine.state, machine.reason, [float(v) for v in point], machine.gripper_rad,
+                         time.monotonic() - t0)
+
+
+def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
+              holding_rad: float | None = None, on_step: Callable[[Placement], None] | None = None) -> PickupOutcome:
+    """Put the held tile at its place behind the `face` the laser sees (the same geometry as the
+    pickup's grasp point), open the gripper and retreat; the arm is held on any error."""
+    settings = settings or PickupSettings()
+    point = grasp_point(face, laser_mount, settings)
+    machine = Placement(from_base_link(arm.config, point), settings, holding_rad)
+    t0 = time.monotonic()
+    _run_arm(arm, machine, on_step)
+    return PickupOutcome(machine.state, machine.reason, [float(v) for v in point], arm.gripper_position(),
+                         time.monotonic() - t0)
+
+
+def _run_arm(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
+    """Carry out an arm machine's goals (`goal()`, `report(gripper_rad)`, `abort(reason)`) until it ends."""
     while not machine.is_terminated:
         goal = machine.goal()
         try:
@@ -98,5 +127,109 @@ def run_pickup(arm, face: Face, laser_mount: tuple[float, float, float], setting
         machine.report(where)
         if on_step is not None:
             on_step(machine)
-    return PickupOutcome(machine.state, machine.reason, [float(v) for v in point], machine.gripper_rad,
-                         time.monotonic() - t0)
+
+
+KEEPALIVE_S = 0.1  # resend an unchanged twist this often, well inside the Create's 0.5 s watchdog
+
+
+@dataclass
+class GoToOutcome:
+    state: str                  # "arrived" or "failed"
+    reason: str
+    pose: tuple[float, float, float]   # odometry pose at the end
+    elapsed_s: float
+
+    @property
+    def arrived(self) -> bool:
+        return self.state == "arrived"
+
+    def to_json(self) -> dict:
+        return {"state": self.state, "arrived": self.arrived, "reason": self.reason,
+                "x_m": self.pose[0], "y_m": self.pose[1], "yaw_rad": self.pose[2], "elapsed_s": self.elapsed_s}
+
+
+def odometry_pose(create) -> tuple[float, float, float]:
+    p = create.pose
+    return p.x, p.y, p.yaw
+
+
+def run_goto(create, goal: GoalPose, settings: GoToSettings | None = None) -> GoToOutcome:
+    """Drive the Create to `goal` (odometry frame) on its streamed odometry; the wheels stop on
+    any exit. Starts the odometry stream if it is not running."""
+    machine = GoTo(goal, settings)
+    if create.latest is None:
+        create.stream()
+    t0 = time.monotonic()
+    sent: tuple[float, float] | None = None
+    sent_at = 0.0
+    try:
+        while not machine.is_terminated:
+            create.next_reading(timeout_s=1.0)
+            now = time.monotonic() - t0
+            twist = machine.step(odometry_pose(create), now)
+            if machine.is_terminated:
+                break
+            command = (twist.linear_m_s, twist.angular_rad_s)
+            if command != sent or now - sent_at >= KEEPALIVE_S:
+                create.twist(*command)
+                sent, sent_at = command, now
+    finally:
+        create.stop()
+    return GoToOutcome(machine.state, machine.reason, odometry_pose(create), time.monotonic() - t0)
+
+
+@dataclass
+class CycleOutcome:
+    state: str                          # "done" or "failed"
+    reason: str
+    steps: list[tuple[str, float]]      # each finished step and its seconds
+    elapsed_s: float
+
+    @property
+    def done(self) -> bool:
+        return self.state == "done"
+
+    def to_json(self) -> dict:
+        return {"state": self.state, "done": self.done, "reason": self.reason,
+                "steps": [{"step": s, "elapsed_s": t} for s, t in self.steps], "elapsed_s": self.elapsed_s}
+
+
+def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, float, float],
+                        laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
+                        align_m: float | None = None,
+                        on_step: Callable[[FetchAndPlace], None] | None = None) -> CycleOutcome:
+    """Fetch one tile from the cache and place it at the structure (`m3lab.behaviours.cycle`)."""
+    from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
+
+    machine = FetchAndPlace()
+    align = AlignSettings(target_m=align_m or PICKUP_DISTANCE_M)
+    if create.latest is None:
+        create.stream()
+        create.next_reading(timeout_s=1.0)
+    frames = Frames(world_start, odometry_pose(create))
+    face: Face | None = None
+    holding_rad: float | None = None
+    t0 = time.monotonic()
+    while not machine.is_terminated:
+        step_t0 = time.monotonic()
+        state = machine.state
+        if state in ("to_cache", "to_structure"):
+            target = layout.cache_approach if state == "to_cache" else layout.structure_approach
+            went = run_goto(create, frames.to_odom(target))
+            ok, reason = went.arrived, went.reason
+        elif state == "backing_out":
+            went = run_goto(create, frames.to_odom(layout.cache_approach, reverse=True))
+            ok, reason = went.arrived, went.reason
+        elif state in ("aligning_to_cache", "aligning_to_structure"):
+            aligned = run_alignment(create, urg, align)  # on the laser; odometry keeps counting
+            ok, reason, face = aligned.aligned, aligned.reason, aligned.face
+        elif state == "picking":
+            picked = run_pickup(arm, face, laser_mount, settings)
+            ok, reason, holding_rad = picked.holding, picked.reason, picked.gripper_rad
+        else:  # placing
+            placed = run_place(arm, face, laser_mount, settings, holding_rad)
+            ok, reason = placed.ok, placed.reason
+        machine.outcome(ok, time.monotonic() - step_t0, reason)
+        if on_step is not None:
+            on_step(machine)
+    return CycleOutcome(machine.state, machine.reason, machine.steps, time.monotonic() - t0)

@@ -15,6 +15,7 @@ import os
 import sys
 
 from m3lab.behaviours.align import AlignSettings, LrfAlign
+from m3lab.behaviours.cycle import FetchAndPlace, Layout
 from m3lab.behaviours.lrf_face import Face
 from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
 from m3lab.behaviours.runner import run_alignment
@@ -46,10 +47,31 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"laser-to-cache distance to align to, m (default {PICKUP_DISTANCE_M}, in the arm's reach)")
     p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s, help="alignment time limit, s")
     p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
-    p.add_argument("--laser-mount", default=",".join(f"{v:g}" for v in DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
+    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     p.set_defaults(func=cmd_pickup)
+
+    text = ("fetch one tile and place it: go to the parts cache, align, take the tile, go to the "
+            "structure, align to its base, place the tile (drives the Create and moves the arm)")
+    p = cmds.add_parser("cycle", help=text, description=text)
+    _ports(p, arm=True)
+    p.add_argument("--start", required=True, metavar="X,Y,YAW",
+                   help="the robot's pose in the world now (from the overhead cameras or the operator), m and rad")
+    scene = Layout.default_scene()
+    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
+    p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the structure's base (default %(default)s: the simulated scene's)")
+    p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
+    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
+                   help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
+    p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
+    p.set_defaults(func=cmd_cycle)
+
+
+def _pose_text(pose: tuple[float, float, float]) -> str:
+    return ",".join(f"{v:g}" for v in pose)
 
 
 def _ports(p: argparse.ArgumentParser, arm: bool = False) -> None:
@@ -126,5 +148,36 @@ def cmd_pickup(args: argparse.Namespace) -> int:
         return 1
     if not result["pickup"]["holding"]:
         print(f"m3lab behave pickup: no tile: {result['pickup']['reason']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_cycle(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.runner import run_fetch_and_place
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
+    start = parse_pose2d(args.start, "--start")
+    layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
+                    parse_pose2d(args.structure_approach, "--structure-approach"))
+    mount = parse_pose2d(args.laser_mount, "--laser-mount")
+    config = load_config(args.arm_config) if args.arm_config else default_config()
+    _require_ports(args, ("create", "urg", "arm"))
+
+    def progress(machine: FetchAndPlace) -> None:
+        step, seconds = machine.steps[-1]
+        print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
+
+    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
+            Arm(args.arm, config) as arm:
+        create.safe()
+        outcome = run_fetch_and_place(create, urg, arm, layout, start, mount, on_step=progress)
+    result = outcome.to_json()
+    if args.json:
+        print_json(result)
+    else:
+        print_table(["step", "seconds"], [(s["step"], s["elapsed_s"]) for s in result["steps"]])
+    if not outcome.done:
+        print(f"m3lab behave cycle: not done: {outcome.reason}", file=sys.stderr)
         return 1
     return 0

@@ -1,0 +1,87 @@
+"""One tile, fetched and placed: what a robot does when its coordinator says "build X".
+
+The sub-behaviours in order, as a python-statemachine machine: go to the parts cache, align to
+it with the laser, take the tile, back out, go to the structure, align to its base, place the
+tile. Each step's outcome drives the machine; the first failure ends it with the step named.
+The places are given in the lab's world frame by a `Layout` (from the lab config, or the
+simulated scene); the robot knows where it is in that frame from a start pose (the overhead
+cameras', or the operator's) carried forward on odometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from statemachine import State, StateMachine
+
+from m3lab.behaviours.goto import GoalPose, wrap
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Approach poses (x, y, yaw in the world, m and rad) in front of the cache and of the
+    structure's base: from there the laser sees the face ahead."""
+
+    cache_approach: tuple[float, float, float]
+    structure_approach: tuple[float, float, float]
+
+    @classmethod
+    def default_scene(cls) -> "Layout":
+        """The simulated scene's (m3lab.mocks.fake_urg.default_scene): the cache's face at
+        x 1.35 m around y 0.8 m, the structure's base face at x 1.9 m around y 0."""
+        return cls(cache_approach=(0.8, 0.8, 0.0), structure_approach=(0.8, 0.0, 0.0))
+
+
+class Frames:
+    """World <-> odometry, fixed by the world pose the robot had when its odometry was at `odom_at_start`."""
+
+    def __init__(self, world_start: tuple[float, float, float], odom_at_start: tuple[float, float, float]) -> None:
+        wx, wy, wyaw = world_start
+        ox, oy, oyaw = odom_at_start
+        self.dyaw = wrap(wyaw - oyaw)
+        c, s = math.cos(self.dyaw), math.sin(self.dyaw)
+        self.tx, self.ty = wx - (c * ox - s * oy), wy - (s * ox + c * oy)
+
+    def to_odom(self, world: tuple[float, float, float], reverse: bool = False) -> GoalPose:
+        x, y, yaw = world
+        c, s = math.cos(-self.dyaw), math.sin(-self.dyaw)
+        dx, dy = x - self.tx, y - self.ty
+        return GoalPose(c * dx - s * dy, s * dx + c * dy, wrap(yaw - self.dyaw), reverse)
+
+
+class FetchAndPlace(StateMachine):
+    to_cache = State(initial=True)
+    aligning_to_cache = State()
+    picking = State()
+    backing_out = State()
+    to_structure = State()
+    aligning_to_structure = State()
+    placing = State()
+    done = State(final=True)
+    failed = State(final=True)
+
+    succeeded = (to_cache.to(aligning_to_cache) | aligning_to_cache.to(picking) | picking.to(backing_out)
+                 | backing_out.to(to_structure) | to_structure.to(aligning_to_structure)
+                 | aligning_to_structure.to(placing) | placing.to(done))
+    fail = (to_cache.to(failed) | aligning_to_cache.to(failed) | picking.to(failed) | backing_out.to(failed)
+            | to_structure.to(failed) | aligning_to_structure.to(failed) | placing.to(failed))
+
+    def __init__(self) -> None:
+        self.reason = ""
+        self.steps: list[tuple[str, float]] = []  # (step, seconds) of each finished step
+        super().__init__()
+
+    @property
+    def state(self) -> str:
+        return next(iter(self.configuration)).id
+
+    def outcome(self, ok: bool, elapsed_s: float, reason: str = "") -> None:
+        """The current step ended: on to the next, or failed naming the step."""
+        step = self.state
+        self.steps.append((step, elapsed_s))
+        if ok:
+            self.send("succeeded")
+        else:
+            self.reason = f"{step}: {reason}"
+            self.send("fail")

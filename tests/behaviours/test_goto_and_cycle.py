@@ -1,0 +1,94 @@
+"""Go-to on odometry (an ideal robot), the world/odometry frames, the placement machine, and a
+whole fetch-and-place cycle on the simulated robot, judged by where the tile really ends up."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from m3lab.behaviours.cycle import Frames, Layout
+from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings, relative
+from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+from m3lab.behaviours.place import Placement
+from m3lab.behaviours.runner import run_fetch_and_place
+from m3lab.drivers.create_oi.device import Create
+from m3lab.drivers.crustcrawler.arm import Arm
+from m3lab.drivers.urg_lrf.device import Urg
+from m3lab.errors import ConfigError
+from m3lab.mocks.fake_robot import FakeRobot
+
+
+def drive(goal: GoalPose, pose=(0.0, 0.0, 0.0), dt=0.02, steps=5000):
+    machine = GoTo(goal)
+    x, y, yaw = pose
+    for k in range(steps):
+        twist = machine.step((x, y, yaw), k * dt)
+        if machine.is_terminated:
+            break
+        x += twist.linear_m_s * math.cos(yaw) * dt
+        y += twist.linear_m_s * math.sin(yaw) * dt
+        yaw += twist.angular_rad_s * dt
+    return machine, (x, y, yaw)
+
+
+@pytest.mark.parametrize("goal", [GoalPose(1.0, 0.0), GoalPose(0.5, -0.5, 0.0), GoalPose(-0.3, 0.4, math.pi),
+                                  GoalPose(-0.4, 0.0, None, reverse=True)])
+def test_go_to_arrives_within_its_tolerances(goal):
+    machine, (x, y, yaw) = drive(goal)
+    assert machine.arrived.is_active
+    assert math.hypot(goal.x - x, goal.y - y) <= 0.011
+    if goal.yaw is not None:
+        assert abs(math.atan2(math.sin(goal.yaw - yaw), math.cos(goal.yaw - yaw))) <= 0.021
+
+
+def test_backing_up_keeps_the_heading():
+    machine, (_, _, yaw) = drive(GoalPose(-0.4, 0.0, None, reverse=True))
+    assert machine.arrived.is_active and abs(yaw) < 0.05
+
+
+def test_go_to_times_out():
+    machine = GoTo(GoalPose(5.0, 0.0), GoToSettings(timeout_s=1.0))
+    machine.step((0.0, 0.0, 0.0), 0.0)
+    machine.step((0.0, 0.0, 0.0), 1.5)
+    assert machine.failed.is_active and "after 1 s" in machine.reason
+
+
+def test_relative_goals_and_frames():
+    g = relative((1.0, 2.0, math.pi / 2), 0.5, 0.1, turn_rad=math.pi / 2)
+    assert (g.x, g.y, g.yaw) == pytest.approx((0.9, 2.5, math.pi))
+    frames = Frames(world_start=(0.3, 0.6, 0.2), odom_at_start=(0.1, -0.05, 0.02))
+    odom = frames.to_odom((0.3, 0.6, 0.2))
+    assert (odom.x, odom.y, odom.yaw) == pytest.approx((0.1, -0.05, 0.02))
+    with pytest.raises(ConfigError, match="timeout_s"):
+        GoToSettings(timeout_s=0)
+
+
+def test_placement_goes_down_opens_and_retreats_and_refuses_an_empty_gripper():
+    m = Placement(np.array([0.29, 0.0, 0.05]), holding_rad=0.1)
+    goals = []
+    while not m.is_terminated:
+        goals.append(m.goal())
+        m.report(0.6)
+    assert m.placed.is_active
+    assert [g.tool.z for g in goals] == pytest.approx([0.11, 0.05, 0.05, 0.11])
+    assert [g.gripper_rad for g in goals] == [None, None, 0.6, 0.6]   # opens only once down
+    empty = Placement(np.array([0.29, 0.0, 0.05]), holding_rad=-0.25)
+    assert empty.failed.is_active and "holds no tile" in empty.reason
+
+
+@pytest.mark.parametrize("start", [(0.3, 0.6, 0.2)])
+def test_one_tile_fetched_from_the_cache_and_placed_at_the_base(start):
+    with FakeRobot.build(start=start) as robot:
+        with Create(robot.paths["create"]) as create, Urg(robot.paths["urg"], sync_clock=False) as urg, \
+                Arm(robot.paths["arm"]) as arm:
+            create.safe()
+            outcome = run_fetch_and_place(create, urg, arm, Layout.default_scene(), start, DEFAULT_LASER_MOUNT)
+        tile = robot.arm.tiles[0]
+    assert outcome.done, outcome.reason
+    assert [s for s, _ in outcome.steps] == ["to_cache", "aligning_to_cache", "picking", "backing_out",
+                                             "to_structure", "aligning_to_structure", "placing"]
+    assert not tile.held
+    # the place: 4 cm behind the middle of the base's face (x 1.9, y -0.3..0.3), 5 cm up
+    assert tile.position == pytest.approx([1.94, 0.0, 0.05], abs=0.01)
