@@ -43,6 +43,11 @@ class Frames:
         c, s = math.cos(self.dyaw), math.sin(self.dyaw)
         self.tx, self.ty = wx - (c * ox - s * oy), wy - (s * ox + c * oy)
 
+    def to_world(self, odom: tuple[float, float, float]) -> tuple[float, float, float]:
+        x, y, yaw = odom
+        c, s = math.cos(self.dyaw), math.sin(self.dyaw)
+        return self.tx + c * x - s * y, self.ty + s * x + c * y, wrap(yaw + self.dyaw)
+
     def to_odom(self, world: tuple[float, float, float], reverse: bool = False) -> GoalPose:
         x, y, yaw = world
         c, s = math.cos(-self.dyaw), math.sin(-self.dyaw)

@@ -16,6 +16,7 @@ from m3lab.behaviours.align import AlignSettings, LrfAlign
 from m3lab.behaviours.cycle import FetchAndPlace, Frames
 from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings
 from m3lab.behaviours.lrf_face import Face, FaceWindow, find_face
+from m3lab.behaviours.patrol import ScanPatrol
 from m3lab.behaviours.pickup import CachePickup, PickupSettings, grasp_point
 from m3lab.behaviours.place import Placement
 from m3lab.drivers.crustcrawler.kinematics import UnreachableError, from_base_link
@@ -233,3 +234,46 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
         if on_step is not None:
             on_step(machine)
     return CycleOutcome(machine.state, machine.reason, machine.steps, time.monotonic() - t0)
+
+
+@dataclass
+class PatrolOutcome:
+    state: str                                   # "done" or "failed"
+    reason: str
+    views: list[dict]                            # per viewpoint: planned and odometry-believed world pose
+    elapsed_s: float
+
+    @property
+    def done(self) -> bool:
+        return self.state == "done"
+
+    def to_json(self) -> dict:
+        return {"state": self.state, "done": self.done, "reason": self.reason, "views": self.views,
+                "elapsed_s": self.elapsed_s}
+
+
+def run_patrol(create, plan, world_start: tuple[float, float, float],
+               capture: Callable[[int, tuple[float, float, float]], object],
+               on_view: Callable[[ScanPatrol], None] | None = None) -> PatrolOutcome:
+    """Visit each viewpoint of `plan` with the Create and call `capture(index, world pose)` there
+    (the pose the robot believes it has: its start pose carried on odometry)."""
+    machine = ScanPatrol(plan)
+    if create.latest is None:
+        create.stream()
+        create.next_reading(timeout_s=1.0)
+    frames = Frames(world_start, odometry_pose(create))
+    views: list[dict] = []
+    t0 = time.monotonic()
+    while not machine.is_terminated:
+        target = machine.goal()
+        went = run_goto(create, frames.to_odom(target))
+        machine.arrived(went.arrived, went.reason)
+        if machine.is_terminated:
+            break
+        believed = frames.to_world(odometry_pose(create))
+        capture(machine.index, believed)
+        views.append({"index": machine.index, "planned": list(target), "believed": list(believed)})
+        machine.captured()
+        if on_view is not None:
+            on_view(machine)
+    return PatrolOutcome(machine.state, machine.reason, views, time.monotonic() - t0)

@@ -17,12 +17,13 @@ def behave_on_fake_robot() -> Callable[..., subprocess.CompletedProcess]:
     """`run(start, behaviour, *args)`: start `m3lab fake robot --start START`, run
     `m3lab behave BEHAVIOUR` on its ports (the arm's too when `arm=True`), stop the robot."""
 
-    def run(start: str, behaviour: str, *args: str, arm: bool = False, timeout_s: float = 90.0):
+    def run(start: str, behaviour: str, *args: str, arm: bool = False, with_urg: bool = True, timeout_s: float = 120.0):
         fake = subprocess.Popen([*CLI, "fake", "robot", "--start", start],
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         try:
             paths = json.loads(fake.stdout.readline())
-            ports = ["--create", paths["create"], "--urg", paths["urg"], *(["--arm", paths["arm"]] if arm else [])]
+            ports = ["--create", paths["create"], *(["--urg", paths["urg"]] if with_urg else []),
+                     *(["--arm", paths["arm"]] if arm else [])]
             return subprocess.run([*CLI, "behave", behaviour, *ports, *args], capture_output=True, text=True,
                                   timeout=timeout_s)
         finally:

@@ -1,4 +1,4 @@
-"""`m3lab behave align|pickup`: run a behaviour state machine on a robot's devices.
+"""`m3lab behave align|pickup|cycle|patrol`: run a behaviour state machine on a robot's devices.
 
 `align` squares the robot up to the flat face ahead (a parts cache, the structure's base) with
 its laser and stops at `--target-m` from it. It drives the Create, so Ctrl-C or any error stops
@@ -68,6 +68,26 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     p.set_defaults(func=cmd_cycle)
+    _add_patrol(cmds)
+
+
+def _add_patrol(cmds: argparse._SubParsersAction) -> None:
+    text = ("the scan patrol: visit viewpoints on a circle around the structure, facing it, and take a Kinect "
+            "view at each (drives the Create)")
+    p = cmds.add_parser("patrol", help=text, description=text)
+    p.add_argument("--create", default=os.environ.get("M3LAB_PORT_CREATE"),
+                   help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
+    p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
+    p.add_argument("--start", required=True, metavar="X,Y,YAW", help="the robot's world pose now, m and rad")
+    p.add_argument("--centre", required=True, metavar="X,Y", help="the structure's centre on the floor, world frame, m")
+    p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
+    p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
+    p.add_argument("--keep-out-m", type=float, default=0.5,
+                   help="refuse a plan whose legs pass closer than this to the centre (default 0.5)")
+    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
+    p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
+    p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
+    p.set_defaults(func=cmd_patrol)
 
 
 def _pose_text(pose: tuple[float, float, float]) -> str:
@@ -179,5 +199,68 @@ def cmd_cycle(args: argparse.Namespace) -> int:
         print_table(["step", "seconds"], [(s["step"], s["elapsed_s"]) for s in result["steps"]])
     if not outcome.done:
         print(f"m3lab behave cycle: not done: {outcome.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_patrol(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from m3lab.behaviours.patrol import PatrolPlan
+    from m3lab.behaviours.runner import run_patrol
+
+    start = parse_pose2d(args.start, "--start")
+    try:
+        cx, cy = (float(v) for v in args.centre.split(","))
+    except ValueError:
+        raise ConfigError(f"--centre {args.centre!r}: expected X,Y in metres") from None
+    plan = PatrolPlan((cx, cy), args.radius_m, args.views, keep_out_m=args.keep_out_m)
+    _require_ports(args, ("create",))
+    out = Path(args.out) if args.out else None
+    if args.kinect and out is None:
+        raise ConfigError("--kinect needs --out DIR for the views")
+    if out is not None:
+        if out.exists() and any(out.iterdir()):
+            raise ConfigError(f"--out {out}: the directory is not empty; m3lab does not overwrite views")
+        out.mkdir(parents=True, exist_ok=True)
+    kinect = None
+    if args.kinect:
+        from m3lab.drivers.kinect_freenect.source import open_kinect
+
+        kinect = open_kinect(args.kinect)
+    saved: list[dict] = []
+
+    def capture(index: int, pose: tuple[float, float, float]) -> None:
+        entry = {"index": index, "believed_pose": list(pose)}
+        if kinect is not None and out is not None:
+            frame = kinect.grab()
+            name = f"depth_{index:02d}.npy"
+            np.save(out / name, frame.depth)
+            entry.update(depth=name, depth_format=frame.depth_format, tilt_deg=frame.tilt_deg)
+        saved.append(entry)
+        print(f"patrol: view {index} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f})", file=sys.stderr)
+
+    try:
+        with Create(args.create, args.model) as create:
+            create.safe()
+            outcome = run_patrol(create, plan, start, capture)
+    finally:
+        if kinect is not None:
+            kinect.close()
+    result = outcome.to_json()
+    result["captured"] = saved
+    if out is not None:
+        (out / "views.json").write_text(json.dumps(result, indent=2) + "\n")
+    if args.json:
+        print_json(result)
+    else:
+        print_table(["view", "planned x, y, yaw", "believed x, y, yaw"],
+                    [(v["index"], ", ".join(f"{c:.3f}" for c in v["planned"]), ", ".join(f"{c:.3f}" for c in v["believed"]))
+                     for v in result["views"]])
+    if not outcome.done:
+        print(f"m3lab behave patrol: not done: {outcome.reason}", file=sys.stderr)
         return 1
     return 0

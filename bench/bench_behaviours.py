@@ -1,11 +1,12 @@
-"""Benchmark of the LRF alignment and the cache pickup on the simulated robot: final error
-against the truth pose and time to align, from several starts, with and without range noise;
-then, aligned at the arm's reach, whether the tile was taken and lifted, and where.
+"""Benchmark of the behaviours on the simulated robot: the LRF alignment (final error against
+the truth pose, time), the cache pickup (taken and lifted, by the behaviour's word and by the
+truth), and whole fetch-and-place cycles (where the tile really ends up against its place),
+from several starts, with and without range noise.
 
 The real Create and URG drivers run against `m3lab.mocks.fake_robot` (a Create whose URG
 rides on its wheels); only this script reads the simulator's truth.
 
-    .venv/bin/python bench/bench_align.py [--json]
+    .venv/bin/python bench/bench_behaviours.py [--json]     # about 8 minutes
 """
 
 from __future__ import annotations
@@ -16,9 +17,12 @@ import math
 import statistics
 import sys
 
+import numpy as np
+
 from m3lab.behaviours.align import AlignSettings
+from m3lab.behaviours.cycle import Layout
 from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
-from m3lab.behaviours.runner import run_alignment, run_pickup
+from m3lab.behaviours.runner import run_alignment, run_fetch_and_place, run_pickup
 from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.urg_lrf.device import Urg
@@ -27,6 +31,8 @@ from m3lab.mocks.fake_robot import DEFAULT_LASER_MOUNT, FakeRobot
 CACHE_FACE_X = 1.35  # default scene: the parts cache's front face
 TARGET_M = 0.30
 STARTS = [(0.3, 0.75, 0.15), (0.1, 0.85, -0.3), (0.5, 0.9, -0.1), (0.2, 0.7, 0.25), (0.4, 0.8, 0.0)]
+CYCLE_STARTS = [(0.3, 0.6, 0.2), (0.1, 1.0, -0.4), (0.5, 0.3, 0.5)]
+PLACE = np.array([1.94, 0.0, 0.05])  # 4 cm behind the middle of the base's face, 5 cm up (the default scene)
 
 
 def one(start, noise_mm: float, target_m: float = TARGET_M, pickup: bool = False) -> dict:
@@ -48,6 +54,18 @@ def one(start, noise_mm: float, target_m: float = TARGET_M, pickup: bool = False
                       tile_z_m=float(tile.position[2]), pickup_s=picked.elapsed_s if picked else None,
                       reason=picked.reason if picked else outcome.reason)
     return result
+
+
+def cycle(start, noise_mm: float) -> dict:
+    with FakeRobot.build(start=start, noise_mm=noise_mm) as robot:
+        with Create(robot.paths["create"]) as create, Urg(robot.paths["urg"], sync_clock=False) as urg, \
+                Arm(robot.paths["arm"]) as arm:
+            create.safe()
+            outcome = run_fetch_and_place(create, urg, arm, Layout.default_scene(), start, DEFAULT_LASER_MOUNT)
+        tile = robot.arm.tiles[0]
+    return {"start": start, "noise_mm": noise_mm, "done": outcome.done, "reason": outcome.reason,
+            "elapsed_s": outcome.elapsed_s, "steps": outcome.steps, "tile_m": [float(v) for v in tile.position],
+            "placement_error_m": float(np.linalg.norm(tile.position - PLACE))}
 
 
 def main() -> int:
@@ -86,13 +104,28 @@ def main() -> int:
             "holding": f"{sum(r['holding'] for r in mine)}/{len(mine)}",
             "truth_held_and_lifted": f"{sum(r['tile_held'] and r['tile_z_m'] > 0.14 for r in mine)}/{len(mine)}",
             "median_pickup_s": statistics.median(r["pickup_s"] for r in mine if r["pickup_s"] is not None)}
+    cycles = []
+    for noise in (0.0, 10.0):
+        for start in CYCLE_STARTS:
+            cycles.append(cycle(start, noise))
+            if not args.json:
+                r = cycles[-1]
+                print(f"cycle, noise {noise:4.0f} mm, start {start}: {'done' if r['done'] else 'FAILED ' + r['reason']} in "
+                      f"{r['elapsed_s']:.1f} s, tile {r['placement_error_m'] * 1000:.1f} mm from its place",
+                      file=sys.stderr, flush=True)
+    for noise in (0.0, 10.0):
+        mine = [r for r in cycles if r["noise_mm"] == noise]
+        summary[f"cycle_noise_{noise:g}_mm"] = {
+            "done": f"{sum(r['done'] for r in mine)}/{len(mine)}",
+            "median_s": statistics.median(r["elapsed_s"] for r in mine),
+            "max_placement_error_mm": max(r["placement_error_m"] for r in mine) * 1000}
     if args.json:
-        json.dump({"runs": runs, "pickups": picks, "summary": summary}, sys.stdout, indent=2)
+        json.dump({"runs": runs, "pickups": picks, "cycles": cycles, "summary": summary}, sys.stdout, indent=2)
         print()
     else:
         print("LRF alignment on the simulated robot (truth pose), target 0.30 m, tolerance 5 mm / 0.02 rad:")
         for key, s in summary.items():
-            if key.startswith("pickup"):
+            if key.startswith(("pickup", "cycle")):
                 continue
             print(f"  {key}: aligned {s['aligned']}, median {s['median_elapsed_s']:.1f} s, "
                   f"|distance error| <= {s['max_abs_distance_error_mm']:.1f} mm, |yaw error| <= {s['max_abs_yaw_error_rad']:.4f} rad")
@@ -101,6 +134,12 @@ def main() -> int:
             if key.startswith("pickup"):
                 print(f"  {key}: behaviour says holding {s['holding']}, truth held and lifted {s['truth_held_and_lifted']}, "
                       f"median {s['median_pickup_s']:.1f} s of arm motion")
+        print("fetch and place (to the cache, align, pick, back out, to the structure, align, place), "
+              "truth: the tile's distance from its place:")
+        for key, s in summary.items():
+            if key.startswith("cycle"):
+                print(f"  {key}: done {s['done']}, median {s['median_s']:.1f} s, placement error <= "
+                      f"{s['max_placement_error_mm']:.1f} mm")
     return 0
 
 
