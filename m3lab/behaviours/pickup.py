@@ -51,18 +51,32 @@ class PickupSettings:
             raise ConfigError(f"pickup settings: close_rad {self.close_rad} must be below open_rad {self.open_rad}")
 
 
-def grasp_point(face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings) -> np.ndarray:
-    """The tile's grasp point in base_link: `behind_face_m` beyond the face's centre along its
-    normal, seen from the laser at `laser_mount` (x, y, yaw in base_link), at `grasp_z_m`.
-    Placement puts a tile's grasp point at the same kind of point behind the base's face."""
+@dataclass(frozen=True)
+class FacePoint:
+    """A point given in the face's own frame: `behind_m` beyond the face along its normal,
+    `along_m` to the left along it from the middle of its seen stretch, `z_m` up in base_link."""
+
+    behind_m: float
+    along_m: float = 0.0
+    z_m: float = 0.05
+
+
+def point_behind_face(face: Face, laser_mount: tuple[float, float, float], point: FacePoint) -> np.ndarray:
+    """`point` in base_link, the face seen from the laser at `laser_mount` (x, y, yaw in base_link)."""
     n = np.array([math.cos(face.yaw_rad), math.sin(face.yaw_rad)])  # the face's normal, laser frame
     t = np.array([-n[1], n[0]])
     foot = face.distance_m * n
-    along = (face.lateral_m - foot[1]) / t[1]  # the point of the face line whose y is the seen middle's
-    centre = foot + along * t + settings.behind_face_m * n
+    middle = (face.lateral_m - foot[1]) / t[1]  # the point of the face line whose y is the seen middle's
+    p = foot + (middle + point.along_m) * t + point.behind_m * n
     mx, my, myaw = laser_mount
     c, s = math.cos(myaw), math.sin(myaw)
-    return np.array([mx + c * centre[0] - s * centre[1], my + s * centre[0] + c * centre[1], settings.grasp_z_m])
+    return np.array([mx + c * p[0] - s * p[1], my + s * p[0] + c * p[1], point.z_m])
+
+
+def grasp_point(face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings) -> np.ndarray:
+    """The tile's grasp point on the cache in base_link: `behind_face_m` behind the middle of
+    the cache's face, at `grasp_z_m`."""
+    return point_behind_face(face, laser_mount, FacePoint(settings.behind_face_m, 0.0, settings.grasp_z_m))
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from m3lab.behaviours.cycle import FetchAndPlace, Frames
 from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings
 from m3lab.behaviours.lrf_face import Face, FaceWindow, find_face
 from m3lab.behaviours.patrol import ScanPatrol
-from m3lab.behaviours.pickup import CachePickup, PickupSettings, grasp_point
+from m3lab.behaviours.pickup import CachePickup, FacePoint, PickupSettings, grasp_point, point_behind_face
 from m3lab.behaviours.place import Placement
 from m3lab.drivers.crustcrawler.kinematics import UnreachableError, from_base_link
 
@@ -100,11 +100,14 @@ def run_pickup(arm, face: Face, laser_mount: tuple[float, float, float], setting
 
 
 def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
-              holding_rad: float | None = None, on_step: Callable[[Placement], None] | None = None) -> PickupOutcome:
-    """Put the held tile at its place behind the `face` the laser sees (the same geometry as the
-    pickup's grasp point), open the gripper and retreat; the arm is held on any error."""
+              holding_rad: float | None = None, on_step: Callable[[Placement], None] | None = None,
+              target: FacePoint | None = None) -> PickupOutcome:
+    """Put the held tile at `target` behind the `face` the laser sees (default: the same point
+    as the pickup's grasp point on a cache), open the gripper and retreat; the arm is held on
+    any error."""
     settings = settings or PickupSettings()
-    point = grasp_point(face, laser_mount, settings)
+    point = (point_behind_face(face, laser_mount, target) if target is not None
+             else grasp_point(face, laser_mount, settings))
     machine = Placement(from_base_link(arm.config, point), settings, holding_rad)
     t0 = time.monotonic()
     _run_arm(arm, machine, on_step)
@@ -195,11 +198,14 @@ class CycleOutcome:
                 "steps": [{"step": s, "elapsed_s": t} for s, t in self.steps], "elapsed_s": self.elapsed_s}
 
 
-def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, float, float],
+def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, float, float] | Frames,
                         laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
                         align_m: float | None = None,
-                        on_step: Callable[[FetchAndPlace], None] | None = None) -> CycleOutcome:
-    """Fetch one tile from the cache and place it at the structure (`m3lab.behaviours.cycle`)."""
+                        on_step: Callable[[FetchAndPlace], None] | None = None,
+                        target: FacePoint | None = None) -> CycleOutcome:
+    """Fetch one tile from the cache and place it at `target` behind the structure's base face
+    (`m3lab.behaviours.cycle`). `world_start` is the robot's world pose now, or the Frames of an
+    earlier cycle, whose odometry goes on."""
     from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
 
     machine = FetchAndPlace()
@@ -207,7 +213,7 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
     if create.latest is None:
         create.stream()
         create.next_reading(timeout_s=1.0)
-    frames = Frames(world_start, odometry_pose(create))
+    frames = world_start if isinstance(world_start, Frames) else Frames(world_start, odometry_pose(create))
     face: Face | None = None
     holding_rad: float | None = None
     t0 = time.monotonic()
@@ -215,8 +221,8 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
         step_t0 = time.monotonic()
         state = machine.state
         if state in ("to_cache", "to_structure"):
-            target = layout.cache_approach if state == "to_cache" else layout.structure_approach
-            went = run_goto(create, frames.to_odom(target))
+            approach = layout.cache_approach if state == "to_cache" else layout.structure_approach
+            went = run_goto(create, frames.to_odom(approach))
             ok, reason = went.arrived, went.reason
         elif state == "backing_out":
             went = run_goto(create, frames.to_odom(layout.cache_approach, reverse=True))
@@ -228,7 +234,7 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
             picked = run_pickup(arm, face, laser_mount, settings)
             ok, reason, holding_rad = picked.holding, picked.reason, picked.gripper_rad
         else:  # placing
-            placed = run_place(arm, face, laser_mount, settings, holding_rad)
+            placed = run_place(arm, face, laser_mount, settings, holding_rad, target=target)
             ok, reason = placed.ok, placed.reason
         machine.outcome(ok, time.monotonic() - step_t0, reason)
         if on_step is not None:

@@ -76,9 +76,12 @@ class GraspingArm:
     default config, which the driver under test merely happens to share."""
 
     def __init__(self, bus: AxBus, laser: MountedUrg, tiles: list[Tile], config: ArmConfig | None = None,
-                 reach_m: float = 0.015) -> None:
+                 reach_m: float = 0.015, refill: np.ndarray | None = None) -> None:
+        """`refill`: a cache spot where a new tile appears once the last one there has been
+        lifted 3 cm off it (a parts cache that an operator keeps stocked)."""
         self.bus, self.laser, self.tiles, self.reach_m = bus, laser, tiles, reach_m
         self.config = config or default_config()
+        self.refill = refill
 
     def fingers(self) -> np.ndarray:
         """The grasp point in the world (truth), from the servos' present positions."""
@@ -105,6 +108,7 @@ class GraspingArm:
                 servo.obstacle = None
             else:
                 held.position = fingers
+                self._restock()
             return
         near = next((t for t in self.tiles if np.linalg.norm(t.position - fingers) <= self.reach_m), None)
         if near is None or self.gripper_rad() < near.width_rad:
@@ -114,6 +118,13 @@ class GraspingArm:
         servo.obstacle = (0.0, float(edge)) if g.sign > 0 else (float(edge), 1023.0)
         if abs(servo.position - edge) <= 1.0:
             near.held = True
+
+    def _restock(self) -> None:
+        if self.refill is None:
+            return
+        spot = np.asarray(self.refill, dtype=float)
+        if all(np.linalg.norm(t.position - spot) > 0.03 for t in self.tiles):
+            self.tiles.append(Tile(spot.copy()))
 
     def feed(self, data: bytes, now: float) -> bytes:
         self._update()
@@ -137,14 +148,16 @@ class FakeRobot:
     @classmethod
     def build(cls, scene: Scene | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
               model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
-              faults: Faults | None = None, tiles: list[Tile] | None = None) -> "FakeRobot":
+              faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False) -> "FakeRobot":
         """`tiles` default: one tile on the default scene's parts cache at (1.5, 0.8), its grasp
-        point 4 cm behind the cache's front face and 5 cm up."""
+        point 4 cm behind the cache's front face and 5 cm up; with `restock`, a new one appears
+        there whenever the last is taken."""
         create = FakeCreate(model)
         laser = MountedUrg(FakeUrg(scene or default_scene(), noise_mm=noise_mm, seed=seed), create, start)
+        spot = np.array([1.39, 0.8, 0.05])
         if tiles is None:
-            tiles = [Tile(np.array([1.39, 0.8, 0.05]))]
-        arm = GraspingArm(AxBus([AxServo(i, 12) for i in range(1, 7)]), laser, tiles)
+            tiles = [Tile(spot.copy())]
+        arm = GraspingArm(AxBus([AxServo(i, 12) for i in range(1, 7)]), laser, tiles, refill=spot if restock else None)
         devices = {name: PtyDevice(model_, replace(faults) if faults else None) for name, model_ in
                    (("create", create), ("urg", laser), ("arm", arm))}  # each its own fault generator
         return cls(create, laser, arm, devices)

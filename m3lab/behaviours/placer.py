@@ -1,0 +1,69 @@
+"""The coordinator's "build X" carried out on a robot: the fetch-and-place cycle as a placer.
+
+`WallClockRunner(agent, placer)` hands every Build action to a placer `(tile, done) -> None`.
+`BehaviourPlacer` is that placer on the robot's devices: it runs one fetch-and-place cycle per
+tile in its own thread (the agent never asks for two at once) and calls `done()` when the tile
+is down, so the agent goes on exactly as it does in the simulator. Where a tile goes comes
+from the structure: its position in the structure's frame, whose origin is the middle of the
+base's face the laser aligns to, x into the structure, y along the face, z up from the base's
+top.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from m3lab.behaviours.cycle import Frames, Layout
+from m3lab.behaviours.pickup import FacePoint
+from m3lab.behaviours.runner import CycleOutcome, odometry_pose, run_fetch_and_place
+from m3lab.errors import M3labError
+from m3lab.structure.model import Structure
+
+
+class BehaviourFailed(M3labError):
+    """A fetch-and-place cycle ended without placing its tile."""
+
+
+def structure_targets(structure: Structure, base_top_z_m: float, grasp_above_m: float = 0.0) -> dict[int, FacePoint]:
+    """Each tile's place as a point behind the base's face: its structure position, with z
+    measured up from the base's top (`grasp_above_m` more for where the fingers hold it)."""
+    return {t: FacePoint(tile.position[0], tile.position[1], base_top_z_m + tile.position[2] + grasp_above_m)
+            for t, tile in structure.tiles.items()}
+
+
+@dataclass
+class BehaviourPlacer:
+    create: object
+    urg: object
+    arm: object
+    layout: Layout
+    world_start: tuple[float, float, float]
+    laser_mount: tuple[float, float, float]
+    targets: dict[int, FacePoint]
+    on_cycle: Callable[[int, CycleOutcome], None] | None = None
+    placed: list[tuple[int, CycleOutcome]] = field(default_factory=list)
+    error: BaseException | None = None
+    _frames: Frames | None = None
+
+    def __call__(self, tile: int, done: Callable[[], None]) -> None:
+        threading.Thread(target=self._run, args=(tile, done), name=f"place-{tile}", daemon=True).start()
+
+    def _run(self, tile: int, done: Callable[[], None]) -> None:
+        try:
+            if self._frames is None:
+                if self.create.latest is None:
+                    self.create.stream()
+                    self.create.next_reading(timeout_s=1.0)
+                self._frames = Frames(self.world_start, odometry_pose(self.create))
+            outcome = run_fetch_and_place(self.create, self.urg, self.arm, self.layout, self._frames,
+                                          self.laser_mount, target=self.targets[tile])
+            if self.on_cycle is not None:
+                self.on_cycle(tile, outcome)
+            if not outcome.done:
+                raise BehaviourFailed(f"tile {tile} not placed: {outcome.reason}")
+            self.placed.append((tile, outcome))
+            done()
+        except BaseException as exc:  # the host loop sees it and stops the robot
+            self.error = exc
