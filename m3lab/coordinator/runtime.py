@@ -29,6 +29,16 @@ class Transport(Protocol):
     def close(self) -> None: ...
 
 
+class NoNetwork:
+    """The transport of a team of one robot: it has no neighbour to send to."""
+
+    def send(self, msg: Message) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def encode(msg: Message) -> bytes:
     return json.dumps(msg.to_dict(), separators=(",", ":")).encode()
 

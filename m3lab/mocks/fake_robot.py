@@ -193,8 +193,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the robot's start pose in the scene, metres and radians (default 0,0,0)")
     parser.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create to simulate")
     parser.add_argument("--noise-mm", type=float, default=0.0, help="standard deviation of laser range noise, mm")
+    parser.add_argument("--restock", action="store_true", help="a new tile appears on the cache whenever one is taken")
 
 
 def build_robot(args: argparse.Namespace, faults: Faults) -> FakeRobot:
     scene = load_scene(args.scene) if args.scene else default_scene()
-    return FakeRobot.build(scene, parse_pose2d(args.start, "--start"), args.model, args.noise_mm, args.seed, faults)
+    return FakeRobot.build(scene, parse_pose2d(args.start, "--start"), args.model, args.noise_mm, args.seed, faults,
+                           restock=args.restock)

@@ -17,8 +17,9 @@ def behave_on_fake_robot() -> Callable[..., subprocess.CompletedProcess]:
     """`run(start, behaviour, *args)`: start `m3lab fake robot --start START`, run
     `m3lab behave BEHAVIOUR` on its ports (the arm's too when `arm=True`), stop the robot."""
 
-    def run(start: str, behaviour: str, *args: str, arm: bool = False, with_urg: bool = True, timeout_s: float = 120.0):
-        fake = subprocess.Popen([*CLI, "fake", "robot", "--start", start],
+    def run(start: str, behaviour: str, *args: str, arm: bool = False, with_urg: bool = True,
+            fake_args: tuple[str, ...] = (), timeout_s: float = 120.0):
+        fake = subprocess.Popen([*CLI, "fake", "robot", "--start", start, *fake_args],
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         try:
             paths = json.loads(fake.stdout.readline())

@@ -4,6 +4,7 @@ real drivers. Judged by where the simulator's tiles really end up."""
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +17,7 @@ from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
 from m3lab.behaviours.placer import BehaviourPlacer, structure_targets
 from m3lab.coordinator.agent import AssemblyAgent
 from m3lab.coordinator.methods import method_settings
-from m3lab.coordinator.runtime import WallClockRunner
+from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.urg_lrf.device import Urg
@@ -28,16 +29,6 @@ from m3lab.structure.loader import load_structure
 
 STRUCTURE = Path(__file__).parent / "data" / "two_blocks.yaml"
 BASE_FACE = np.array([1.9, 0.0])   # the default scene's structure footprint: its face toward the robot
-
-
-class NoNetwork:
-    """A team of one: the agent's broadcasts go to no one."""
-
-    def send(self, msg) -> None:
-        raise AssertionError(f"a lone robot sent {msg}")
-
-    def close(self) -> None:
-        pass
 
 
 @pytest.mark.slow
@@ -67,3 +58,13 @@ def test_a_lone_robot_builds_a_two_tile_structure_with_its_behaviours():
         want = np.array([BASE_FACE[0] + point.behind_m, BASE_FACE[1] + point.along_m, point.z_m])
         nearest = min(np.linalg.norm(t.position - want) for t in tiles)
         assert nearest <= 0.015, f"tile {tile_id}: nothing within 15 mm of {want}"
+
+
+@pytest.mark.slow
+def test_the_cli_builds_it_on_the_fake_robot(behave_on_fake_robot):
+    proc = behave_on_fake_robot("0.3,0.6,0.2", "build", "--structure", str(STRUCTURE), "--start", "0.3,0.6,0.2",
+                                "--json", arm=True, fake_args=("--restock",), timeout_s=300)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert [p["tile"] for p in result["placed"]] == result["order"] and len(result["order"]) == 2
+    assert "build: tile" in proc.stderr

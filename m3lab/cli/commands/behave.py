@@ -1,4 +1,4 @@
-"""`m3lab behave align|pickup|cycle|patrol`: run a behaviour state machine on a robot's devices.
+"""`m3lab behave align|pickup|cycle|patrol|build`: run a behaviour state machine on a robot's devices.
 
 `align` squares the robot up to the flat face ahead (a parts cache, the structure's base) with
 its laser and stops at `--target-m` from it. It drives the Create, so Ctrl-C or any error stops
@@ -69,6 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     p.set_defaults(func=cmd_cycle)
     _add_patrol(cmds)
+    _add_build(cmds)
 
 
 def _add_patrol(cmds: argparse._SubParsersAction) -> None:
@@ -88,6 +89,27 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     p.set_defaults(func=cmd_patrol)
+
+
+def _add_build(cmds: argparse._SubParsersAction) -> None:
+    text = ("build a structure with one robot: the coordinator's agent asks for each tile in its order, and "
+            "the fetch-and-place behaviour builds it (drives the Create and moves the arm)")
+    p = cmds.add_parser("build", help=text, description=text)
+    _ports(p, arm=True)
+    p.add_argument("--structure", required=True, help="a structure file or built-in; its frame's origin is the "
+                                                      "middle of the base's face, x into the structure")
+    p.add_argument("--start", required=True, metavar="X,Y,YAW", help="the robot's world pose now, m and rad")
+    p.add_argument("--base-top-z-m", type=float, default=0.05, help="height of the base's top in base_link (default 0.05)")
+    scene = Layout.default_scene()
+    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the parts cache (default %(default)s)")
+    p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the structure's base (default %(default)s)")
+    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
+                   help="where the URG sits on base_link (default %(default)s)")
+    p.add_argument("--timeout-s", type=float, default=900.0, help="give up after this long (default 900)")
+    p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
+    p.set_defaults(func=cmd_build)
 
 
 def _pose_text(pose: tuple[float, float, float]) -> str:
@@ -263,4 +285,60 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     if not outcome.done:
         print(f"m3lab behave patrol: not done: {outcome.reason}", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    import time
+
+    from m3lab.behaviours.placer import BehaviourFailed, BehaviourPlacer, structure_targets
+    from m3lab.coordinator.agent import AssemblyAgent
+    from m3lab.coordinator.methods import method_settings
+    from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.structure.loader import load_structure
+
+    start = parse_pose2d(args.start, "--start")
+    layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
+                    parse_pose2d(args.structure_approach, "--structure-approach"))
+    mount = parse_pose2d(args.laser_mount, "--laser-mount")
+    structure = load_structure(args.structure)
+    _require_ports(args, ("create", "urg", "arm"))
+    ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse("fixed:40")))
+    plan = make_plan(ctx, 1).plan
+    agent = AssemblyAgent(0, ctx, plan, (), method_settings("m3lab"))
+    targets = structure_targets(structure, args.base_top_z_m)
+    print(f"build: {len(ctx.to_build)} tiles in the order {plan.order[0]}", file=sys.stderr)
+
+    def progress(tile: int, outcome) -> None:  # type: ignore[no-untyped-def]
+        print(f"build: tile {tile} {'placed' if outcome.done else 'FAILED: ' + outcome.reason} "
+              f"in {outcome.elapsed_s:.1f} s", file=sys.stderr)
+
+    t0 = time.monotonic()
+    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, Arm(args.arm) as arm:
+        create.safe()
+        placer = BehaviourPlacer(create, urg, arm, layout, start, mount, targets, on_cycle=progress)
+        runner = WallClockRunner(agent, placer)
+        runner.transport = NoNetwork()
+        runner.start(go=True)
+        while not runner.join(0.5):
+            if isinstance(placer.error, BehaviourFailed):
+                print(f"m3lab behave build: {placer.error}", file=sys.stderr)
+                return 1
+            if placer.error is not None:
+                raise placer.error
+            if time.monotonic() - t0 > args.timeout_s:
+                raise ConfigError(f"--timeout-s {args.timeout_s:g}: the build did not finish in time")
+        if runner.error is not None:
+            raise runner.error
+    result = {"structure": structure.name, "tiles": len(ctx.to_build), "order": plan.order[0],
+              "placed": [{"tile": t, "elapsed_s": o.elapsed_s} for t, o in placer.placed],
+              "elapsed_s": time.monotonic() - t0}
+    if args.json:
+        print_json(result)
+    else:
+        print_table(["tile", "seconds"], [(p["tile"], p["elapsed_s"]) for p in result["placed"]])
     return 0
