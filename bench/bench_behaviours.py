@@ -23,8 +23,8 @@ from m3lab.behaviours.align import AlignSettings
 from m3lab.behaviours.cycle import Layout
 from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
 from m3lab.behaviours.runner import run_alignment, run_fetch_and_place, run_pickup
-from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.create_oi.device import Create
+from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.urg_lrf.device import Urg
 from m3lab.mocks.fake_robot import DEFAULT_LASER_MOUNT, FakeRobot
 

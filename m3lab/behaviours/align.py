@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from statemachine import State, StateMachine
 
+from m3lab.behaviours.base import Behaviour
 from m3lab.behaviours.lrf_face import Face
 from m3lab.errors import ConfigError
 
@@ -56,7 +57,7 @@ class AlignSettings:
             raise ConfigError(f"alignment setting settle_scans: must be at least 1, got {self.settle_scans}")
 
 
-class LrfAlign(StateMachine):
+class LrfAlign(Behaviour, StateMachine):
     """Square up, approach to `target_m`, stop, and confirm over a few still scans."""
 
     turning = State(initial=True)
@@ -81,10 +82,6 @@ class LrfAlign(StateMachine):
         self.still_scans = 0
         self.reason = ""
         super().__init__()
-
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
 
     def step(self, face: Face | None, now: float) -> Twist:
         """One scan's worth of control: the events this face causes, then the command."""

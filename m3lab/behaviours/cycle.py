@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from statemachine import State, StateMachine
 
+from m3lab.behaviours.base import Behaviour
 from m3lab.behaviours.goto import GoalPose, wrap
 
 
@@ -27,7 +28,7 @@ class Layout:
     structure_approach: tuple[float, float, float]
 
     @classmethod
-    def default_scene(cls) -> "Layout":
+    def default_scene(cls) -> Layout:
         """The simulated scene's (m3lab.mocks.fake_urg.default_scene): the cache's face at
         x 1.35 m around y 0.8 m, the structure's base face at x 1.9 m around y 0."""
         return cls(cache_approach=(0.8, 0.8, 0.0), structure_approach=(0.8, 0.0, 0.0))
@@ -55,7 +56,7 @@ class Frames:
         return GoalPose(c * dx - s * dy, s * dx + c * dy, wrap(yaw - self.dyaw), reverse)
 
 
-class FetchAndPlace(StateMachine):
+class FetchAndPlace(Behaviour, StateMachine):
     to_cache = State(initial=True)
     aligning_to_cache = State()
     picking = State()
@@ -76,10 +77,6 @@ class FetchAndPlace(StateMachine):
         self.reason = ""
         self.steps: list[tuple[str, float]] = []  # (step, seconds) of each finished step
         super().__init__()
-
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
 
     def outcome(self, ok: bool, elapsed_s: float, reason: str = "") -> None:
         """The current step ended: on to the next, or failed naming the step."""

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from statemachine import State, StateMachine
 
 from m3lab.behaviours.align import STOP, Twist, clip
+from m3lab.behaviours.base import Behaviour
 from m3lab.errors import ConfigError
 
 
@@ -61,7 +62,7 @@ def relative(pose: tuple[float, float, float], forward_m: float, left_m: float =
                     None if turn_rad is None else wrap(yaw + turn_rad), reverse)
 
 
-class GoTo(StateMachine):
+class GoTo(Behaviour, StateMachine):
     turning = State(initial=True)
     driving = State()
     heading = State()
@@ -80,10 +81,6 @@ class GoTo(StateMachine):
         self.started_at: float | None = None
         self.reason = ""
         super().__init__()
-
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
 
     def step(self, pose: tuple[float, float, float], now: float) -> Twist:
         s, g = self.settings, self.goal

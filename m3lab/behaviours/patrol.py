@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from statemachine import State, StateMachine
 
+from m3lab.behaviours.base import Behaviour
 from m3lab.errors import ConfigError
 
 
@@ -51,7 +52,7 @@ class PatrolPlan:
         return out
 
 
-class ScanPatrol(StateMachine):
+class ScanPatrol(Behaviour, StateMachine):
     moving = State(initial=True)
     capturing = State()
     done = State(final=True)
@@ -68,10 +69,6 @@ class ScanPatrol(StateMachine):
         self.index = 0
         self.reason = ""
         super().__init__()
-
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
 
     def views_left(self) -> bool:
         return self.index < len(self.points)

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from statemachine import State, StateMachine
 
+from m3lab.behaviours.base import ArmMotion
 from m3lab.behaviours.lrf_face import Face
 from m3lab.drivers.crustcrawler.kinematics import ToolPose
 from m3lab.errors import ConfigError
-
 
 #: where the URG sits on base_link (x forward, y left, yaw), m and rad: the simulated robot's
 #: mount, and the default until the lab's robot is measured (`m3lab behave pickup --laser-mount`)
@@ -86,7 +86,7 @@ class ArmGoal:
     grip: bool = False          # close until the gripper stalls or reaches the angle
 
 
-class CachePickup(StateMachine):
+class CachePickup(ArmMotion, StateMachine):
     opening = State(initial=True)
     above = State()
     descending = State()
@@ -104,14 +104,6 @@ class CachePickup(StateMachine):
         self.reason = ""
         self.gripper_rad: float | None = None
         super().__init__()
-
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
-
-    def _tool(self, dz: float) -> ToolPose:
-        x, y, z = self.point
-        return ToolPose(float(x), float(y), float(z + dz), self.settings.pitch_rad)
 
     def goal(self) -> ArmGoal:
         s = self.settings
@@ -138,7 +130,3 @@ class CachePickup(StateMachine):
 
     def gripped(self) -> bool:
         return self.gripper_rad is not None and self.gripper_rad > self.settings.close_rad + self.settings.holding_margin_rad
-
-    def abort(self, reason: str) -> None:
-        self.reason = reason
-        self.send("fail")

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 from statemachine import State, StateMachine
 
+from m3lab.behaviours.base import ArmMotion
 from m3lab.behaviours.pickup import ArmGoal, PickupSettings
-from m3lab.drivers.crustcrawler.kinematics import ToolPose
 
 
-class Placement(StateMachine):
+class Placement(ArmMotion, StateMachine):
     above = State(initial=True)
     descending = State()
     releasing = State()
@@ -43,14 +43,6 @@ class Placement(StateMachine):
         if self.reason:
             self.send("fail")
 
-    @property
-    def state(self) -> str:
-        return next(iter(self.configuration)).id
-
-    def _tool(self, dz: float) -> ToolPose:
-        x, y, z = self.point
-        return ToolPose(float(x), float(y), float(z + dz), self.settings.pitch_rad)
-
     def goal(self) -> ArmGoal:
         s = self.settings
         if self.above.is_active:
@@ -65,7 +57,3 @@ class Placement(StateMachine):
 
     def report(self, gripper_rad: float) -> None:
         self.send("reached")
-
-    def abort(self, reason: str) -> None:
-        self.reason = reason
-        self.send("fail")

@@ -17,7 +17,13 @@ from m3lab.behaviours.cycle import FetchAndPlace, Frames
 from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings
 from m3lab.behaviours.lrf_face import Face, FaceWindow, find_face
 from m3lab.behaviours.patrol import ScanPatrol
-from m3lab.behaviours.pickup import CachePickup, FacePoint, PickupSettings, grasp_point, point_behind_face
+from m3lab.behaviours.pickup import (
+    CachePickup,
+    FacePoint,
+    PickupSettings,
+    grasp_point,
+    point_behind_face,
+)
 from m3lab.behaviours.place import Placement
 from m3lab.drivers.crustcrawler.kinematics import UnreachableError, from_base_link
 

@@ -26,7 +26,6 @@ from m3lab.mocks.fake_urg import FakeUrg, Scene, default_scene, load_scene
 from m3lab.mocks.pty_device import Faults, PtyDevice
 
 
-
 def compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
     """Pose b, given in the frame of pose a, in a's parent frame (SE(2) composition)."""
     ax, ay, ayaw = a
@@ -148,7 +147,7 @@ class FakeRobot:
     @classmethod
     def build(cls, scene: Scene | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
               model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
-              faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False) -> "FakeRobot":
+              faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False) -> FakeRobot:
         """`tiles` default: one tile on the default scene's parts cache at (1.5, 0.8), its grasp
         point 4 cm behind the cache's front face and 5 cm up; with `restock`, a new one appears
         there whenever the last is taken."""
@@ -171,7 +170,7 @@ class FakeRobot:
         """Truth: base_link in the scene."""
         return self.laser.body_pose()
 
-    def start(self) -> "FakeRobot":
+    def start(self) -> FakeRobot:
         for d in self.devices.values():
             d.start()
         return self
@@ -180,7 +179,7 @@ class FakeRobot:
         for d in self.devices.values():
             d.stop()
 
-    def __enter__(self) -> "FakeRobot":
+    def __enter__(self) -> FakeRobot:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

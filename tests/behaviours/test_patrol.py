@@ -44,6 +44,7 @@ def test_the_machine_visits_every_view_then_ends_and_a_blocked_leg_fails():
     assert m.failed.is_active and m.reason == "viewpoint 0: timed out"
 
 
+@pytest.mark.slow
 def test_the_simulated_create_goes_round_and_each_view_is_where_it_was_planned():
     start = (1.5, 0.0, 0.0)   # at the first viewpoint, facing the centre
     plan = PatrolPlan((2.2, 0.0), radius_m=0.7, views=4, keep_out_m=0.45)

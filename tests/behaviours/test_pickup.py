@@ -11,7 +11,12 @@ import pytest
 
 from m3lab.behaviours.align import AlignSettings
 from m3lab.behaviours.lrf_face import Face
-from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, CachePickup, PickupSettings, grasp_point
+from m3lab.behaviours.pickup import (
+    DEFAULT_LASER_MOUNT,
+    CachePickup,
+    PickupSettings,
+    grasp_point,
+)
 from m3lab.behaviours.runner import run_alignment, run_pickup
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.crustcrawler.arm import Arm

@@ -20,9 +20,9 @@ from m3lab.behaviours.lrf_face import Face
 from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
 from m3lab.behaviours.runner import run_alignment
 from m3lab.cli.output import print_json, print_table
+from m3lab.config import parse_pose2d
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.urg_lrf.device import Urg
-from m3lab.config import parse_pose2d
 from m3lab.errors import ConfigError
 
 
@@ -291,7 +291,11 @@ def cmd_patrol(args: argparse.Namespace) -> int:
 def cmd_build(args: argparse.Namespace) -> int:
     import time
 
-    from m3lab.behaviours.placer import BehaviourFailed, BehaviourPlacer, structure_targets
+    from m3lab.behaviours.placer import (
+        BehaviourFailed,
+        BehaviourPlacer,
+        structure_targets,
+    )
     from m3lab.coordinator.agent import AssemblyAgent
     from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
