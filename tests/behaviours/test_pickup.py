@@ -98,9 +98,25 @@ def test_a_tile_off_where_the_cache_says_is_missed():
     assert outcome.state == "failed" and not tiles[0].held
 
 
-def test_the_cli_picks_the_tile_and_reports_json(behave_on_fake_robot):
-    proc = behave_on_fake_robot("0.95,0.8,0.05", "pickup", "--json", arm=True)
+def test_the_cli_picks_the_tile_and_reports_json_and_logs_every_transition(behave_on_fake_robot, tmp_path):
+    log = tmp_path / "pickup.jsonl"
+    proc = behave_on_fake_robot("0.95,0.8,0.05", "pickup", "--json", "--log", str(log), arm=True)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["align"]["aligned"] and result["pickup"]["holding"]
     assert "pickup: holding" in proc.stderr
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [(x["machine"], x["to"]) for x in lines][-6:] == [
+        ("LrfAlign", "aligned"), ("CachePickup", "above"), ("CachePickup", "descending"),
+        ("CachePickup", "closing"), ("CachePickup", "lifting"), ("CachePickup", "holding")]
+    assert [x["t"] for x in lines] == sorted(x["t"] for x in lines)
+
+
+def test_a_log_that_exists_is_never_overwritten(tmp_path):
+    from m3lab.behaviours.base import transition_log
+
+    log = tmp_path / "old.jsonl"
+    log.write_text("kept\n")
+    with pytest.raises(ConfigError, match="exists"), transition_log(log):
+        pass
+    assert log.read_text() == "kept\n"

@@ -4,6 +4,7 @@
 its laser and stops at `--target-m` from it. It drives the Create, so Ctrl-C or any error stops
 the wheels before the process exits. Exit 0 when aligned, 1 when the behaviour failed (the
 face was lost or the time ran out), 2 for bad input or a device that does not answer.
+`--log FILE` writes every state transition of every machine, one JSON object a line.
 `pickup` aligns to the cache at the arm's reach, then takes the tile on it and lifts it; it
 also moves the arm, which is held (torque on where it is) on Ctrl-C or any error.
 """
@@ -15,6 +16,7 @@ import os
 import sys
 
 from m3lab.behaviours.align import AlignSettings, LrfAlign
+from m3lab.behaviours.base import transition_log
 from m3lab.behaviours.cycle import FetchAndPlace, Layout
 from m3lab.behaviours.lrf_face import Face
 from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
@@ -37,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s,
                    help=f"give up after this long, s (default {AlignSettings.timeout_s:g})")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    p.set_defaults(func=cmd_align)
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_align))
 
     text = ("align to the parts cache ahead, then take the tile on it with the arm and lift it "
             "(drives the Create and moves the arm)")
@@ -50,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    p.set_defaults(func=cmd_pickup)
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_pickup))
 
     text = ("fetch one tile and place it: go to the parts cache, align, take the tile, go to the "
             "structure, align to its base, place the tile (drives the Create and moves the arm)")
@@ -67,7 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    p.set_defaults(func=cmd_cycle)
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_cycle))
     _add_patrol(cmds)
     _add_build(cmds)
 
@@ -88,7 +93,8 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    p.set_defaults(func=cmd_patrol)
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_patrol))
 
 
 def _add_build(cmds: argparse._SubParsersAction) -> None:
@@ -109,7 +115,22 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
                    help="where the URG sits on base_link (default %(default)s)")
     p.add_argument("--timeout-s", type=float, default=900.0, help="give up after this long (default 900)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    p.set_defaults(func=cmd_build)
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_build))
+
+
+def _add_log(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log", metavar="FILE.jsonl",
+                   help="write every state transition of every behaviour machine, one JSON object a line "
+                        "(t, machine, event, from, to, reason); never overwrites")
+
+
+def _logged(command):  # type: ignore[no-untyped-def]
+    """Run `command` with the transition log of --log open."""
+    def run(args: argparse.Namespace) -> int:
+        with transition_log(args.log):
+            return command(args)
+    return run
 
 
 def _pose_text(pose: tuple[float, float, float]) -> str:
