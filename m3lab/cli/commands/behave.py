@@ -60,8 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "structure, align to its base, place the tile (drives the Create and moves the arm)")
     p = cmds.add_parser("cycle", help=text, description=text)
     _ports(p, arm=True)
-    p.add_argument("--start", required=True, metavar="X,Y,YAW",
-                   help="the robot's pose in the world now (from the overhead cameras or the operator), m and rad")
+    _add_start(p)
     scene = Layout.default_scene()
     p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
                    help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
@@ -84,7 +83,7 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--create", default=os.environ.get("M3LAB_PORT_CREATE"),
                    help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
-    p.add_argument("--start", required=True, metavar="X,Y,YAW", help="the robot's world pose now, m and rad")
+    _add_start(p)
     p.add_argument("--centre", required=True, metavar="X,Y", help="the structure's centre on the floor, world frame, m")
     p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
     p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
@@ -104,7 +103,7 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
     _ports(p, arm=True)
     p.add_argument("--structure", required=True, help="a structure file or built-in; its frame's origin is the "
                                                       "middle of the base's face, x into the structure")
-    p.add_argument("--start", required=True, metavar="X,Y,YAW", help="the robot's world pose now, m and rad")
+    _add_start(p)
     p.add_argument("--base-top-z-m", type=float, default=0.05, help="height of the base's top in base_link (default 0.05)")
     scene = Layout.default_scene()
     p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
@@ -117,6 +116,27 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_build))
+
+
+def _add_start(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
+    where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
+                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras)")
+    p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
+
+
+def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    if args.start is not None:
+        return parse_pose2d(args.start, "--start")
+    from pathlib import Path
+
+    from m3lab.behaviours.where import pose_from_localizer
+
+    pose = pose_from_localizer(args.start_from_localizer, Path(args.zenoh_config) if args.zenoh_config else None)
+    print(f"start: robot {args.start_from_localizer} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
+          "from the overhead cameras", file=sys.stderr)
+    return pose
 
 
 def _add_log(p: argparse.ArgumentParser) -> None:
@@ -220,7 +240,7 @@ def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.drivers.crustcrawler.arm import Arm
     from m3lab.drivers.crustcrawler.config import default_config, load_config
 
-    start = parse_pose2d(args.start, "--start")
+    start = _start_pose(args)
     layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
                     parse_pose2d(args.structure_approach, "--structure-approach"))
     mount = parse_pose2d(args.laser_mount, "--laser-mount")
@@ -255,7 +275,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     from m3lab.behaviours.patrol import PatrolPlan
     from m3lab.behaviours.runner import run_patrol
 
-    start = parse_pose2d(args.start, "--start")
+    start = _start_pose(args)
     try:
         cx, cy = (float(v) for v in args.centre.split(","))
     except ValueError:
@@ -326,7 +346,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
     from m3lab.structure.loader import load_structure
 
-    start = parse_pose2d(args.start, "--start")
+    start = _start_pose(args)
     layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
                     parse_pose2d(args.structure_approach, "--structure-approach"))
     mount = parse_pose2d(args.laser_mount, "--laser-mount")
