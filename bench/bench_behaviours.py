@@ -68,78 +68,67 @@ def cycle(start, noise_mm: float) -> dict:
             "placement_error_m": float(np.linalg.norm(tile.position - PLACE))}
 
 
+NOISES_MM = (0.0, 10.0)
+
+
+def sweep(starts, run, describe, quiet: bool) -> list[dict]:
+    """`run(start, noise)` for every start at every noise level, each described on stderr."""
+    runs = []
+    for noise in NOISES_MM:
+        for start in starts:
+            runs.append(run(start, noise))
+            if not quiet:
+                print(f"noise {noise:4.0f} mm, start {start}: {describe(runs[-1])}", file=sys.stderr, flush=True)
+    return runs
+
+
+def by_noise(runs: list[dict], summarize) -> dict[str, dict]:
+    return {f"noise_{noise:g}_mm": summarize([r for r in runs if r["noise_mm"] == noise]) for noise in NOISES_MM}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    runs = []
-    for noise in (0.0, 10.0):
-        for start in STARTS:
-            runs.append(one(start, noise))
-            if not args.json:
-                r = runs[-1]
-                print(f"noise {noise:4.0f} mm, start {start}: {'aligned' if r['aligned'] else 'FAILED'} in "
-                      f"{r['elapsed_s']:.1f} s, distance error {r['distance_error_m'] * 1000:+.1f} mm, "
-                      f"yaw error {r['yaw_error_rad']:+.4f} rad", file=sys.stderr, flush=True)
-    summary = {}
-    for noise in (0.0, 10.0):
-        mine = [r for r in runs if r["noise_mm"] == noise]
-        summary[f"noise_{noise:g}_mm"] = {
+    aligns = sweep(STARTS, one, lambda r: f"aligned {r['aligned']} in {r['elapsed_s']:.1f} s, distance error "
+                   f"{r['distance_error_m'] * 1000:+.1f} mm, yaw error {r['yaw_error_rad']:+.4f} rad", args.json)
+    picks = sweep(STARTS, lambda start, noise: one(start, noise, PICKUP_DISTANCE_M, pickup=True),
+                  lambda r: f"pickup: holding {r['holding']} (truth: held {r['tile_held']}, tile at z "
+                  f"{r['tile_z_m']:.3f} m) {r['reason']}", args.json)
+    cycles = sweep(CYCLE_STARTS, cycle, lambda r: f"cycle: done {r['done']} in {r['elapsed_s']:.1f} s, tile "
+                   f"{r['placement_error_m'] * 1000:.1f} mm from its place {r['reason']}", args.json)
+    summary = {
+        "alignment": by_noise(aligns, lambda mine: {
             "aligned": f"{sum(r['aligned'] for r in mine)}/{len(mine)}",
             "median_elapsed_s": statistics.median(r["elapsed_s"] for r in mine),
             "max_abs_distance_error_mm": max(abs(r["distance_error_m"]) for r in mine) * 1000,
-            "max_abs_yaw_error_rad": max(abs(r["yaw_error_rad"]) for r in mine)}
-    picks = []
-    for noise in (0.0, 10.0):
-        for start in STARTS:
-            picks.append(one(start, noise, PICKUP_DISTANCE_M, pickup=True))
-            if not args.json:
-                r = picks[-1]
-                print(f"pickup, noise {noise:4.0f} mm, start {start}: {'holding' if r['holding'] else 'FAILED'}"
-                      f" (truth: {'held' if r['tile_held'] else 'not held'}, tile at z {r['tile_z_m']:.3f} m) {r['reason']}",
-                      file=sys.stderr, flush=True)
-    for noise in (0.0, 10.0):
-        mine = [r for r in picks if r["noise_mm"] == noise]
-        summary[f"pickup_noise_{noise:g}_mm"] = {
+            "max_abs_yaw_error_rad": max(abs(r["yaw_error_rad"]) for r in mine)}),
+        "pickup": by_noise(picks, lambda mine: {
             "holding": f"{sum(r['holding'] for r in mine)}/{len(mine)}",
             "truth_held_and_lifted": f"{sum(r['tile_held'] and r['tile_z_m'] > 0.14 for r in mine)}/{len(mine)}",
-            "median_pickup_s": statistics.median(r["pickup_s"] for r in mine if r["pickup_s"] is not None)}
-    cycles = []
-    for noise in (0.0, 10.0):
-        for start in CYCLE_STARTS:
-            cycles.append(cycle(start, noise))
-            if not args.json:
-                r = cycles[-1]
-                print(f"cycle, noise {noise:4.0f} mm, start {start}: {'done' if r['done'] else 'FAILED ' + r['reason']} in "
-                      f"{r['elapsed_s']:.1f} s, tile {r['placement_error_m'] * 1000:.1f} mm from its place",
-                      file=sys.stderr, flush=True)
-    for noise in (0.0, 10.0):
-        mine = [r for r in cycles if r["noise_mm"] == noise]
-        summary[f"cycle_noise_{noise:g}_mm"] = {
+            "median_pickup_s": statistics.median(r["pickup_s"] for r in mine if r["pickup_s"] is not None)}),
+        "cycle": by_noise(cycles, lambda mine: {
             "done": f"{sum(r['done'] for r in mine)}/{len(mine)}",
             "median_s": statistics.median(r["elapsed_s"] for r in mine),
-            "max_placement_error_mm": max(r["placement_error_m"] for r in mine) * 1000}
+            "max_placement_error_mm": max(r["placement_error_m"] for r in mine) * 1000}),
+    }
     if args.json:
-        json.dump({"runs": runs, "pickups": picks, "cycles": cycles, "summary": summary}, sys.stdout, indent=2)
+        json.dump({"alignments": aligns, "pickups": picks, "cycles": cycles, "summary": summary}, sys.stdout, indent=2)
         print()
-    else:
-        print("LRF alignment on the simulated robot (truth pose), target 0.30 m, tolerance 5 mm / 0.02 rad:")
-        for key, s in summary.items():
-            if key.startswith(("pickup", "cycle")):
-                continue
-            print(f"  {key}: aligned {s['aligned']}, median {s['median_elapsed_s']:.1f} s, "
-                  f"|distance error| <= {s['max_abs_distance_error_mm']:.1f} mm, |yaw error| <= {s['max_abs_yaw_error_rad']:.4f} rad")
-        print(f"cache pickup after aligning at {PICKUP_DISTANCE_M} m (the tile 4 cm behind the face, grasp reach 15 mm):")
-        for key, s in summary.items():
-            if key.startswith("pickup"):
-                print(f"  {key}: behaviour says holding {s['holding']}, truth held and lifted {s['truth_held_and_lifted']}, "
-                      f"median {s['median_pickup_s']:.1f} s of arm motion")
-        print("fetch and place (to the cache, align, pick, back out, to the structure, align, place), "
-              "truth: the tile's distance from its place:")
-        for key, s in summary.items():
-            if key.startswith("cycle"):
-                print(f"  {key}: done {s['done']}, median {s['median_s']:.1f} s, placement error <= "
-                      f"{s['max_placement_error_mm']:.1f} mm")
+        return 0
+    print("LRF alignment on the simulated robot (truth pose), target 0.30 m, tolerance 5 mm / 0.02 rad:")
+    for key, s in summary["alignment"].items():
+        print(f"  {key}: aligned {s['aligned']}, median {s['median_elapsed_s']:.1f} s, |distance error| <= "
+              f"{s['max_abs_distance_error_mm']:.1f} mm, |yaw error| <= {s['max_abs_yaw_error_rad']:.4f} rad")
+    print(f"cache pickup after aligning at {PICKUP_DISTANCE_M} m (the tile 4 cm behind the face, grasp reach 15 mm):")
+    for key, s in summary["pickup"].items():
+        print(f"  {key}: behaviour says holding {s['holding']}, truth held and lifted {s['truth_held_and_lifted']}, "
+              f"median {s['median_pickup_s']:.1f} s of arm motion")
+    print("fetch and place (to the cache, align, pick, back out, to the structure, align, place), "
+          "truth: the tile's distance from its place:")
+    for key, s in summary["cycle"].items():
+        print(f"  {key}: done {s['done']}, median {s['median_s']:.1f} s, placement error <= "
+              f"{s['max_placement_error_mm']:.1f} mm")
     return 0
 
 
