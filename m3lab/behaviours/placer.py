@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from m3lab.behaviours.cycle import Frames, Layout
 from m3lab.behaviours.pickup import FacePoint
-from m3lab.behaviours.runner import CycleOutcome, odometry_pose, run_fetch_and_place
+from m3lab.behaviours.runner import CycleOutcome, run_fetch_and_place, world_frames
 from m3lab.errors import M3labError
 from m3lab.structure.model import Structure
 
@@ -52,11 +52,8 @@ class BehaviourPlacer:
 
     def _run(self, tile: int, done: Callable[[], None]) -> None:
         try:
-            if self._frames is None:
-                if self.create.latest is None:
-                    self.create.stream()
-                    self.create.next_reading(timeout_s=1.0)
-                self._frames = Frames(self.world_start, odometry_pose(self.create))
+            if self._frames is None:  # one world frame for every cycle: odometry goes on between them
+                self._frames = world_frames(self.create, self.world_start)
             outcome = run_fetch_and_place(self.create, self.urg, self.arm, self.layout, self._frames,
                                           self.laser_mount, target=self.targets[tile])
             if self.on_cycle is not None:

@@ -18,6 +18,7 @@ from m3lab.behaviours.goto import GoalPose, GoTo, GoToSettings
 from m3lab.behaviours.lrf_face import Face, FaceWindow, find_face
 from m3lab.behaviours.patrol import ScanPatrol
 from m3lab.behaviours.pickup import (
+    PICKUP_DISTANCE_M,
     CachePickup,
     FacePoint,
     PickupSettings,
@@ -163,6 +164,16 @@ def odometry_pose(create) -> tuple[float, float, float]:
     return p.x, p.y, p.yaw
 
 
+def world_frames(create, world_start: tuple[float, float, float] | Frames) -> Frames:
+    """World <-> odometry for a robot whose world pose is `world_start` now (or the Frames of an
+    earlier behaviour, whose odometry goes on). Starts the odometry stream if it is not running
+    and waits for its first reading, so that the odometry pose it is tied to is a real one."""
+    if create.latest is None:
+        create.stream()
+        create.next_reading(timeout_s=1.0)
+    return world_start if isinstance(world_start, Frames) else Frames(world_start, odometry_pose(create))
+
+
 def run_goto(create, goal: GoalPose, settings: GoToSettings | None = None) -> GoToOutcome:
     """Drive the Create to `goal` (odometry frame) on its streamed odometry; the wheels stop on
     any exit. Starts the odometry stream if it is not running."""
@@ -212,14 +223,9 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
     """Fetch one tile from the cache and place it at `target` behind the structure's base face
     (`m3lab.behaviours.cycle`). `world_start` is the robot's world pose now, or the Frames of an
     earlier cycle, whose odometry goes on."""
-    from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
-
     machine = FetchAndPlace()
     align = AlignSettings(target_m=align_m or PICKUP_DISTANCE_M)
-    if create.latest is None:
-        create.stream()
-        create.next_reading(timeout_s=1.0)
-    frames = world_start if isinstance(world_start, Frames) else Frames(world_start, odometry_pose(create))
+    frames = world_frames(create, world_start)
     face: Face | None = None
     holding_rad: float | None = None
     t0 = time.monotonic()
@@ -270,10 +276,7 @@ def run_patrol(create, plan, world_start: tuple[float, float, float],
     """Visit each viewpoint of `plan` with the Create and call `capture(index, world pose)` there
     (the pose the robot believes it has: its start pose carried on odometry)."""
     machine = ScanPatrol(plan)
-    if create.latest is None:
-        create.stream()
-        create.next_reading(timeout_s=1.0)
-    frames = Frames(world_start, odometry_pose(create))
+    frames = world_frames(create, world_start)
     views: list[dict] = []
     t0 = time.monotonic()
     while not machine.is_terminated:
