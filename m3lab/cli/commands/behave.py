@@ -49,9 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target-m", type=float, default=PICKUP_DISTANCE_M,
                    help=f"laser-to-cache distance to align to, m (default {PICKUP_DISTANCE_M}, in the arm's reach)")
     p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s, help="alignment time limit, s")
-    p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
-    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
-                   help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
+    _add_arm_geometry(p)
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_pickup))
@@ -61,14 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = cmds.add_parser("cycle", help=text, description=text)
     _ports(p, arm=True)
     _add_start(p)
-    scene = Layout.default_scene()
-    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
-                   help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
-    p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
-                   help="world pose in front of the structure's base (default %(default)s: the simulated scene's)")
-    p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
-    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
-                   help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
+    _add_layout(p)
+    _add_arm_geometry(p)
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_cycle))
@@ -80,9 +72,7 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     text = ("the scan patrol: visit viewpoints on a circle around the structure, facing it, and take a Kinect "
             "view at each (drives the Create)")
     p = cmds.add_parser("patrol", help=text, description=text)
-    p.add_argument("--create", default=os.environ.get("M3LAB_PORT_CREATE"),
-                   help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
-    p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
+    _ports(p, urg=False)
     _add_start(p)
     p.add_argument("--centre", required=True, metavar="X,Y", help="the structure's centre on the floor, world frame, m")
     p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
@@ -105,13 +95,8 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
                                                       "middle of the base's face, x into the structure")
     _add_start(p)
     p.add_argument("--base-top-z-m", type=float, default=0.05, help="height of the base's top in base_link (default 0.05)")
-    scene = Layout.default_scene()
-    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
-                   help="world pose in front of the parts cache (default %(default)s)")
-    p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
-                   help="world pose in front of the structure's base (default %(default)s)")
-    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
-                   help="where the URG sits on base_link (default %(default)s)")
+    _add_layout(p)
+    _add_arm_geometry(p)
     p.add_argument("--timeout-s", type=float, default=900.0, help="give up after this long (default 900)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -153,15 +138,49 @@ def _logged(command):  # type: ignore[no-untyped-def]
     return run
 
 
+def _add_layout(p: argparse.ArgumentParser) -> None:
+    scene = Layout.default_scene()
+    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
+    p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
+                   help="world pose in front of the structure's base (default %(default)s: the simulated scene's)")
+
+
+def _layout(args: argparse.Namespace) -> Layout:
+    return Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
+                  parse_pose2d(args.structure_approach, "--structure-approach"))
+
+
+def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
+    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
+                   help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
+
+
+def _arm_geometry(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """(arm config, laser mount) from --arm-config and --laser-mount, checked before anything moves."""
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
+    mount = parse_pose2d(args.laser_mount, "--laser-mount")
+    return (load_config(args.arm_config) if args.arm_config else default_config()), mount
+
+
+def _not_ok(command: str, message: str) -> int:
+    """A behaviour that ended without doing its job: one line, exit 1 (bad input is exit 2)."""
+    print(f"m3lab behave {command}: {message}", file=sys.stderr)
+    return 1
+
+
 def _pose_text(pose: tuple[float, float, float]) -> str:
     return ",".join(f"{v:g}" for v in pose)
 
 
-def _ports(p: argparse.ArgumentParser, arm: bool = False) -> None:
+def _ports(p: argparse.ArgumentParser, urg: bool = True, arm: bool = False) -> None:
     p.add_argument("--create", default=os.environ.get("M3LAB_PORT_CREATE"),
                    help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
-    p.add_argument("--urg", default=os.environ.get("M3LAB_PORT_URG"),
-                   help="pyserial URL or device of the URG (default: $M3LAB_PORT_URG)")
+    if urg:
+        p.add_argument("--urg", default=os.environ.get("M3LAB_PORT_URG"),
+                       help="pyserial URL or device of the URG (default: $M3LAB_PORT_URG)")
     if arm:
         p.add_argument("--arm", default=os.environ.get("M3LAB_PORT_ARM"),
                        help="pyserial URL or device of the arm's Dynamixel bus (default: $M3LAB_PORT_ARM)")
@@ -199,19 +218,16 @@ def cmd_align(args: argparse.Namespace) -> int:
         face = result.pop("face") or {}
         print_table(["quantity", "value"], [*result.items(), *((f"face {k}", v) for k, v in face.items())])
     if not outcome.aligned:
-        print(f"m3lab behave align: not aligned: {outcome.reason}", file=sys.stderr)
-        return 1
+        return _not_ok("align", f"not aligned: {outcome.reason}")
     return 0
 
 
 def cmd_pickup(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_pickup
     from m3lab.drivers.crustcrawler.arm import Arm
-    from m3lab.drivers.crustcrawler.config import default_config, load_config
 
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)
-    mount = parse_pose2d(args.laser_mount, "--laser-mount")
-    config = load_config(args.arm_config) if args.arm_config else default_config()
+    config, mount = _arm_geometry(args)
     _require_ports(args, ("create", "urg", "arm"))
     aligned = _align(args, settings)
     result: dict = {"align": aligned.to_json(), "pickup": None}
@@ -227,24 +243,19 @@ def cmd_pickup(args: argparse.Namespace) -> int:
         rows += [(f"pickup {k}", v) for k, v in (result["pickup"] or {}).items()]
         print_table(["quantity", "value"], rows)
     if not aligned.aligned:
-        print(f"m3lab behave pickup: not aligned: {aligned.reason}", file=sys.stderr)
-        return 1
+        return _not_ok("pickup", f"not aligned: {aligned.reason}")
     if not result["pickup"]["holding"]:
-        print(f"m3lab behave pickup: no tile: {result['pickup']['reason']}", file=sys.stderr)
-        return 1
+        return _not_ok("pickup", f"no tile: {result['pickup']['reason']}")
     return 0
 
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
     from m3lab.drivers.crustcrawler.arm import Arm
-    from m3lab.drivers.crustcrawler.config import default_config, load_config
 
+    layout = _layout(args)
+    config, mount = _arm_geometry(args)
     start = _start_pose(args)
-    layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
-                    parse_pose2d(args.structure_approach, "--structure-approach"))
-    mount = parse_pose2d(args.laser_mount, "--laser-mount")
-    config = load_config(args.arm_config) if args.arm_config else default_config()
     _require_ports(args, ("create", "urg", "arm"))
 
     def progress(machine: FetchAndPlace) -> None:
@@ -261,8 +272,7 @@ def cmd_cycle(args: argparse.Namespace) -> int:
     else:
         print_table(["step", "seconds"], [(s["step"], s["elapsed_s"]) for s in result["steps"]])
     if not outcome.done:
-        print(f"m3lab behave cycle: not done: {outcome.reason}", file=sys.stderr)
-        return 1
+        return _not_ok("cycle", f"not done: {outcome.reason}")
     return 0
 
 
@@ -324,8 +334,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
                     [(v["index"], ", ".join(f"{c:.3f}" for c in v["planned"]), ", ".join(f"{c:.3f}" for c in v["believed"]))
                      for v in result["views"]])
     if not outcome.done:
-        print(f"m3lab behave patrol: not done: {outcome.reason}", file=sys.stderr)
-        return 1
+        return _not_ok("patrol", f"not done: {outcome.reason}")
     return 0
 
 
@@ -346,11 +355,10 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
     from m3lab.structure.loader import load_structure
 
-    start = _start_pose(args)
-    layout = Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
-                    parse_pose2d(args.structure_approach, "--structure-approach"))
-    mount = parse_pose2d(args.laser_mount, "--laser-mount")
+    layout = _layout(args)
+    config, mount = _arm_geometry(args)
     structure = load_structure(args.structure)
+    start = _start_pose(args)
     _require_ports(args, ("create", "urg", "arm"))
     ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse("fixed:40")))
     plan = make_plan(ctx, 1).plan
@@ -363,7 +371,8 @@ def cmd_build(args: argparse.Namespace) -> int:
               f"in {outcome.elapsed_s:.1f} s", file=sys.stderr)
 
     t0 = time.monotonic()
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, Arm(args.arm) as arm:
+    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
+            Arm(args.arm, config) as arm:
         create.safe()
         placer = BehaviourPlacer(create, urg, arm, layout, start, mount, targets, on_cycle=progress)
         runner = WallClockRunner(agent, placer)
@@ -371,8 +380,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         runner.start(go=True)
         while not runner.join(0.5):
             if isinstance(placer.error, BehaviourFailed):
-                print(f"m3lab behave build: {placer.error}", file=sys.stderr)
-                return 1
+                return _not_ok("build", str(placer.error))
             if placer.error is not None:
                 raise placer.error
             if time.monotonic() - t0 > args.timeout_s:
