@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,11 +46,19 @@ class RunLog:
 
     @classmethod
     def of(cls, settings: dict, result: dict, trace: RunTrace) -> "RunLog":
-        messages = [{"kind": "message", **entry} for entry in trace.log]
-        placements = [{"kind": "placement", "robot": p.robot, "tile": p.tile, "start": p.start, "end": p.end,
-                       "planned_owner": trace.initial_owner[p.tile]}
-                      for p in sorted(trace.placements, key=lambda p: (p.start, p.robot))]
-        return cls(settings, m3lab.__version__, messages, placements, dict(result))
+        return cls.recorded(settings, result, trace.log, ((p.robot, p.tile, p.start, p.end) for p in trace.placements),
+                            trace.initial_owner)
+
+    @classmethod
+    def recorded(cls, settings: dict, result: dict, deliveries: Iterable[dict],
+                 placements: Iterable[tuple[int, int, float, float]], planned_owner: dict[int, int]) -> "RunLog":
+        """A log from deliveries (`{"t", "src", "dst", "type", "seq", "data"}`) and placements
+        (robot, tile, start, end) in any order: the simulator's or a Zenoh team's."""
+        messages = [{"kind": "message", **entry} for entry in deliveries]
+        lines = sorted(({"kind": "placement", "robot": robot, "tile": tile, "start": start, "end": end,
+                         "planned_owner": planned_owner[tile]} for robot, tile, start, end in placements),
+                       key=lambda p: (p["start"], p["robot"]))
+        return cls(settings, m3lab.__version__, messages, lines, dict(result))
 
     def lines(self) -> list[dict]:
         head = {"kind": "run", "log_version": LOG_VERSION, "m3lab": self.m3lab_version, "settings": self.settings}

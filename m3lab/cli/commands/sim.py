@@ -11,8 +11,8 @@ from m3lab.cli.method_args import add_method_arguments, agent_settings, describe
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
-from m3lab.sim.network import NetworkSettings
 from m3lab.sim.engine import RunTrace
+from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.sim.runlog import RunLog
 from m3lab.structure.loader import load_structure
@@ -80,9 +80,9 @@ RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplicatio
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max")
 
 
-def run_settings(args: argparse.Namespace) -> dict:
+def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
     """The run-deciding options, with a structure file's path made absolute so a log replays anywhere."""
-    settings = {key: getattr(args, key) for key in RUN_SETTINGS}
+    settings = {key: getattr(args, key) for key in keys}
     if Path(args.structure).is_file():
         settings["structure"] = str(Path(args.structure).resolve())
     return settings

@@ -76,15 +76,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_log(path: Path, args: argparse.Namespace, record, planned_owner: dict[int, int], result: dict) -> None:
-    import m3lab
+    from m3lab.cli.commands.sim import run_settings
     from m3lab.sim.runlog import RunLog
 
-    settings = {"runner": "team", **{key: getattr(args, key) for key in TEAM_SETTINGS}}
-    if Path(args.structure).is_file():
-        settings["structure"] = str(Path(args.structure).resolve())
-    messages = [{"kind": "message", **entry} for entry in record.log]
-    placements = sorted(({"kind": "placement", "robot": robot, "tile": tile, "start": start, "end": end,
-                          "planned_owner": planned_owner[tile]}
-                         for tile, ps in record.placements.items() for robot, start, end in ps),
-                        key=lambda p: (p["start"], p["robot"]))
-    RunLog(settings, m3lab.__version__, messages, placements, dict(result)).write(path)
+    settings = {"runner": "team", **run_settings(args, TEAM_SETTINGS)}
+    placements = ((robot, tile, start, end) for tile, ps in record.placements.items() for robot, start, end in ps)
+    RunLog.recorded(settings, result, record.log, placements, planned_owner).write(path)
