@@ -35,27 +35,22 @@ def compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tup
 
 
 class MountedUrg:
-    """A FakeUrg that follows the Create it is mounted on: before it answers or streams, it
-    moves its sensor to start ∘ (the Create's integrated pose) ∘ mount."""
+    """A FakeUrg that follows the Create it is mounted on: each scan is measured from
+    start ∘ (the Create's integrated pose) ∘ mount, where the wheels have carried it."""
 
     def __init__(self, urg: FakeUrg, create: FakeCreate, start: tuple[float, float, float],
                  mount: tuple[float, float, float] = DEFAULT_LASER_MOUNT) -> None:
         self.urg, self.create, self.start, self.mount = urg, create, start, mount
-        self._follow()
+        urg.sensor_pose = lambda: compose(self.body_pose(), self.mount)  # asked once per scan, not per tick
 
     def body_pose(self) -> tuple[float, float, float]:
         """The robot's base_link in the scene (truth)."""
         return compose(self.start, self.create.pose)
 
-    def _follow(self) -> None:
-        self.urg.place_sensor(compose(self.body_pose(), self.mount))
-
     def feed(self, data: bytes, now: float) -> bytes:
-        self._follow()
         return self.urg.feed(data, now)
 
     def tick(self, now: float) -> bytes:
-        self._follow()
         return self.urg.tick(now)
 
 

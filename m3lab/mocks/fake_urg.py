@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import random
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -177,6 +178,8 @@ class FakeUrg:
         self._input = bytearray()
         steps = np.arange(MAX_STEP + 1)
         self._truth_mm = self._measure(steps)
+        #: where the sensor is now, asked once per scan; None: it stays where the scene puts it
+        self.sensor_pose: Callable[[], tuple[float, float, float]] | None = None
 
     # --- measuring ---
     def place_sensor(self, pose: tuple[float, float, float]) -> None:
@@ -196,6 +199,8 @@ class FakeUrg:
 
     def readings(self, request: scip.ScanRequest) -> np.ndarray:
         """One scan's values for a request: noise added to distances, clusters reduced to their minimum."""
+        if self.sensor_pose is not None:
+            self.place_sensor(self.sensor_pose())
         mm = self._truth_mm[request.start:request.end + 1].copy()
         if self.noise_mm:
             is_range = mm >= 20  # error codes stay as they are
