@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +33,7 @@ from m3lab.drivers.kinect_freenect.frame import KinectFrame, TiltState
 from m3lab.drivers.kinect_freenect.pose import kinect_pose
 from m3lab.errors import DeviceError
 
-__all__ = ["FLOOR", "NO_HIT", "KinectNoise", "KinectRender", "KinectScene", "VirtualKinect", "kinect_pose", "render_depth", "render_frame"]
+__all__ = ["FLOOR", "NO_HIT", "KinectNoise", "KinectRender", "KinectScene", "VirtualKinect", "kinect_pose", "prism_mesh", "render_depth", "render_frame", "structure_meshes"]
 
 NO_HIT = -1  # tile-id image: the ray hit nothing
 FLOOR = -2  # tile-id image: the ray hit the floor
@@ -98,19 +98,7 @@ class KinectScene:
         tile_id: int = 0,
     ) -> None:
         """A convex footprint polygon (its own frame) extruded by `height`, its bottom centre at `position`."""
-        poly = np.asarray(footprint, dtype=np.float64)
-        c, s = np.cos(yaw), np.sin(yaw)
-        xy = poly @ np.array([[c, s], [-s, c]]) + np.asarray(position[:2])
-        n = len(poly)
-        z0, z1 = float(position[2]), float(position[2]) + height
-        vertices = np.vstack([np.column_stack([xy, np.full(n, z0)]), np.column_stack([xy, np.full(n, z1)])])
-        triangles = []
-        for i in range(1, n - 1):  # fans over bottom and top
-            triangles += [[0, i + 1, i], [n, n + i, n + i + 1]]
-        for i in range(n):  # side quads
-            j = (i + 1) % n
-            triangles += [[i, j, n + j], [i, n + j, n + i]]
-        self.add_mesh(vertices, np.array(triangles), tile_id)
+        self.add_mesh(*prism_mesh(footprint, height, position, yaw), tile_id)
 
     def add_box(self, center: Sequence[float], size: Sequence[float], yaw: float = 0.0, tile_id: int = 0) -> None:
         """An axis-aligned (then yawed) box standing on z = center.z - size.z / 2."""
@@ -118,14 +106,22 @@ class KinectScene:
         footprint = [(-sx, -sy), (sx, -sy), (sx, sy), (-sx, sy)]
         self.add_prism(footprint, 2 * sz, (center[0], center[1], center[2] - sz), yaw, tile_id)
 
-    def add_structure(self, structure: Any, T_world_structure: np.ndarray | None = None) -> None:
-        """Every tile of an m3lab Structure, as an extruded footprint with the tile's id."""
-        T = np.eye(4) if T_world_structure is None else np.asarray(T_world_structure, dtype=np.float64)
-        frame_yaw = float(np.arctan2(T[1, 0], T[0, 0]))
-        for tile in structure.tiles.values():
-            kind = structure.tile_types[tile.type]
-            position = T[:3, :3] @ np.asarray(tile.position, dtype=np.float64) + T[:3, 3]
-            self.add_prism(kind.footprint, kind.height, position, tile.yaw + frame_yaw, tile.id)
+    def add_structure(self, structure: Any, T_world_structure: np.ndarray | None = None,
+                      tiles: Iterable[int] | None = None) -> None:
+        """Tiles of an m3lab Structure (all, or those in `tiles`), each an extruded footprint with its id."""
+        for tile_id, mesh in structure_meshes(structure, T_world_structure, tiles).items():
+            self.add_mesh(*mesh, tile_id)
+
+    def closest_tiles(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For (N, 3) world points: the distance to the nearest surface, and that surface's tile id."""
+        query = o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float32))
+        found = self._scene.compute_closest_points(query)
+        nearest = found["points"].numpy().astype(np.float64)
+        geometry = found["geometry_ids"].numpy().astype(np.int64)
+        lookup = np.full(max(self._tile_of_geometry, default=0) + 2, NO_HIT, dtype=np.int32)
+        for g, tile in self._tile_of_geometry.items():
+            lookup[g] = tile
+        return np.linalg.norm(nearest - points, axis=1), lookup[geometry]
 
     def cast(self, T_world_camera: np.ndarray, intrinsics: Intrinsics) -> dict[str, np.ndarray]:
         """Ray cast every pixel: depth along the optical axis, tile ids, and |cos| of the incidence."""
@@ -147,6 +143,39 @@ class KinectScene:
         normals = hit["primitive_normals"].numpy()
         cos_incidence = np.abs(np.einsum("ijk,ijk->ij", normals, tensor[..., 3:])) / lengths
         return {"z": z, "tile_ids": tile_ids, "cos_incidence": cos_incidence}
+
+
+def prism_mesh(footprint: Sequence[Sequence[float]], height: float, position: Sequence[float],
+               yaw: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and outward-wound triangles of a convex footprint extruded by `height` (world frame)."""
+    poly = np.asarray(footprint, dtype=np.float64)
+    c, s = np.cos(yaw), np.sin(yaw)
+    xy = poly @ np.array([[c, s], [-s, c]]) + np.asarray(position[:2])
+    n = len(poly)
+    z0, z1 = float(position[2]), float(position[2]) + height
+    vertices = np.vstack([np.column_stack([xy, np.full(n, z0)]), np.column_stack([xy, np.full(n, z1)])])
+    triangles = []
+    for i in range(1, n - 1):  # fans over bottom and top
+        triangles += [[0, i + 1, i], [n, n + i, n + i + 1]]
+    for i in range(n):  # side quads
+        j = (i + 1) % n
+        triangles += [[i, j, n + j], [i, n + j, n + i]]
+    return vertices, np.array(triangles)
+
+
+def structure_meshes(structure: Any, T_world_structure: np.ndarray | None = None,
+                     tiles: Iterable[int] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Each chosen tile's prism mesh in the world frame, by tile id."""
+    T = np.eye(4) if T_world_structure is None else np.asarray(T_world_structure, dtype=np.float64)
+    frame_yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+    chosen = structure.tiles.keys() if tiles is None else tiles
+    out = {}
+    for tile_id in chosen:
+        tile = structure.tiles[tile_id]
+        kind = structure.tile_types[tile.type]
+        position = T[:3, :3] @ np.asarray(tile.position, dtype=np.float64) + T[:3, 3]
+        out[tile_id] = prism_mesh(kind.footprint, kind.height, position, tile.yaw + frame_yaw)
+    return out
 
 
 @functools.lru_cache(maxsize=8)
