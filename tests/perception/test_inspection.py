@@ -204,3 +204,13 @@ def test_mount_places_the_kinect_on_the_base() -> None:
     assert np.allclose(T[:3, 2], (0.0, math.cos(math.radians(30)), -math.sin(math.radians(30))))  # optical z: ahead and down
     tilted = KinectMount(0.1, 0.05, 0.5, 30.0).T_world_camera((1.0, 2.0, math.pi / 2), tilt_deg=10.0)
     assert np.isclose(math.degrees(math.asin(-tilted[2, 2])), 20.0)
+
+
+def test_a_view_that_does_not_line_up_classifies_nothing(testbed) -> None:
+    pose = facing(math.pi)
+    depth, T_true, _ = view(real_scene(testbed, missing={9}), pose, rng=11)
+    result = inspect_view(depth, MOUNT.T_world_camera(off(pose, 0.0, 0.0, 35.0)), VirtualStructure(testbed), CAL)
+    assert not result.aligned and result.alignment < 0.8
+    assert set(result.states.values()) == {TileState.OCCLUDED}
+    good = inspect_view(depth, MOUNT.T_world_camera(off(pose, 0.0, 0.0, 8.0)), VirtualStructure(testbed), CAL)
+    assert good.aligned and good.alignment > 0.95 and good.states[9] is TileState.MISSING

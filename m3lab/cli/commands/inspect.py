@@ -97,7 +97,9 @@ def run_views(args: argparse.Namespace) -> int:
         rows.append((t, structure.tiles[t].type, state.value, per_view))
     print_table(["tile", "type", "state", "per view (p/m/o)"], rows)
     for v, d in zip(views, done):
-        print(f"view {v.index}: {d.candidates} candidate points, ICP fitness {d.icp_fitness:.2f}, RMS {d.icp_rmse_m * 1000:.1f} mm")
+        note = "" if d.aligned else " NOT ALIGNED: left out (is the pose guess within 20 cm and 12 degrees?)"
+        print(f"view {v.index}: {d.candidates} candidate points, alignment {d.alignment:.2f}, ICP fitness {d.icp_fitness:.2f},"
+              f" RMS {d.icp_rmse_m * 1000:.1f} mm{note}")
     print(f"missing: {', '.join(map(str, result['missing'])) or 'none'}")
     return 0
 

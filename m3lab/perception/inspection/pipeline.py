@@ -36,8 +36,16 @@ class InspectionSettings:
     margin_m: float = 0.05              # candidates C_1: inside S_a's bounding box grown by this
     floor_band_m: float = 0.01          # ... and higher than this above the corrected floor
     max_range_m: float = 3.0            # readings further away are too coarse to use
-    icp_stages: tuple[tuple[float, int], ...] = ((0.06, 10), (0.02, 10))  # (max correspondence m, iterations)
+    search_margin_m: float = 0.25       # the yaw search looks this far around the box (the guess may be 20 cm off)
+    search_yaw_deg: float = 12.0        # ... over yaw offsets within this of the guess
+    search_step_deg: float = 3.0
+    search_voxel_m: float = 0.008       # ... on the readings thinned to one per voxel
+    search_target_m: float = 0.005      # ... against S_a sampled this coarsely
+    score_distance_m: float = 0.006     # a seed is scored by the share of readings this close to S_a
+    icp_stages: tuple[tuple[float, int], ...] = ((0.08, 15), (0.03, 10))  # the search's ICP: (max correspondence m, iterations)
+    final_icp: tuple[float, int] = (0.02, 10)   # the paper's 6-D point-to-plane ICP on C_1
     min_candidates: int = 200
+    min_alignment: float = 0.8          # a view that puts fewer of C_1 within score_distance_m of S_a is not trusted
     support_distance_m: float = 0.012   # a reading supports a tile when within this of the virtual depth
     classify: ClassifySettings = ClassifySettings()
     floor: FloorFitSettings = FloorFitSettings()
@@ -54,11 +62,14 @@ class ViewInspection:
     physical: dict[int, int]  # p_i
     virtual: dict[int, int]   # v_i
     states: dict[int, TileState] = field(default_factory=dict)
+    alignment: float = 0.0    # share of C_1 within score_distance_m of S_a after ICP
+    aligned: bool = True      # alignment >= min_alignment; a view that is not aligned classifies nothing
 
     def to_json(self) -> dict:
         return {
             "T_world_camera": {"guess": self.T_guess.tolist(), "floor_corrected": self.T_floor.tolist(), "icp": self.T_icp.tolist()},
             "candidates": self.candidates, "icp_fitness": self.icp_fitness, "icp_rmse_m": self.icp_rmse_m,
+            "alignment": self.alignment, "aligned": self.aligned,
             "tiles": {str(t): {"state": s.value, "physical_support": self.physical.get(t, 0), "virtual_support": self.virtual.get(t, 0)}
                       for t, s in sorted(self.states.items())},
         }
@@ -82,30 +93,80 @@ def floor_corrected(depth_m: np.ndarray, T_guess: np.ndarray, calibration: Kinec
     return fit.calibration.T_world_camera(x, y, camera_heading(T_guess))
 
 
-def candidate_points(points_world: np.ndarray, virtual: VirtualStructure, settings: InspectionSettings) -> np.ndarray:
+def candidate_points(points_world: np.ndarray, virtual: VirtualStructure, settings: InspectionSettings,
+                     margin_m: float | None = None) -> np.ndarray:
     """C_1: readings inside S_a's bounding box (grown by the margin) and off the floor."""
+    grow = settings.margin_m if margin_m is None else margin_m
     lo, hi = virtual.aabb
-    lo = lo - settings.margin_m
-    hi = hi + settings.margin_m
+    lo = lo - grow
+    hi = hi + grow
     inside = np.all((points_world >= lo) & (points_world <= hi), axis=1)
     return points_world[inside & (points_world[:, 2] > settings.floor_band_m)]
 
 
-def icp_refine(candidates: np.ndarray, virtual: VirtualStructure, settings: InspectionSettings) -> tuple[np.ndarray, float, float]:
-    """T_ICP aligning C_1 to S_a by 6-D point-to-plane ICP (open3d), coarse to fine."""
+def _icp(source, target, distance: float, iterations: int, T: np.ndarray) -> np.ndarray:
     import open3d as o3d
 
     reg = o3d.pipelines.registration
-    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(candidates))
-    target = virtual.target_cloud()
+    result = reg.registration_icp(source, target, distance, T, reg.TransformationEstimationPointToPlane(),
+                                  reg.ICPConvergenceCriteria(max_iteration=iterations))
+    return np.asarray(result.transformation)
+
+
+def _yaw_about(xy: tuple[float, float], angle: float) -> np.ndarray:
+    """A turn by `angle` about the vertical axis through (x, y)."""
+    c, s = math.cos(angle), math.sin(angle)
     T = np.eye(4)
-    result = None
-    for distance, iterations in settings.icp_stages:
-        result = reg.registration_icp(source, target, distance, T, reg.TransformationEstimationPointToPlane(),
-                                      reg.ICPConvergenceCriteria(max_iteration=iterations))
-        T = np.asarray(result.transformation)
-    assert result is not None
-    return T, float(result.fitness), float(result.inlier_rmse)
+    T[:2, :2] = ((c, -s), (s, c))
+    T[:2, 3] = np.array(xy) - T[:2, :2] @ np.array(xy)
+    return T
+
+
+def align_to_structure(points_world: np.ndarray, virtual: VirtualStructure, camera_xy: tuple[float, float],
+                       settings: InspectionSettings) -> tuple[np.ndarray, int, float, float, float]:
+    """T_ICP that aligns the floor-corrected readings to S_a: (T, |C_1|, fitness, RMS, alignment):
+    fitness is the share of C_1 within the final ICP's correspondence distance and RMS theirs;
+    alignment is the share within `score_distance_m`, which tells a wrong fit from a right one.
+
+    The overhead system leaves the pose up to 5 cm and 10 degrees off (section 3.4.1), which
+    moves a view of tiles a few centimetres across by more than their size: a local ICP from
+    there finds the wrong faces. So ICP is seeded from yaw offsets about the Kinect, on the
+    readings around the structure thinned out, and the seed whose result puts most readings
+    within a few millimetres of S_a wins; then the paper's 6-D point-to-plane ICP runs on C_1
+    (the readings inside the structure's box) from there.
+    """
+    import open3d as o3d
+
+    wide = candidate_points(points_world, virtual, settings, settings.search_margin_m)
+    if len(wide) < settings.min_candidates:
+        raise InspectionError(f"only {len(wide)} readings near the structure (need {settings.min_candidates}): "
+                              "is it in view, and is the pose guess within about 20 cm?")
+    coarse = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(wide)).voxel_down_sample(settings.search_voxel_m)
+    coarse_points = np.asarray(coarse.points)
+    search_target = virtual.target_cloud(settings.search_target_m)
+    steps = int(round(settings.search_yaw_deg / settings.search_step_deg))
+    best: tuple[float, np.ndarray] | None = None
+    for k in range(-steps, steps + 1):
+        T = _yaw_about(camera_xy, math.radians(k * settings.search_step_deg))
+        for distance, iterations in settings.icp_stages:
+            T = _icp(coarse, search_target, distance, iterations, T)
+        score = float(np.mean(virtual.distances(transform_points(coarse_points, T)) < settings.score_distance_m))
+        if best is None or score > best[0]:
+            best = (score, T)
+    assert best is not None
+    T = best[1]
+    # C_1 at the aligned pose: the readings inside the box, found again now that they line up
+    c1 = candidate_points(transform_points(points_world, T), virtual, settings)
+    if len(c1) < settings.min_candidates:
+        raise InspectionError(f"only {len(c1)} readings on the structure after alignment (need {settings.min_candidates})")
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(c1))
+    distance, iterations = settings.final_icp
+    delta = _icp(source, virtual.target_cloud(), distance, iterations, np.eye(4))
+    residual = virtual.distances(transform_points(c1, delta))
+    inliers = residual < distance
+    rmse = float(np.sqrt(np.mean(residual[inliers] ** 2))) if inliers.any() else float("inf")
+    alignment = float(np.mean(residual < settings.score_distance_m))
+    return delta @ T, len(c1), float(np.mean(inliers)), rmse, alignment
 
 
 def support_counts(depth_m: np.ndarray, T_world_camera: np.ndarray, virtual: VirtualStructure,
@@ -133,16 +194,16 @@ def inspect_view(depth_m: np.ndarray, T_guess: np.ndarray, virtual: VirtualStruc
     T_floor = floor_corrected(depth, np.asarray(T_guess, dtype=np.float64), cal, settings)
     points = depth_to_points(depth, cal.intrinsics(intrinsics_mode))
     points = points[np.isfinite(points[:, 2])]
-    candidates = candidate_points(transform_points(points, T_floor), virtual, settings)
-    if len(candidates) < settings.min_candidates:
-        raise InspectionError(f"only {len(candidates)} readings near the structure (need {settings.min_candidates}): "
-                              "is it in view, and is the pose guess within a few centimetres?")
-    T_icp_delta, fitness, rmse = icp_refine(candidates, virtual, settings)
-    T_icp = T_icp_delta @ T_floor
+    camera_xy = (float(T_floor[0, 3]), float(T_floor[1, 3]))
+    T_align, candidates, fitness, rmse, score = align_to_structure(transform_points(points, T_floor), virtual, camera_xy, settings)
+    T_icp = T_align @ T_floor
     physical, virtual_support = support_counts(depth, T_icp, virtual, cal, settings, intrinsics_mode)
-    states = {t: classify(physical[t], virtual_support[t], settings.classify) for t in virtual.tiles}
-    return ViewInspection(np.asarray(T_guess, dtype=np.float64), T_floor, T_icp, len(candidates), fitness, rmse,
-                          physical, virtual_support, states)
+    aligned = score >= settings.min_alignment
+    # a view that did not line up says nothing about any tile: every tile is occluded in it
+    states = {t: classify(physical[t], virtual_support[t], settings.classify) if aligned else TileState.OCCLUDED
+              for t in virtual.tiles}
+    return ViewInspection(np.asarray(T_guess, dtype=np.float64), T_floor, T_icp, candidates, fitness, rmse,
+                          physical, virtual_support, states, score, aligned)
 
 
 def inspect_views(views: Sequence[tuple[np.ndarray, np.ndarray]], virtual: VirtualStructure,
@@ -161,4 +222,4 @@ def pose_error(T_estimate: np.ndarray, T_true: np.ndarray) -> tuple[float, float
     return float(np.linalg.norm(T_estimate[:3, 3] - T_true[:3, 3])), angle
 
 
-__all__: Iterable[str] = ["InspectionError", "InspectionSettings", "ViewInspection", "inspect_view", "inspect_views", "pose_error"]
+__all__: Iterable[str] = ["InspectionError", "InspectionSettings", "ViewInspection", "align_to_structure", "inspect_view", "inspect_views", "pose_error"]

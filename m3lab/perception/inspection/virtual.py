@@ -36,29 +36,35 @@ class VirtualStructure:
         meshes = structure_meshes(structure, T_world_structure, tiles)
         self.scene = KinectScene()
         self.scene.add_floor()
+        self.surface = KinectScene()  # the tiles alone: distances of readings to S_a
         for tile, mesh in meshes.items():
             self.scene.add_mesh(*mesh, tile)
+            self.surface.add_mesh(*mesh, tile)
         corners = np.vstack([v for v, _ in meshes.values()])
         self.aabb = (corners.min(axis=0), corners.max(axis=0))
         self._meshes = meshes
-        self._target = None
+        self._targets: dict[float, object] = {}
 
     def cast(self, T_world_camera: np.ndarray, intrinsics: Intrinsics) -> dict[str, np.ndarray]:
         """The ideal virtual Kinect at T_world_camera: per-pixel depth z and tile id."""
         return self.scene.cast(T_world_camera, intrinsics)
 
-    def target_cloud(self):
-        """Points on every tile's surface with its face normals: the ICP's target (built once)."""
-        if self._target is None:
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Each (N, 3) world point's distance to the nearest tile surface of S_a."""
+        return self.surface.closest_tiles(points)[0]
+
+    def target_cloud(self, spacing_m: float = TARGET_SPACING_M):
+        """Points on every tile's surface with its face normals, about `spacing_m` apart: the
+        ICP's target (built once per spacing; open3d builds a search tree of it per ICP run,
+        so the search stages use a coarser one)."""
+        if spacing_m not in self._targets:
             import open3d as o3d
 
             mesh = o3d.geometry.TriangleMesh()
             for vertices, triangles in self._meshes.values():
-                part = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices),
-                                                 o3d.utility.Vector3iVector(triangles))
-                mesh += part
+                mesh += o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(triangles))
             mesh.compute_triangle_normals()
             o3d.utility.random.seed(0)  # the same target, so the same inspection, every run
-            count = max(1000, int(mesh.get_surface_area() / TARGET_SPACING_M**2))
-            self._target = mesh.sample_points_uniformly(number_of_points=count, use_triangle_normal=True)
-        return self._target
+            count = max(1000, int(mesh.get_surface_area() / spacing_m**2))
+            self._targets[spacing_m] = mesh.sample_points_uniformly(number_of_points=count, use_triangle_normal=True)
+        return self._targets[spacing_m]
