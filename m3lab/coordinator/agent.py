@@ -16,7 +16,7 @@ import heapq
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.messages import (
-    BROADCAST_END, BROADCAST_START, NO_PARENT, POINT_TO_POINT, Message, MsgType,
+    BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, NO_PARENT, POINT_TO_POINT, Message, MsgType,
 )
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
@@ -75,6 +75,9 @@ class AgentSettings:
     end_give_up_s: float = 900.0    # a finished robot that hears no end broadcast for this long stops
     start_repeats: int = 2
     cut_columns: bool = False       # a split may cut off the column I am placing in, when nothing else fits
+    error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
+    bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
+    bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
 
 
 @dataclass
@@ -126,6 +129,12 @@ class AssemblyAgent:
         self.end_repeat = self.settings.end_repeat_s
         self.last_end_news = 0.0
         self.gave_up = False
+        # section 3.5: the scanning robot's id and my parts cache, set by the host when error correction is on
+        self.inspector: int | None = None
+        self.cache_xy: tuple[float, float] = (0.0, 0.0)
+        self.seen_present: set[int] = set(ctx.structure.prebuilt)
+        self.bids_out: set[int] = set()   # missing tiles I bid for, whose award I have not heard yet
+        self.auction_round: dict[int, int] = {}  # per tile, the latest auction I have heard of
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -175,15 +184,20 @@ class AssemblyAgent:
         self.unbuilt_supports[t] = sum(1 for s in self.ctx.cons_pred[t] if s not in f.built)
         self._push_if_ready(t)
 
+    def _supports_seen(self, t: int) -> bool:
+        """With error correction, a tile waits until the VI robot has seen each of its supports in place."""
+        return not self.settings.error_correction or all(s in self.seen_present for s in self.ctx.cons_pred[t])
+
     def _push_if_ready(self, t: int) -> None:
-        if self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and t not in self.forest.built:
+        if (self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and t not in self.forest.built
+                and self._supports_seen(t)):
             p = heap_priority(self.ctx, t, self.last_cross_support.get(t, 0.0), self.settings.w)
             heapq.heappush(self.heap, (p, t))
 
     def _is_ready(self, t: int) -> bool:
         f = self.forest
         return (f.owner.get(t) == self.me and t not in f.built and t != self.building
-                and self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0)
+                and self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and self._supports_seen(t))
 
     def _learn_built(self, tile: int, by: int, now: float, out: Output) -> None:
         """Someone built `tile`: update my model and the counters of my tiles it unblocks."""
@@ -224,6 +238,8 @@ class AssemblyAgent:
         assert tile == self.building, f"robot {self.me} placed {tile} but was building {self.building}"
         self.building = None
         self._learn_built(tile, self.me, now, out)
+        if self.settings.error_correction and self.inspector is not None:
+            self._send(self.inspector, MsgType.PLACED_REPORT, (tile,), out)
         f = self.forest
         for r in self.n1:
             self.untold[r].append(tile)
@@ -324,6 +340,84 @@ class AssemblyAgent:
         elif tile in self.traded_to:
             self._send(self.traded_to[tile], MsgType.CONFIRM_REQUEST, msg.data, out)
 
+    # ---- error correction (section 3.5) ------------------------------------------------------
+
+    def _awaiting_inspection(self) -> bool:
+        """With error correction I am not done until the VI robot has seen every tile I placed."""
+        if not self.settings.error_correction:
+            return False
+        if self.bids_out:
+            return True  # I may win: finishing now would leave the tile to a robot that has stopped
+        return any(t not in self.seen_present for t in self.forest.members[self.me] if t in self.ctx.expected)
+
+    def _on_sensed_present(self, msg: Message, now: float, out: Output) -> None:
+        """Type 12: tiles seen in place. Every robot hears it, so it also tells me of placements
+        outside my N1 (a tile awarded to me may hang on such tiles)."""
+        self.seen_present.update(msg.data)
+        f = self.forest
+        for tile in msg.data:
+            if tile not in f.built:
+                self._learn_built(tile, msg.src, now, out)
+            for s in self.ctx.cons_succ[tile]:
+                if f.owner.get(s) == self.me:
+                    self._push_if_ready(s)
+
+    def _on_missing(self, msg: Message, now: float, out: Output) -> None:
+        """A tile believed built is missing: it is work again, and I bid for it (equation (2))."""
+        tile, rnd = msg.data
+        if rnd <= self.auction_round.get(tile, 0):
+            return  # a late copy: its award has come already
+        self._learn_missing(tile, rnd)
+        if self.finished:
+            self._send(msg.src, MsgType.BID, (tile, rnd), out)  # no bid: I have stopped building
+            return
+        f, s = self.forest, self.settings
+        waiting = sum(1 for x in self.ctx.cons_succ[tile] if f.owner.get(x) == self.me and x not in f.built)
+        x, y = self.ctx.structure.tiles[tile].position[:2]
+        distance = ((x - self.cache_xy[0]) ** 2 + (y - self.cache_xy[1]) ** 2) ** 0.5
+        bid = f.remaining[self.me] - s.bid_a_blocks * self.ctx.mean_build_time * waiting + s.bid_b_s_per_m * distance
+        self.bids_out.add(tile)
+        self._send(msg.src, MsgType.BID, (tile, rnd, int(round(bid * 1000))), out)
+
+    def _learn_missing(self, tile: int, rnd: int) -> None:
+        f = self.forest
+        self.auction_round[tile] = rnd
+        f.mark_unbuilt(tile)
+        self.seen_present.discard(tile)
+        self.version += 1
+        self._recount_around(tile, f.parent.get(tile))
+
+    def _on_award(self, msg: Message, now: float, out: Output) -> None:
+        tile, rnd, winner = msg.data
+        if rnd < self.auction_round.get(tile, 0):
+            return  # an award of an earlier round, overtaken by a newer miss
+        if rnd > self.auction_round.get(tile, 0):
+            self._learn_missing(tile, rnd)  # the award overtook the news of the miss
+        self.bids_out.discard(tile)
+        f = self.forest
+        old_parent = f.parent.get(tile)
+        f.assign(tile, winner, None)  # a tree of its own: it is placed again wherever it stands in the order
+        self.version += 1
+        if winner == self.me:
+            self.traded_to.pop(tile, None)
+            if not self.settings.trading and tile not in self.order:
+                self.order.insert(0, tile)  # the others wait on it: before the rest of my list
+            self._count(tile)
+        else:
+            self.unbuilt_children.pop(tile, None)
+            self.unbuilt_supports.pop(tile, None)
+        self._recount_around(tile, old_parent)
+
+    def _recount_around(self, tile: int, parent: int | None) -> None:
+        """Recount my tiles whose counts `tile` enters: its (old) tree parent and the tiles it supports."""
+        f = self.forest
+        around = [x for x in self.ctx.cons_succ[tile] if x not in f.built]
+        if parent is not None:
+            around.append(parent)
+        for x in around:
+            if f.owner.get(x) == self.me and x not in f.built and x in self.unbuilt_children:
+                self._count(x)
+
     def _on_trade_request(self, msg: Message, now: float, out: Output) -> None:
         k = msg.data[0]
         tiles = msg.data[1:1 + k]
@@ -343,7 +437,7 @@ class AssemblyAgent:
             for t in tiles:  # supports built by robots the receiver does not hear from
                 for s in self.ctx.cons_pred[t]:
                     builder = self.builder_of.get(s)
-                    if s in f.built and builder is not None and builder not in hear:
+                    if s in f.built and builder is not None and builder not in hear and builder != self.inspector:
                         self._send(msg.src, MsgType.SUPPORT_BUILT, (s, t), out)
 
     def _give(self, tiles: list[int], receiver: int, out: Output, as_root: bool) -> None:
@@ -581,6 +675,8 @@ class AssemblyAgent:
         if not unbuilt:
             if s.split and self._ask_for_split(out):
                 return
+            if self._awaiting_inspection():
+                return
             self._finish(out)
         elif ready is None:
             self._arm_stuck_timer(out)
@@ -590,7 +686,8 @@ class AssemblyAgent:
         while self.order and self.order[0] in f.built:
             self.order.pop(0)
         if not self.order:
-            self._finish(out)
+            if not self._awaiting_inspection():
+                self._finish(out)
             return
         t = self.order[0]
         if self._is_ready(t):
@@ -773,5 +870,8 @@ _HANDLERS = {
     MsgType.NODES_LOST: AssemblyAgent._on_nodes_lost,
     MsgType.SUPPORT_BUILT: AssemblyAgent._on_support_built,
     MsgType.CONFIRM_REQUEST: AssemblyAgent._on_confirm_request,
+    MsgType.SENSED_PRESENT: AssemblyAgent._on_sensed_present,
+    MsgType.MISSING: AssemblyAgent._on_missing,
+    MsgType.AWARD: AssemblyAgent._on_award,
 }
-assert set(_HANDLERS) == POINT_TO_POINT
+assert set(_HANDLERS) == POINT_TO_POINT | ERROR_CORRECTION - {MsgType.PLACED_REPORT, MsgType.BID}

@@ -2,6 +2,9 @@
 
 Types 1 to 8 keep the paper's semantics in every method; m3lab's additions have their own
 types: 9 (splits) and 10 (several placements in one notice, with `built_batch` above 1).
+Types 11 to 15 are the error correction of section 3.5, between the assembly robots and the
+scanning robot (the VI robot): placement reports, confirmations, and the auction of a missing
+tile.
 
 Every message carries {src, dst, type, seq, data}; seq is the sender's own counter, and an
 acknowledgement (type 7) names the (src, seq) it acknowledges through its dst and data.
@@ -25,6 +28,11 @@ class MsgType(IntEnum):
     CONFIRM_REQUEST = 8   # is this node built? then resend type 1: (node, asking robot)
     SPLIT_REQUEST = 9     # split: (0,) ask; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
     BUILT_LIST = 10       # m3lab's: sender built these nodes (node, node, ...), with built_batch > 1
+    PLACED_REPORT = 11    # section 3.5, robot -> VI: I placed this node: (node,)
+    SENSED_PRESENT = 12   # VI -> every robot: these nodes are seen in place (q^s = 1): (nodes...)
+    MISSING = 13          # VI -> every robot: this node is missing (q_i q^s_i = -1); bid for it: (node, round)
+    BID = 14              # robot -> VI: (node, round, bid in ms) or (node, round) for no bid (I have finished)
+    AWARD = 15            # VI -> every robot: (node, round, winning robot)
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
 
@@ -37,6 +45,8 @@ NO_PARENT = -1
 POINT_TO_POINT = frozenset({MsgType.BUILT, MsgType.TRADE_REQUEST, MsgType.TRADE_ANSWER, MsgType.NODES_RECEIVED,
                             MsgType.NODES_LOST, MsgType.SUPPORT_BUILT, MsgType.CONFIRM_REQUEST,
                             MsgType.SPLIT_REQUEST, MsgType.BUILT_LIST})
+#: section 3.5's error correction: sent point to point and acknowledged, counted apart
+ERROR_CORRECTION = frozenset({MsgType.PLACED_REPORT, MsgType.SENSED_PRESENT, MsgType.MISSING, MsgType.BID, MsgType.AWARD})
 
 
 @dataclass(frozen=True, slots=True)

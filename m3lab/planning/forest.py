@@ -63,6 +63,16 @@ class Forest:
         if owner is not None and tile in self.ctx.expected:
             self.remaining[owner] -= self.ctx.expected[tile]
 
+    def mark_unbuilt(self, tile: int) -> None:
+        """A tile believed built turns out missing (section 3.5): it is work again."""
+        if tile not in self.built or tile not in self.ctx.expected:
+            return
+        self.built.discard(tile)
+        self._add_up(tile, self.ctx.expected[tile])  # its descendants are built: only it comes back
+        owner = self.owner.get(tile)
+        if owner is not None:
+            self.remaining[owner] += self.ctx.expected[tile]
+
     def subtree_work(self, robot: int) -> dict[int, float]:
         """Expected work of every unbuilt tile's unbuilt subtree in `robot`'s tree, in one pass."""
         expected, built, children = self.ctx.expected, self.built, self.children

@@ -8,16 +8,53 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
+import random
 import time
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
-from m3lab.errors import M3labError
+from m3lab.errors import ConfigError, M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
+
+
+ERROR_CORRECTION_WITH_TRADING = (
+    "error correction runs with the preplanned plan (--no-trading), as in the paper's own experiments "
+    "(section 6); together with node trading it is not supported yet: in stress runs trades and splits "
+    "of tiles waiting for the scanning robot deadlocked or built a tile twice")
+
+
+@dataclass(frozen=True)
+class PlacementFaults:
+    """Missed placements for the error correction of section 3.5: a placement the robot believes
+    done leaves no tile, as when the paper's experimenters removed tiles during the assembly."""
+
+    probability: float = 0.0                 # each placement fails with this probability
+    first_fails: frozenset[int] = frozenset()  # these tiles' first placements fail
+    scan_s: float = 10.0                     # the scanning robot's time to inspect the tiles reported
+
+    @property
+    def any(self) -> bool:
+        return self.probability > 0 or bool(self.first_fails)
+
+
+def cache_positions(ctx: PlanningContext, plan: Plan, margin_m: float = 1.0) -> list[tuple[float, float]]:
+    """Each robot's parts cache: out from the structure's centre past its edge, in the direction of its root."""
+    tiles = ctx.structure.tiles
+    cx = sum(t.position[0] for t in tiles.values()) / len(tiles)
+    cy = sum(t.position[1] for t in tiles.values()) / len(tiles)
+    out = []
+    for root in plan.roots:
+        x, y = tiles[root].position[:2]
+        a = math.atan2(y - cy, x - cx)
+        r = ctx.radius + margin_m
+        out.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+    return out
 
 
 @dataclass
@@ -41,6 +78,8 @@ class RunTrace:
     end_time: float
     initial_owner: dict[int, int]
     log: list[dict] = field(default_factory=list)
+    inspector: InspectorAgent | None = None
+    failed: list[int] = field(default_factory=list)   # tiles whose placement left nothing, once per miss
 
 
 class SimulationError(M3labError):
@@ -57,12 +96,33 @@ def simulate(
     time_limit_s: float | None = None,
     record_log: bool = False,
     slowdown: dict[int, float] | None = None,
+    faults: PlacementFaults | None = None,
 ) -> RunTrace:
-    """Run one experiment; `slowdown` multiplies the placement times of the robots it names."""
+    """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
+
+    With `faults`, some placements leave no tile, and the agents need error correction
+    (AgentSettings.error_correction): the scanning robot runs as one more node, whose scans
+    the simulator answers from the tiles really in place after `faults.scan_s`.
+    """
+    faults = faults or PlacementFaults()
+    if faults.any and not agent_settings.error_correction:
+        raise SimulationError("placements that fail need error correction in the agents (error_correction)")
+    if agent_settings.error_correction and agent_settings.trading:
+        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
     n1 = ring_neighbours(ctx.structure, plan.roots)
     agents = [AssemblyAgent(r, ctx, plan, n1[r], agent_settings) for r in range(plan.robots)]
     for a in agents:
         a.n1_of = {r: n1[r] for r in range(plan.robots)}
+    nodes: list = list(agents)
+    inspector = None
+    if agent_settings.error_correction:
+        inspector = InspectorAgent(plan.robots, plan.robots, ctx)
+        nodes.append(inspector)
+        for a, cache in zip(agents, cache_positions(ctx, plan)):
+            a.inspector = inspector.me
+            a.cache_xy = cache
+    fail_rng = random.Random(seed * 1_000_003 + 17)
+    failed: list[int] = []
     net = Network(network, seed)
     preds = ctx.cons_pred
     placed: dict[int, int] = {}
@@ -84,16 +144,23 @@ def simulate(
         events += 1
         if record_log and isinstance(event, Message):
             log.append({"t": now, **event.to_dict()})
-        out = agents[robot].handle(event, now)
+        out = nodes[robot].handle(event, now)
         if isinstance(event, PlacementDone):
-            finished_at[event.tile] = now
+            tile = event.tile
+            if (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability:
+                failed.append(tile)  # the robot believes it placed it; nothing is there
+            else:
+                finished_at[tile] = now
         for msg in out.messages:
             for delay in net.delays():
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
         for delay, token in out.timers:
             heapq.heappush(queue, (now + delay, next(counter), robot, TimerFired(token)))
         for action in out.actions:
-            if isinstance(action, Build):
+            if isinstance(action, Scan):
+                sensed = tuple((t, 1 if t in finished_at else -1) for t in action.tiles)
+                heapq.heappush(queue, (now + faults.scan_s, next(counter), robot, ScanDone(sensed)))
+            elif isinstance(action, Build):
                 tile = action.tile
                 placed[tile] = placed.get(tile, 0) + 1
                 if any(s not in finished_at for s in preds[tile]):
@@ -101,7 +168,7 @@ def simulate(
                 end = now + actual[tile] * (slowdown.get(robot, 1.0) if slowdown else 1.0)
                 placements.append(Placement(robot, tile, now, end))
                 heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
-        if all(a.stopped for a in agents):
+        if all(a.stopped for a in nodes):
             break
     wall = time.perf_counter() - wall0
     unplaced = sorted(t for t in ctx.to_build if t not in placed)
@@ -109,4 +176,4 @@ def simulate(
         raise SimulationError(
             f"run ended with {len(unplaced)} tiles never placed (a deadlock): {unplaced[:12]}"
         )
-    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log)
+    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed)

@@ -7,13 +7,13 @@ from dataclasses import dataclass, field, replace
 
 import m3lab
 from m3lab.coordinator.agent import AgentSettings
-from m3lab.coordinator.messages import MsgType
+from m3lab.coordinator.messages import ERROR_CORRECTION, MsgType
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.planner import PlannerSettings, make_plan
 from m3lab.sim.baselines import central_list_completions, lower_bound
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution, actual_times, expected_times
-from m3lab.sim.engine import RunTrace, simulate
+from m3lab.sim.engine import PlacementFaults, RunTrace, simulate
 from m3lab.sim.network import NetworkSettings
 from m3lab.structure.model import Structure
 
@@ -27,6 +27,7 @@ class SimConfig:
     agent: AgentSettings = field(default_factory=AgentSettings)
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     slowdown: dict[int, float] = field(default_factory=dict)  # robot -> factor on its placement times
+    faults: PlacementFaults = field(default_factory=PlacementFaults)  # missed placements (error correction)
 
 
 def prepare(structure: Structure, cfg: SimConfig) -> tuple[PlanningContext, Plan]:
@@ -39,7 +40,7 @@ def run(structure: Structure, cfg: SimConfig, prepared: tuple[PlanningContext, P
     ctx, plan = prepared or prepare(structure, cfg)
     actual = actual_times(structure, cfg.distribution, cfg.seed)
     trace = simulate(ctx, plan, actual, cfg.seed, cfg.agent, cfg.network, record_log=record_log,
-                     slowdown=cfg.slowdown)
+                     slowdown=cfg.slowdown, faults=cfg.faults)
     return summarize(structure, ctx, cfg, actual, trace), trace
 
 
@@ -61,8 +62,12 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
     stranded = [max(0.0, next((t for t, r in last_start if r != robot), 0.0) - completion[robot]) for robot in range(m)]
     traded = sorted({t for agent in trace.agents for t in agent.traded_to}
                     | {t for t, r in builder.items() if r != trace.initial_owner[t]})
-    stats = [a.link.stats for a in trace.agents]
-    sent = sum(sum(v for k, v in s.sent.items() if k != int(MsgType.ACK)) for s in stats)
+    stats = [a.link.stats for a in trace.agents] + ([trace.inspector.link.stats] if trace.inspector else [])
+    correction_types = {int(t) for t in ERROR_CORRECTION}
+    sent = sum(sum(v for k, v in s.sent.items() if k != int(MsgType.ACK) and k not in correction_types) for s in stats)
+    correction_sent = sum(sum(v for k, v in s.sent.items() if k in correction_types) for s in stats)
+    misses = {t: trace.failed.count(t) for t in set(trace.failed)}
+    present = set(ctx.structure.prebuilt) | {t for t, c in trace.placed_count.items() if c > misses.get(t, 0)}
     lb = lower_bound(ctx, actual, m)
     central = central_list_completions(ctx, actual, m)
     return {
@@ -93,9 +98,15 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "retransmissions": sum(s.retransmissions for s in stats),
         "broadcasts": sum(s.broadcasts for s in stats),
         "messages_unacked": sum(len(a.link.unacked) for a in trace.agents),
+        "placements_failed": len(trace.failed),
+        "missing_detected": len(trace.inspector.missing_found) if trace.inspector else 0,
+        "tiles_reawarded": len(trace.inspector.awards) if trace.inspector else 0,
+        "error_correction_messages": correction_sent,
         "robots_gave_up_ending": sum(1 for a in trace.agents if a.gave_up),
         "violations": trace.violations,
-        "built_once": len(trace.placed_count) == len(ctx.to_build) and all(c == 1 for c in trace.placed_count.values()),
+        # every tile in place at the end, placed once besides the placements that failed
+        "built_once": set(ctx.to_build) <= present and len(trace.placed_count) == len(ctx.to_build)
+                      and all(c == 1 + misses.get(t, 0) for t, c in trace.placed_count.items()),
         "nodes_built": built,
         "sim_wall_s": trace.sim_wall_s,
         "events": trace.events,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from m3lab.cli.ids import parse_tile_ids
 from m3lab.cli.output import print_json, print_table
 from m3lab.errors import ConfigError
 
@@ -43,18 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _ids(text: str | None, where: str) -> list[int] | None:
-    if text is None:
-        return None
-    if not text.strip():
-        return []
-    ids: list[int] = []
-    try:
-        for part in text.split(","):
-            lo, _, hi = part.strip().partition("-")
-            ids += list(range(int(lo), int(hi or lo) + 1))
-    except ValueError:
-        raise ConfigError(f"{where} {text!r}: expected tile ids like 1-9,12") from None
-    return ids
+    return None if text is None else parse_tile_ids(text, where)
 
 
 def _mount(text: str | None):

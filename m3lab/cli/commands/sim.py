@@ -7,11 +7,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
+from m3lab.cli.ids import parse_tile_ids
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
-from m3lab.sim.engine import RunTrace
+from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING, PlacementFaults, RunTrace
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.sim.runlog import RunLog
@@ -38,6 +39,12 @@ ROWS = [
     ("broadcasts", "Start/end broadcasts and relays", "{:.0f}"),
     ("violations", "Placements before their supports", "{:.0f}"),
 ]
+CORRECTION_ROWS = [
+    ("placements_failed", "Placements that left no tile", "{:.0f}"),
+    ("missing_detected", "Missing tiles found by the scanning robot", "{:.0f}"),
+    ("tiles_reawarded", "Missing tiles auctioned and awarded", "{:.0f}"),
+    ("error_correction_messages", "Error-correction messages (types 11-15)", "{:.0f}"),
+]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,6 +65,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="... by at least K mean build times (default 2, the paper's)")
     p.add_argument("--rto", type=float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
     p.add_argument("--rto-max", type=float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
+    p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
+                   help="error correction (section 3.5): each placement leaves no tile with probability P; the "
+                        "scanning robot finds it and auctions it (needs --no-trading)")
+    p.add_argument("--remove", default="", metavar="IDS",
+                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
+    p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
+                   help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
@@ -77,7 +91,8 @@ def probability(text: str) -> float:
 
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
 RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
-                "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max")
+                "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
+                "missed_placements", "remove", "scan_s")
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
@@ -99,12 +114,34 @@ def run_sim(args: argparse.Namespace) -> int:
         return 0
     mode = "no trading" if args.no_trading else describe_method(cfg.agent)
     print(f"{result['structure']}, {args.robots} robots, seed {args.seed}, {mode}, loss {args.loss:g}")
-    width = max(len(label) for _, label, _ in ROWS)
-    for key, label, fmt in ROWS:
+    rows = ROWS + (CORRECTION_ROWS if cfg.agent.error_correction else [])
+    width = max(len(label) for _, label, _ in rows)
+    for key, label, fmt in rows:
         print(f"  {label.ljust(width)}  {fmt.format(result[key])}")
     print(f"  {'Every tile built once'.ljust(width)}  {'yes' if result['built_once'] else 'NO'}")
     print(f"  {'Simulated / wall time'.ljust(width)}  {result['makespan'] / max(result['sim_wall_s'], 1e-9):.0f}x")
     return 0
+
+
+def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfig:
+    """Missed placements from --missed-placements / --remove turn on the error correction of section 3.5."""
+    probability_ = getattr(args, "missed_placements", 0.0) or 0.0
+    remove = parse_tile_ids(getattr(args, "remove", "") or "", "--remove")
+    unknown = sorted(set(remove) - set(structure.tiles))
+    if unknown:
+        raise ConfigError(f"--remove {unknown}: not tiles of {structure.name!r}")
+    prebuilt = sorted(set(remove) & set(structure.prebuilt))
+    if prebuilt:
+        raise ConfigError(f"--remove {prebuilt}: placed beforehand, never by a robot")
+    scan_s = getattr(args, "scan_s", PlacementFaults.scan_s)
+    if not scan_s > 0:
+        raise ConfigError(f"--scan-s {scan_s}: must be a positive number of seconds")
+    faults = PlacementFaults(probability_, frozenset(remove), scan_s)
+    if not faults.any:
+        return cfg
+    if cfg.agent.trading:
+        raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
+    return replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=faults)
 
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
@@ -118,5 +155,6 @@ def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[S
                         retry=replace(cfg.agent.retry, timeout_s=args.rto, max_timeout_s=args.rto_max))
     if args.no_trading:
         cfg = no_trading(cfg)
+    cfg = with_faults(cfg, structure, args)
     result, trace = run(structure, cfg, record_log=record_log)
     return cfg, result, trace
