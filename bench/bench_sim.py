@@ -173,6 +173,28 @@ def plan_times(sizes: list[int], timeout_s: float, repeats: int = 3) -> list[dic
     return out
 
 
+WINDOW = 10  # the bar is judged on means over 10 seeds
+
+
+def wait_after_wide(seeds: int, bar: float) -> list[dict]:
+    """m3lab's mean wait after on seeds 0..seeds-1 of every barred case, beside the ideal central
+    list schedule's from the same draws, and how many of the 10-seed windows meet the bar."""
+    out = []
+    for table, only in ((5, ["Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6"]), (6, ["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])):
+        for case in [c for c in cases(table) if c.example in only]:
+            result = run_case(case, range(seeds), methods=("m3lab",))
+            ours = [r["wait_after_mean"] for r in result.runs["m3lab"]]
+            central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
+            windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]
+            out.append({"example": case.example, "robots": case.robots, "seeds": len(ours),
+                        "m3lab": statistics.fmean(ours), "central": statistics.fmean(central),
+                        "windows": len(windows),
+                        "m3lab_windows_ok": sum(statistics.fmean(o) <= bar for o, _ in windows),
+                        "central_windows_ok": sum(statistics.fmean(c) <= bar for _, c in windows)})
+            print(f"wait after over {seeds} seeds: {case.example} done", file=sys.stderr)
+    return out
+
+
 def plan_verdict(plans: list[dict]) -> bool | None:
     """cube:40 within the bar; False when it, or a smaller cube, already took longer; None if not tried."""
     if any(p["wall_s"] is None or p["wall_s"] > PLAN_BAR_S for p in plans):
@@ -189,6 +211,8 @@ def main() -> int:
     ap.add_argument("--plan-sizes", type=str, help="comma-separated N for the plan timing (default 8,12,16,20,25,30,35,40)")
     ap.add_argument("--plan-repeats", type=int, default=3, help="whole plan processes per size, median (default 3)")
     ap.add_argument("--plan-timeout", type=float, default=240.0, help="give up on one plan process after this many s")
+    ap.add_argument("--wide-seeds", type=int, default=100,
+                    help="m3lab's wait after on this many seeds beside the ideal central list's (default 100; 0: skip)")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
     args = ap.parse_args()
     count = args.seeds or (3 if args.quick else 10)
@@ -202,6 +226,7 @@ def main() -> int:
     sim_speed = speed(summaries)
     loss_rows = lossy(seeds[:2] if args.quick else seeds[:5])
     plans = plan_times(sizes, args.plan_timeout, args.plan_repeats)
+    wide = wait_after_wide(args.wide_seeds, mean_build) if args.wide_seeds >= WINDOW else []
     elapsed = time.perf_counter() - t0
 
     ratios, ratio_ok = ratio_rows(summaries)
@@ -219,7 +244,8 @@ def main() -> int:
     if args.json:
         json.dump({"seeds": seeds, "mean_build_time_s": mean_build, "cases": [
             {k: v for k, v in s.items() if k != "runs"} for s in summaries],
-            "speed": sim_speed, "loss": loss_rows, "plan": plans, "verdict": verdict, "bench_wall_s": elapsed},
+            "speed": sim_speed, "loss": loss_rows, "plan": plans, "wait_after_wide": wide, "verdict": verdict,
+            "bench_wall_s": elapsed},
             sys.stdout, indent=2)
         print()
         return 0
@@ -237,6 +263,14 @@ def main() -> int:
     print("  (m3lab: while others start = the part of the wait after during which other robots were still "
           "starting tiles; the rest is waiting for placements already begun)")
     print()
+    if wide:
+        print(f"mean wait after construction (s) over seeds 0-{args.wide_seeds - 1}, m3lab beside the ideal central list "
+              f"schedule from the same draws, and how many {WINDOW}-seed windows have a mean within the bar ({mean_build:.2f} s)")
+        print_table(["case", "robots", "seeds", "m3lab", "central list", "windows ok: m3lab", "windows ok: central list"],
+                    left_aligned([[w["example"], w["robots"], w["seeds"], f"{w['m3lab']:.2f}", f"{w['central']:.2f}",
+                                   f"{w['m3lab_windows_ok']} of {w['windows']}", f"{w['central_windows_ok']} of {w['windows']}"]
+                                  for w in wide]))
+        print()
     print("messages sent (types 1-6, 8, 9, 10; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
           "0 violations and every tile built once in every run of every method")
     print_table(["case", "tiles", "robots", "trading", "m3lab", "paper", "ours/paper (paper / m3lab)", "acks",
