@@ -8,13 +8,17 @@ pyserial's spy:// the same way), so the fast path may only be taken on a plain s
 from __future__ import annotations
 
 import json
+import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
+from unittest import mock
 
 import pytest
 import serial
 
 from m3lab.drivers.create_oi.device import Create
+from m3lab.drivers.crustcrawler import sdk_port
 from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.urg_lrf.device import Urg
 from m3lab.mocks.fake_arm import AxBus, AxServo
@@ -36,11 +40,13 @@ def _directions(transcript: Path) -> set[str]:
 def test_arm_on_a_pty_reads_its_descriptor_with_one_read_per_status_packet(arm_pty: PtyDevice) -> None:
     with Arm(arm_pty.path) as arm:
         assert type(arm.port.ser) is serial.Serial and arm.port._direct
-        reads = []
-        real = arm.port._read_direct
-        arm.port._read_direct = lambda n: reads.append(n) or real(n)  # type: ignore[method-assign]
-        assert len(arm.poll()) == 6
-        assert reads == [6, 2] * 6  # the SDK asks twice a packet; the second is served from what the first read
+        asked, reads = [], []
+        real_port, real_read = arm.port.readPort, sdk_port.read_descriptor
+        arm.port.readPort = lambda n: asked.append(n) or real_port(n)  # type: ignore[method-assign]
+        with mock.patch.object(sdk_port, "read_descriptor", lambda fd, n: reads.append(n) or real_read(fd, n)):
+            assert len(arm.poll()) == 6
+        assert asked == [6, 2] * 6  # the SDK asks twice a packet; the second is served from what the first read
+        assert len(reads) == 6
         assert arm.stats.transactions == 6 and not arm.stats.corrupt
 
 
@@ -51,6 +57,25 @@ def test_arm_drops_stale_bytes_before_each_instruction(arm_pty: PtyDevice) -> No
         assert arm.port.getBytesAvailable() >= len(stale)
         assert arm.read_raw(1, "present_position") == 512  # the servo's own answer, not the stale 100
         assert not arm.port._rx
+
+
+def test_arm_flushes_the_input_unless_a_read_just_emptied_it(arm_pty: PtyDevice) -> None:
+    stale = b"\xff\xff\x01\x04\x00\x64\x00\x96"  # servo 1 at position 100, not from this instruction
+    with Arm(arm_pty.path) as arm:
+        flushes = []
+        real_flush = sdk_port.termios.tcflush
+        with mock.patch.object(sdk_port.termios, "tcflush", lambda fd, q: flushes.append(q) or real_flush(fd, q)):
+            arm.poll()
+            # a READ right after one whose reply emptied the input has nothing to flush
+            assert len(flushes) == 1 and arm.port.flushes_skipped == 5
+            time.sleep(2 * sdk_port.KNOWN_EMPTY_S)
+            os.write(arm_pty._master, stale)  # bytes that came in after the last reply
+            time.sleep(0.01)
+            assert arm.read_raw(1, "present_position") == 512  # flushed: the servo's own answer
+            assert len(flushes) == 2
+            arm.port._rx += stale  # bytes a read brought and the SDK left: never known-empty
+            assert arm.read_raw(1, "present_position") == 512
+            assert len(flushes) == 3 and not arm.port._rx
 
 
 @pytest.mark.parametrize("scheme", ["record", "spy"])

@@ -103,19 +103,20 @@ class Arm:
         self.close()
 
     # --- one transaction through the SDK --------------------------------------------
-    def _transact(self, what: str, servo_id: int, call, valid=None):  # type: ignore[no-untyped-def]
+    def _transact(self, what: str, servo_id: int, call, valid=None, first=None):  # type: ignore[no-untyped-def]
         """Run an SDK call returning (..., result, error) and map failures to errors.
 
         A timeout, a corrupt status packet, a status whose checksum bit says the servo got our
         instruction damaged, or a reply that `valid` rejects (e.g. the wrong length) is counted
-        and tried again, up to `retries` more times.
+        and tried again, up to `retries` more times. `first` is the outcome of a first call
+        already made (read_bytes' fast path), taken as the first attempt.
         """
         result = COMM_SUCCESS
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
             self.stats.transactions += 1
-            *value, result, error = call()
+            *value, result, error = first if attempt == 0 and first is not None else call()
             if result == COMM_SUCCESS and not error:  # the common case, without building ErrorFlag values
                 value = value[0] if value else None
                 if valid is None or valid(value):
@@ -161,10 +162,21 @@ class Arm:
         return value[0] if value else None
 
     def read_bytes(self, servo_id: int, address: int, length: int) -> bytes:
+        # The common case, a clean status of the right length, is taken straight from the SDK's
+        # readTxRx; any other outcome is that first attempt of _transact (counted, retried, mapped).
+        outcome = self.packets.readTxRx(self.port, servo_id, address, length)
+        data, result, error = outcome
+        if result == COMM_SUCCESS and not error and len(data) == length:
+            stats = self.stats
+            stats.transactions += 1
+            if stats.alarms:
+                stats.alarms.pop(servo_id, None)
+            return bytes(data)
         data = self._transact(
             f"read of {length} bytes at {address}", servo_id,
             lambda: self.packets.readTxRx(self.port, servo_id, address, length),
             valid=lambda d: d is not None and len(d) == length,  # an 8-bit sum cannot catch a damaged length byte
+            first=outcome,
         )
         return bytes(data)
 
@@ -309,7 +321,8 @@ class Arm:
         )
 
     def servo_position(self, servo_id: int) -> float:
-        return _POSITION.to_si(self.read_raw(servo_id, "present_position"))
+        raw = int.from_bytes(self.read_bytes(servo_id, _POSITION.address, _POSITION.size), "little")
+        return _POSITION.to_si(raw)
 
     def joint_positions(self) -> np.ndarray:
         """Present joint angles (rad) of the five joints."""

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import select
 import termios
+import time
 
 import serial
 from dynamixel_sdk import PortHandler
@@ -32,6 +33,8 @@ from m3lab.serialio import descriptor, open_port, read_descriptor
 
 SDK_LATENCY_TIMER_MS = float(LATENCY_TIMER)
 READ_CHUNK = 4096
+#: How recently a read must have emptied the input for clearPort to skip its tcflush (s).
+KNOWN_EMPTY_S = 0.002
 
 
 class UrlPortHandler(PortHandler):
@@ -43,6 +46,9 @@ class UrlPortHandler(PortHandler):
         self._fd: int | None = None
         self._direct = False  # a plain serial.Serial: read and write its descriptor directly
         self._rx = bytearray()
+        self._drained_at: float | None = None  # when a read last left the input empty (monotonic)
+        self._chunk_drained = False
+        self.flushes_skipped = 0  # clearPort calls that had no tcflush to do (known-empty input)
 
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)
         if self.is_open:
@@ -51,6 +57,7 @@ class UrlPortHandler(PortHandler):
         self.is_open = True
         self.ser.reset_input_buffer()
         self._rx.clear()
+        self._drained_at = None
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         self._fd = descriptor(self.ser)  # None for a URL handler without one: the SDK's polling then
         self._direct = self._fd is not None and type(self.ser) is serial.Serial
@@ -58,13 +65,24 @@ class UrlPortHandler(PortHandler):
 
     def closePort(self) -> None:
         self._rx.clear()
+        self._drained_at = None
         self._direct = False
         self._fd = None
         super().closePort()
 
     def clearPort(self) -> None:
+        leftover = bool(self._rx)
         self._rx.clear()
         if self._direct:
+            # Skipped only when the input is known to be empty: the last read took every byte the
+            # tty held (asked for READ_CHUNK, got less) and the SDK consumed all of it, less than
+            # KNOWN_EMPTY_S ago. A byte arriving in that window would equally arrive just after a
+            # tcflush; any other case (a timeout, bytes left over, a reply after the tick's
+            # sleep) is flushed as before.
+            drained_at = self._drained_at
+            if not leftover and drained_at is not None and time.monotonic() - drained_at < KNOWN_EMPTY_S:
+                self.flushes_skipped += 1
+                return
             termios.tcflush(self._fd, termios.TCIFLUSH)  # what serial.Serial.reset_input_buffer does
         else:
             self.ser.reset_input_buffer()
@@ -72,25 +90,56 @@ class UrlPortHandler(PortHandler):
     def getBytesAvailable(self) -> int:
         return len(self._rx) + self.ser.in_waiting
 
+    def getCurrentTime(self) -> float:  # noqa: N802
+        # milliseconds, as the SDK's, but monotonic: a wall-clock step cannot stretch or cut a timeout
+        return time.monotonic() * 1000.0
+
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802
-        self.packet_start_time = self.getCurrentTime()
+        self.packet_start_time = time.monotonic() * 1000.0
         self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_timer_ms * 2.0) + 2.0
 
     def writePort(self, packet) -> int:  # type: ignore[no-untyped-def]
         if not self._direct:
             return self.ser.write(packet)
         data = bytes(packet)
-        view = memoryview(data)
         try:
-            while view:
-                view = view[os.write(self._fd, view):]
+            written = os.write(self._fd, data)
+            while written < len(data):
+                written += os.write(self._fd, data[written:])
         except OSError as exc:
             raise serial.SerialException(f"write failed: {exc}") from None
-        return len(data)
+        return written
 
     def readPort(self, length: int) -> bytes:  # noqa: N802
-        if self._direct:
-            return self._read_direct(length)
+        if not self._direct:
+            return self._read_handler(length)
+        rx = self._rx
+        if rx:  # the rest of what the last read brought
+            data = bytes(rx[:length])
+            del rx[:length]
+            if not rx and self._chunk_drained:
+                self._drained_at = time.monotonic()
+            return data
+        self._drained_at = None
+        remaining_s = (self.packet_timeout - (time.monotonic() * 1000.0 - self.packet_start_time)) / 1000.0
+        if not select.select((self._fd,), (), (), remaining_s if remaining_s > 0.0 else 0.0)[0]:
+            return b""
+        try:
+            chunk = read_descriptor(self._fd, READ_CHUNK)
+        except OSError as exc:
+            raise serial.SerialException(f"read failed: {exc}") from None
+        self._chunk_drained = drained = len(chunk) < READ_CHUNK
+        if len(chunk) <= length:
+            if drained and len(chunk) == length:
+                self._drained_at = time.monotonic()
+            return chunk
+        rx += chunk
+        data = bytes(rx[:length])
+        del rx[:length]
+        return data
+
+    def _read_handler(self, length: int) -> bytes:
+        """A URL handler's own read(); while nothing has come, one select() up to the packet timeout."""
         data = self.ser.read(length)
         if data or self._fd is None:
             return data
@@ -98,21 +147,4 @@ class UrlPortHandler(PortHandler):
         if remaining_ms > 0:
             select.select([self._fd], [], [], remaining_ms / 1000.0)
             data = self.ser.read(length)
-        return data
-
-    def _read_direct(self, length: int) -> bytes:
-        rx = self._rx
-        if not rx:
-            remaining_ms = self.packet_timeout - self.getTimeSinceStart()
-            if not select.select([self._fd], [], [], max(0.0, remaining_ms) / 1000.0)[0]:
-                return b""
-            try:
-                chunk = read_descriptor(self._fd, READ_CHUNK)
-            except OSError as exc:
-                raise serial.SerialException(f"read failed: {exc}") from None
-            if len(chunk) <= length:
-                return chunk
-            rx += chunk
-        data = bytes(rx[:length])
-        del rx[:length]
         return data
