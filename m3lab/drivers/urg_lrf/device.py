@@ -21,12 +21,13 @@ import serial
 from m3lab.drivers.urg_lrf import scip
 from m3lab.drivers.urg_lrf.timesync import SensorClock
 from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import descriptor, open_port
+from m3lab.serialio import descriptor, open_port, read_descriptor
 
 DEFAULT_BAUD = 19200
 PROBE_BAUDS = (19200, 57600, 115200)  # the order the field notes give for urg_library
 ERROR_CODE_LIMIT = 20  # readings below this are error codes, not millimetres
 FRAME_BYTES = 2200  # about one 682-step MD/GD reply
+READ_CHUNK = 4096  # bytes asked of a plain tty's descriptor per read
 READ_SLICE_S = 0.02  # the port's read timeout: how often a waiting loop checks its deadline (ports without a descriptor)
 
 
@@ -160,6 +161,8 @@ class Urg:
         self._laser_on = False
         self._streaming = False
         self._fd: int | None = None
+        self._direct = False  # a plain serial.Serial: its descriptor is read directly
+        self._geometry: tuple[tuple[object, ...], np.ndarray, np.ndarray] | None = None  # see _make_scan
 
     # --- opening ---------------------------------------------------------------------------
     def __enter__(self) -> "Urg":
@@ -173,6 +176,7 @@ class Urg:
             raise DeviceError(f"URG on {self.url} is already open")
         self.port = open_port(self.url, self.baudrate, timeout=READ_SLICE_S)
         self._fd = descriptor(self.port)
+        self._direct = self._fd is not None and type(self.port) is serial.Serial
         try:
             self._connect()
         except BaseException:
@@ -228,6 +232,7 @@ class Urg:
                 pass
             self.port = None
             self._fd = None
+            self._direct = False
 
     def reconnect(self) -> None:
         """Close and reopen the port, and set the sensor up again (after a cable glitch or a stall)."""
@@ -407,11 +412,21 @@ class Urg:
         """What has arrived, waiting for it until `deadline` at most.
 
         On a port with a file descriptor the wait is one select() up to the deadline, so an idle
-        stream costs one wake-up per burst of bytes instead of one every READ_SLICE_S; the bytes
-        are still read through the port's own read() (spy:// and record:// see them). A URL
-        handler without a descriptor (replay://) waits in its read() timeout, READ_SLICE_S.
+        stream costs one wake-up per burst of bytes instead of one every READ_SLICE_S. On a plain
+        tty or pty (`serial.Serial` itself) the descriptor is then read directly; URL handlers
+        are read through their own read() (spy:// and record:// see the bytes). A URL handler
+        without a descriptor (replay://) waits in its read() timeout, READ_SLICE_S.
         """
         port = self._port()
+        if self._direct:
+            # a plain tty or pty: one select() and one read() of its descriptor per burst of bytes
+            remaining = deadline - time.monotonic()
+            try:
+                if remaining <= 0 or not select.select((self._fd,), (), (), remaining)[0]:
+                    return b""
+                return read_descriptor(self._fd, READ_CHUNK)
+            except (serial.SerialException, OSError, ValueError) as exc:
+                raise DeviceError(f"{self.url}: read failed: {exc}") from None
         try:
             waiting = port.in_waiting
             if not waiting and self._fd is not None:
@@ -447,18 +462,24 @@ class Urg:
     def _make_scan(self, data: scip.ScanData, received_at: float) -> Scan:
         info = self._info()
         request = data.request
-        width = max(1, request.cluster)
-        steps = request.start + np.arange(data.values.size) * width
-        centres = np.minimum(steps + (width - 1) / 2.0, request.end)
         raw = data.values
+        # Steps and angles follow from the request and PP alone: computed once per stream, and
+        # each scan gets its own copies.
+        key = (request.start, request.end, request.cluster, raw.size, info.afrt, info.ares)
+        if self._geometry is None or self._geometry[0] != key:
+            width = max(1, request.cluster)
+            steps = request.start + np.arange(raw.size) * width
+            centres = np.minimum(steps + (width - 1) / 2.0, request.end)
+            self._geometry = (key, steps, info.angles(centres))
+        _, steps, angles = self._geometry
         is_code = raw < ERROR_CODE_LIMIT
         self.stats.scans += 1
         return Scan(
             timestamp_ms=data.timestamp_ms,
             time=self.clock.to_host(data.timestamp_ms),
             received_at=received_at,
-            steps=steps,
-            angles=info.angles(centres),
+            steps=steps.copy(),
+            angles=angles.copy(),
             ranges=np.where(is_code, np.nan, raw / 1000.0),
             ranges_mm=raw,
             codes=np.where(is_code, raw, -1),

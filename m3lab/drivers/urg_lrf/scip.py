@@ -12,6 +12,7 @@ covers `LABEL:VALUE`; each character carries 6 bits plus 0x30; data lines hold 6
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -207,15 +208,59 @@ class ReplyFramer:
         self.discarded = 0  # bytes thrown away as garbage (overlong lines)
 
     def feed(self, data: bytes) -> list[list[bytes]]:
-        replies: list[list[bytes]] = []
         self._partial += data
-        start = 0
         buf = self._partial
+        if data.find(b"\n") < 0 and len(buf) <= MAX_LINE:
+            return []
+        text = bytes(buf)
+        if self._echoes_where_replies_start(text):
+            replies = self._split(text)
+        else:
+            replies = self._scan(text)
+        if len(buf) > MAX_LINE:
+            self.discarded += len(buf)
+            buf.clear()
+        return replies
+
+    def _echoes_where_replies_start(self, text: bytes) -> bool:
+        """Does every expected echo in `text` begin a line that opens a new reply? Then no open
+        reply needs closing at an echo, and the lines can be cut without looking into each one."""
+        for echo in self.echoes:
+            i = text.find(echo)
+            while i >= 0:
+                if i == 0:
+                    if self._lines:
+                        return False
+                elif text[i - 1] != LF or (i >= 2 and text[i - 2] != LF) or (i == 1 and self._lines):
+                    return False
+                i = text.find(echo, i + 1)
+        return True
+
+    def _split(self, text: bytes) -> list[list[bytes]]:
+        """Replies cut at empty lines only (no echo inside an open reply or after garbage)."""
+        replies: list[list[bytes]] = []
+        *complete, rest = text.split(b"\n")
+        lines = self._lines
+        for line in complete:
+            if line:
+                lines.append(line)
+            elif lines:
+                replies.append(lines)
+                lines = []
+        self._lines = lines
+        buf = self._partial
+        del buf[:len(buf) - len(rest)]
+        return replies
+
+    def _scan(self, text: bytes) -> list[list[bytes]]:
+        """Line by line, closing an open reply where an expected echo starts."""
+        replies: list[list[bytes]] = []
+        start = 0
         while True:
-            end = buf.find(b"\n", start)
+            end = text.find(b"\n", start)
             if end < 0:
                 break
-            line = bytes(buf[start:end])
+            line = text[start:end]
             start = end + 1
             if not line:
                 if self._lines:
@@ -231,10 +276,7 @@ class ReplyFramer:
                     replies.append(self._lines)
                     self._lines = []
             self._lines.append(line)
-        del buf[:start]
-        if len(buf) > MAX_LINE:
-            self.discarded += len(buf)
-            buf.clear()
+        del self._partial[:start]
         return replies
 
     def _echo_at(self, line: bytes) -> int:
@@ -355,7 +397,7 @@ class ScanRequest:
         c = max(1, self.cluster)
         return (self.end - self.start) // c + 1
 
-    @property
+    @functools.cached_property
     def echo_prefix(self) -> bytes:
         """The echo without its changing remaining-scans field: what marks every frame's start."""
         body = f"{self.command}{self.start:04d}{self.end:04d}{self.cluster:02d}"
@@ -409,7 +451,7 @@ def decode_data_lines(lines: list[bytes], width: int, what: str = "scan") -> np.
         return np.zeros(0, dtype=np.int64)
     full = len(lines) - 1
     last = lines[-1]
-    if not 2 <= len(last) <= DATA_LINE_CHARS + 1 or any(len(line) != DATA_LINE_CHARS + 1 for line in lines[:-1]):
+    if not 2 <= len(last) <= DATA_LINE_CHARS + 1 or (full and not min(map(len, lines[:-1])) == max(map(len, lines[:-1])) == DATA_LINE_CHARS + 1):
         _raise_line_length(lines, what)
     joined = b"".join(lines)
     buf = np.frombuffer(joined, dtype=np.uint8)

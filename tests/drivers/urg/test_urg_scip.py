@@ -146,6 +146,30 @@ def test_framer_is_incremental_and_resynchronises_on_echo() -> None:
         assert scip.parse_scan(scip.parse_reply(lines)).values.tolist() == [100, 200]
 
 
+class _LineByLineFramer(scip.ReplyFramer):
+    """The framer as it was: every line looked into for an echo (the oracle of the fast path)."""
+
+    def _echoes_where_replies_start(self, text: bytes) -> bool:
+        return False
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.lists(st.one_of(st.sampled_from([b"\n", b"\n\n", b"MD00440045000", b"MD0044004500000\n", b"99b\n", b"X"]),
+                          st.binary(max_size=20)), max_size=16).map(b"".join),
+       st.lists(st.integers(1, 40), min_size=1, max_size=8))
+def test_framer_cuts_like_the_line_by_line_one(data: bytes, cuts: list[int]) -> None:
+    frame = scip.build_reply(b"MD0044004500000", "99", [scip.timestamp_line(7)] + scip.data_lines(np.array([100, 200]), 3))
+    stream = frame + data + frame + frame[:-1] + data[: len(data) // 2] + frame
+    fast, slow = scip.ReplyFramer(), _LineByLineFramer()
+    fast.echoes = slow.echoes = (b"MD00440045000",)
+    i = k = 0
+    while i < len(stream):
+        step = cuts[k % len(cuts)]
+        assert fast.feed(stream[i:i + step]) == slow.feed(stream[i:i + step])
+        i, k = i + step, k + 1
+    assert bytes(fast._partial) == bytes(slow._partial) and fast._lines == slow._lines
+
+
 def test_framer_splits_garbage_before_an_echo() -> None:
     frame = scip.build_reply(b"MD0044004500000", "99", [scip.timestamp_line(7)] + scip.data_lines(np.array([100, 200]), 3))
     damaged = frame[:-1] + b"X" + frame  # the closing LF corrupted into 'X'
