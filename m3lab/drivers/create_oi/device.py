@@ -1,8 +1,10 @@
 """The iRobot Create on a serial port: SI commands in, checked sensor readings and a pose out.
 
 The port is opened by pyserial URL (`/dev/ttyUSB0`, a simulator's pty, `spy://`, `replay://`),
-at 57600 baud for the Create 1 and 115200 for the Create 2. The stream is read by a thread
-that feeds the incremental parser and the odometry. A watchdog stops the wheels when no
+at 57600 baud for the Create 1 and 115200 for the Create 2. The stream feeds the incremental
+parser and the odometry, every frame. A caller waiting in `next_reading()` reads and parses the
+port itself, so a loop over the readings wakes once a frame with no thread hand-off; while
+nobody waits there, a reader thread does it (and keeps `latest` and `pose` current). A watchdog stops the wheels when no
 motion command has come for `watchdog_s`, and closing (also on an error, through `with`)
 stops the wheels before the port is released.
 """
@@ -32,6 +34,9 @@ log = logging.getLogger(__name__)
 
 FRAME_PERIOD_S = 0.015
 MAX_BACKLOG = 1024  # readings kept for a caller that has not asked for them
+# The reader thread stands by while callers of next_reading() read the port themselves; it takes
+# the port back when no caller has read it for this long (the pose and `latest` then lag once).
+HANDOVER_S = 0.25
 OI_MODES = {0: "off", 1: "passive", 2: "safe", 3: "full"}
 # Packets streamed for odometry and safety, per model. The Create 1's requested velocities
 # (39-42) say what the wheels were asked to do during each frame, for its angle fix.
@@ -78,12 +83,20 @@ class Create:
         self.watchdog_s = watchdog_s
         self.watchdog_trips = 0
         self._port = open_port(url, baudrate or self.spec.baudrate, timeout=0.05)
+        # a plain tty or pty is waited on and read on its descriptor; URL handlers through read()
+        self._fd = descriptor(self._port) if type(self._port) is serial.Serial else None
         self._write_lock = threading.Lock()
         self._readings: queue.SimpleQueue[Reading | BaseException] = queue.SimpleQueue()
         self._latest: Reading | None = None
         self._seq = 0
         self._reader: threading.Thread | None = None
         self._reading_stream = threading.Event()
+        self._reader_wake = threading.Event()  # set to end a reader thread's standby at once
+        # Whoever reads the port and feeds the parser and the odometry holds _io: the reader
+        # thread, or a caller waiting in next_reading(). _caller_read_at (monotonic) is when a
+        # caller last claimed the port; the reader thread stands by for HANDOVER_S after it.
+        self._io = threading.Lock()
+        self._caller_read_at = -math.inf
         self._parser: StreamParser | None = None
         self._rx_since_frame = 0  # bytes received since the last good frame
         self._checksum_errors_at_frame = 0
@@ -316,18 +329,46 @@ class Create:
     def next_reading(self, timeout_s: float | None = None) -> Reading:
         """The oldest reading not yet returned, waiting up to `timeout_s` for one.
 
-        At most MAX_BACKLOG readings wait; older ones are dropped. What stopped the reader thread
-        (a dead port, say) is raised here, to this call and every later one.
+        While it waits, the call reads and parses the port itself (the reader thread stands by),
+        so a loop over the readings costs one wake-up a frame. At most MAX_BACKLOG readings wait;
+        older ones are dropped. What stopped the stream (a dead port, say) is raised here, to
+        this call and every later one.
         """
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        readings = self._readings
+        deadline = time.monotonic() + timeout_s
+        if readings.empty() and self._reading_stream.is_set():
+            self._read_as_caller(readings, deadline)
         try:
-            item = self._readings.get(timeout=timeout_s)
+            item = readings.get_nowait() if not readings.empty() else readings.get(
+                timeout=max(0.0, deadline - time.monotonic()))
         except queue.Empty:
             raise self._silence_error(timeout_s) from None
         if isinstance(item, BaseException):
-            self._readings.put(item)
+            readings.put(item)
             raise item
         return item
+
+    def _read_as_caller(self, readings: queue.SimpleQueue[Reading | BaseException], deadline: float) -> None:
+        """Read the port in the calling thread until a reading (or an error) is queued or `deadline` passes."""
+        self._caller_read_at = time.monotonic()  # the reader thread stands by from its next frame on
+        io = self._io
+        if not io.acquire(timeout=max(0.0, deadline - time.monotonic())):
+            return
+        try:
+            timeout = self._port.timeout
+            while readings.empty() and self._reading_stream.is_set():
+                now = self._caller_read_at = time.monotonic()
+                if now >= deadline:
+                    break
+                self._read_chunk(min(timeout, deadline - now))
+        except (serial.SerialException, OSError, TypeError) as exc:
+            self._fail(DeviceError(f"reading the stream from {self.url} failed: {exc}"))
+        except Exception as exc:
+            self._fail(exc)
+        finally:
+            self._caller_read_at = time.monotonic()
+            io.release()
 
     def _silence_error(self, timeout_s: float) -> DeviceError | ProtocolError:
         """Why no frame came: checksum failures, bytes that are no frame, or nothing at all."""
@@ -342,15 +383,20 @@ class Create:
 
     def _start_reader(self) -> None:
         self._readings = queue.SimpleQueue()  # a reading from before is of another stream or another time
+        self._reader_wake = threading.Event()
+        self._caller_read_at = -math.inf
         self._reading_stream.set()
         self._reader = threading.Thread(target=self._read_stream, name="create-stream", daemon=True)
         self._reader.start()
 
     def _stop_reader(self) -> None:
         self._reading_stream.clear()
+        self._reader_wake.set()
         if self._reader is not None and self._reader is not threading.current_thread():
             self._reader.join(timeout=1.0)
         self._reader = None
+        if self._io.acquire(timeout=1.0):  # a caller reading the port ends its read first
+            self._io.release()
 
     def _read_stream(self) -> None:
         """The reader thread; whatever stops it is handed to the caller by next_reading()."""
@@ -363,49 +409,69 @@ class Create:
             raise
 
     def _fail(self, exc: BaseException) -> None:
+        """End the stream with `exc`, which next_reading() raises after the readings before it."""
+        self._reading_stream.clear()
+        self._reader_wake.set()
         self._readings.put(exc)
 
     def _read_frames(self) -> None:
+        io = self._io
+        wake = self._reader_wake
+        timeout = self._port.timeout
+        while self._reading_stream.is_set():
+            idle = time.monotonic() - self._caller_read_at
+            if idle < HANDOVER_S:  # a caller is reading the port: stand by
+                wake.wait(HANDOVER_S - idle)
+                continue
+            if not io.acquire(timeout=HANDOVER_S):
+                continue
+            try:
+                if self._reading_stream.is_set():
+                    self._read_chunk(timeout)
+            finally:
+                io.release()
+
+    def _read_chunk(self, timeout: float) -> None:
+        """Wait up to `timeout` for stream bytes, feed them to the parser and queue the readings.
+
+        Called with _io held. On a plain tty or pty it waits in select() and reads the descriptor
+        itself: one wake-up and two system calls a frame, without pyserial's per-read Python.
+        URL handlers (spy://, record://, replay://) keep going through their own read().
+        """
         parser = self._parser
         assert parser is not None
-        port = self._port
-        readings = self._readings
         length = parser.layout.length
-        # On a plain tty or pty the reader waits in select() and reads the descriptor itself: one
-        # wake-up and two system calls a frame, without pyserial's per-read Python. URL handlers
-        # (spy://, record://, replay://) keep going through their own read().
-        fd = descriptor(port) if type(port) is serial.Serial else None
-        timeout = port.timeout
-        while self._reading_stream.is_set():
-            # Ask for the rest of the frame in progress: a whole frame then costs one read.
-            want = length - parser.pending % length
-            if fd is None:
-                data = port.read(want)
-            elif not select.select((fd,), (), (), timeout)[0]:
-                continue
-            else:
-                data = read_descriptor(fd, want)
-            if not data:
-                continue
-            self._rx_since_frame += len(data)
-            frames = parser.feed(data)
-            if not frames:
-                continue
-            self._rx_since_frame = parser.pending
-            self._checksum_errors_at_frame = parser.stats.checksum_errors
-            now = time.monotonic()
-            new = []
-            for values in frames:
-                self._seq += 1
-                new.append(Reading(values, now, self._seq, self._update_odometry(values)))
-            self._latest = new[-1]
-            try:
-                while readings.qsize() > max(0, MAX_BACKLOG - len(new)):
-                    readings.get_nowait()  # nobody is reading: keep the newest
-            except queue.Empty:
-                pass
-            for reading in new[-MAX_BACKLOG:]:  # handed over last, so that the caller wakes to an idle reader
-                readings.put(reading)
+        # Ask for the rest of the frame in progress: a whole frame then costs one read.
+        want = length - parser.pending % length
+        fd = self._fd
+        if fd is None:
+            data = self._port.read(want)  # waits up to the port's own timeout
+        elif not select.select((fd,), (), (), timeout)[0]:
+            return
+        else:
+            data = read_descriptor(fd, want)
+        if not data:
+            return
+        self._rx_since_frame += len(data)
+        frames = parser.feed(data)
+        if not frames:
+            return
+        self._rx_since_frame = parser.pending
+        self._checksum_errors_at_frame = parser.stats.checksum_errors
+        now = time.monotonic()
+        new = []
+        for values in frames:
+            self._seq += 1
+            new.append(Reading(values, now, self._seq, self._update_odometry(values)))
+        self._latest = new[-1]
+        readings = self._readings
+        try:
+            while readings.qsize() > max(0, MAX_BACKLOG - len(new)):
+                readings.get_nowait()  # nobody is reading: keep the newest
+        except queue.Empty:
+            pass
+        for reading in new[-MAX_BACKLOG:]:
+            readings.put(reading)
 
     def _update_odometry(self, values: SensorValues) -> Pose | None:
         if isinstance(self.odometry, Create2Odometry):
