@@ -338,10 +338,11 @@ class Create:
         readings = self._readings
         deadline = time.monotonic() + timeout_s
         if readings.empty() and self._reading_stream.is_set():
-            self._read_as_caller(readings, deadline)
+            reading = self._read_as_caller(readings, deadline)
+            if reading is not None:
+                return reading
         try:
-            item = readings.get_nowait() if not readings.empty() else readings.get(
-                timeout=max(0.0, deadline - time.monotonic()))
+            item = readings.get(timeout=max(0.0, deadline - time.monotonic()))
         except queue.Empty:
             raise self._silence_error(timeout_s) from None
         if isinstance(item, BaseException):
@@ -349,19 +350,25 @@ class Create:
             raise item
         return item
 
-    def _read_as_caller(self, readings: queue.SimpleQueue[Reading | BaseException], deadline: float) -> None:
-        """Read the port in the calling thread until a reading (or an error) is queued or `deadline` passes."""
-        self._caller_read_at = time.monotonic()  # the reader thread stands by from its next frame on
+    def _read_as_caller(self, readings: queue.SimpleQueue[Reading | BaseException], deadline: float) -> Reading | None:
+        """Read the port in the calling thread until `deadline`: the first new reading (any others
+        are queued), or None when readings came by the queue, the stream stopped, the time ran
+        out, or reading failed (the error is then queued)."""
+        now = self._caller_read_at = time.monotonic()  # the reader thread stands by from its next frame on
         io = self._io
-        if not io.acquire(timeout=max(0.0, deadline - time.monotonic())):
-            return
+        if not io.acquire(timeout=max(0.0, deadline - now)):
+            return None
         try:
             timeout = self._port.timeout
             while readings.empty() and self._reading_stream.is_set():
+                new = self._read_chunk(min(timeout, deadline - now))
+                if new:
+                    if len(new) > 1:
+                        self._publish(new[1:])
+                    return new[0]
                 now = self._caller_read_at = time.monotonic()
                 if now >= deadline:
                     break
-                self._read_chunk(min(timeout, deadline - now))
         except (serial.SerialException, OSError, TypeError) as exc:
             self._fail(DeviceError(f"reading the stream from {self.url} failed: {exc}"))
         except Exception as exc:
@@ -369,6 +376,7 @@ class Create:
         finally:
             self._caller_read_at = time.monotonic()
             io.release()
+        return None
 
     def _silence_error(self, timeout_s: float) -> DeviceError | ProtocolError:
         """Why no frame came: checksum failures, bytes that are no frame, or nothing at all."""
@@ -426,13 +434,13 @@ class Create:
             if not io.acquire(timeout=HANDOVER_S):
                 continue
             try:
-                if self._reading_stream.is_set():
-                    self._read_chunk(timeout)
+                if self._reading_stream.is_set() and (new := self._read_chunk(timeout)):
+                    self._publish(new)
             finally:
                 io.release()
 
-    def _read_chunk(self, timeout: float) -> None:
-        """Wait up to `timeout` for stream bytes, feed them to the parser and queue the readings.
+    def _read_chunk(self, timeout: float) -> list[Reading]:
+        """Wait up to `timeout` for stream bytes, feed them to the parser; the new readings.
 
         Called with _io held. On a plain tty or pty it waits in select() and reads the descriptor
         itself: one wake-up and two system calls a frame, without pyserial's per-read Python.
@@ -447,15 +455,15 @@ class Create:
         if fd is None:
             data = self._port.read(want)  # waits up to the port's own timeout
         elif not select.select((fd,), (), (), timeout)[0]:
-            return
+            return []
         else:
             data = read_descriptor(fd, want)
         if not data:
-            return
+            return []
         self._rx_since_frame += len(data)
         frames = parser.feed(data)
         if not frames:
-            return
+            return []
         self._rx_since_frame = parser.pending
         self._checksum_errors_at_frame = parser.stats.checksum_errors
         now = time.monotonic()
@@ -464,6 +472,10 @@ class Create:
             self._seq += 1
             new.append(Reading(values, now, self._seq, self._update_odometry(values)))
         self._latest = new[-1]
+        return new
+
+    def _publish(self, new: list[Reading]) -> None:
+        """Queue readings for next_reading(), keeping the newest MAX_BACKLOG."""
         readings = self._readings
         try:
             while readings.qsize() > max(0, MAX_BACKLOG - len(new)):
