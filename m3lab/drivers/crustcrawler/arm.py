@@ -172,6 +172,10 @@ class Arm:
             if stats.alarms:
                 stats.alarms.pop(servo_id, None)
             return bytes(data)
+        return self._read_bytes_after(servo_id, address, length, outcome)
+
+    def _read_bytes_after(self, servo_id: int, address: int, length: int, outcome: tuple) -> bytes:  # type: ignore[type-arg]
+        """A READ whose first attempt (`outcome`) was not a clean status: through _transact."""
         data = self._transact(
             f"read of {length} bytes at {address}", servo_id,
             lambda: self.packets.readTxRx(self.port, servo_id, address, length),
@@ -409,7 +413,21 @@ class Arm:
         if q is not None:
             goals = {j.servo_id: self._servo_goal(j, a) for j, a in zip(self.config.joints, q)}
             self.sync_write_raw("goal_position", goals)
-        return np.array([self.servo_position(i) for i in self.config.servo_ids])
+        # servo_position for each servo, with read_bytes' clean case written out in the loop
+        read, port, stats = self.packets.readTxRx, self.port, self.stats
+        address, size = _POSITION.address, _POSITION.size
+        out = []
+        for servo_id in self.config.servo_ids:
+            data, result, error = read(port, servo_id, address, size)
+            if result == COMM_SUCCESS and not error and len(data) == size:
+                stats.transactions += 1
+                if stats.alarms:
+                    stats.alarms.pop(servo_id, None)
+                out.append((data[0] | data[1] << 8) - ct.CENTRE_TICK)
+            else:  # counted, retried and mapped to an error as in read_bytes
+                out.append(int.from_bytes(self._read_bytes_after(servo_id, address, size, (data, result, error)),
+                                          "little") - ct.CENTRE_TICK)
+        return np.array(out) * ct.RAD_PER_TICK
 
     # --- safety ----------------------------------------------------------------------
     def hold(self, tries: int = 3) -> list[int]:
