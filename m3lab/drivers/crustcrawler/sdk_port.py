@@ -14,8 +14,12 @@ and leaves the rest of the SDK (packet handling, sync write) as it is. Timing ch
   os.read/os.write on its descriptor: one select() and one read() per status packet. What a
   read brings beyond the bytes the SDK asked for waits in `_rx` for its next readPort, which is
   the same as leaving it in the driver's input buffer: `clearPort` (called by the SDK before
-  every instruction) drops both, so stale bytes are still thrown away. URL handlers (spy://,
+  every instruction) drops both, so stale bytes are still thrown away. Its tcflush is left out
+  only when the input is known to be empty: nothing left in `_rx`, and the last read emptied
+  the tty less than KNOWN_EMPTY_S (2 ms) ago, which is the case for the 2nd to 6th READ of a
+  poll; after a timeout, leftover bytes or a pause, the input is flushed. URL handlers (spy://,
   record://, replay://, loop://) keep going through their own read() and write().
+* Packet timeouts are timed on the monotonic clock (the SDK's `getCurrentTime` is wall time).
 """
 
 from __future__ import annotations
