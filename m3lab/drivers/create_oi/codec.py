@@ -7,6 +7,7 @@ the driver share this code.
 
 from __future__ import annotations
 
+import operator
 import struct
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -289,6 +290,10 @@ class FrameLayout:
         self.id_checks = tuple(zip(id_positions, ids))
         self.names = self.layout.names
         self.index: Mapping[str, int] = dict(zip(self.names, value_indices))
+        # header, length and ids as they sit in the unpacked tuple (ids are single bytes, 'B')
+        id_indices = [2 + k + sum(len(model.members(pid)) for pid in ids[:k]) for k in range(len(ids))]
+        self._structure = operator.itemgetter(0, 1, *id_indices)
+        self._expected = (STREAM_HEADER, self.body_length, *ids)
 
     def is_frame_at(self, buf: bytes | bytearray, i: int) -> bool:
         """True when `buf[i:i+length]` has this layout's header and ids and a zero checksum."""
@@ -302,6 +307,13 @@ class FrameLayout:
     def has_structure_at(self, buf: bytes | bytearray, i: int) -> bool:
         """Header and ids match (used to tell a checksum error from bytes that are no frame at all)."""
         return buf[i + 1] == self.body_length and all(buf[i + pos] == pid for pos, pid in self.id_checks)
+
+    def decode_if_frame(self, frame: bytes | bytearray) -> SensorValues | None:
+        """`frame` (exactly `length` bytes) decoded if it is one of this layout (is_frame_at), else None."""
+        raw = self.frame.unpack(frame)
+        if self._structure(raw) != self._expected or sum(frame) & 0xFF:
+            return None
+        return SensorValues(self.index, raw)
 
     def decode_at(self, buf: bytes | bytearray, i: int) -> SensorValues:
         return SensorValues(self.index, self.frame.unpack_from(buf, i))

@@ -46,8 +46,15 @@ class StreamParser:
 
     def feed(self, data: bytes | bytearray) -> list[SensorValues]:
         buf = self._buf
-        buf += data
         layout = self.layout
+        if not buf and len(data) == layout.length and data[-1] != STREAM_HEADER:
+            # The common case: exactly one frame, read on its own. A frame that ends in 19 (the
+            # shifted-frame hazard) takes the general path below, which waits for the next one.
+            values = layout.decode_if_frame(data)
+            if values is not None:
+                self._close_gap()
+                return [values]
+        buf += data
         length = layout.length
         out: list[SensorValues] = []
         i = 0

@@ -119,3 +119,35 @@ def test_a_checksum_19_frame_followed_by_a_corrupted_frame_is_still_returned() -
     got = [v["bumps_wheel_drops"] for v in parser.feed(after + ambiguous + bytes(corrupted) + after)]
     assert got == [7, data[0], 7]
     assert parser.stats.frames_bad == 1 and parser.stats.checksum_errors == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_whole_frame_read_on_its_own_decodes_as_the_general_path_would(seed: int) -> None:
+    """feed() of exactly one frame into an empty parser skips the search; with faults and
+    every chunking it must return the same frames and counters as the general path."""
+    rng = random.Random(seed)
+    frames = _frames(200, seed)
+    stream = bytearray()
+    for frame, _ in frames:
+        frame = bytearray(frame)
+        fault = rng.random()
+        if fault < 0.05:
+            del frame[rng.randrange(len(frame))]
+        elif fault < 0.1:
+            frame[rng.randrange(len(frame))] ^= 1 << rng.randrange(8)
+        elif fault < 0.12:
+            frame[-1] = 19  # a checksum byte of 19: the shifted-frame hazard
+        stream += frame
+    fast = StreamParser(FrameLayout(CREATE1, IDS))
+    general_layout = FrameLayout(CREATE1, IDS)
+    general_layout.decode_if_frame = lambda frame: None  # type: ignore[method-assign]
+    general = StreamParser(general_layout)
+    length = fast.layout.length
+    i = 0
+    while i < len(stream):
+        step = length if rng.random() < 0.8 else rng.randrange(1, 2 * length)
+        chunk = bytes(stream[i:i + step])
+        assert [dict(v) for v in fast.feed(chunk)] == [dict(v) for v in general.feed(chunk)]
+        i += step
+    assert fast.stats == general.stats and fast.pending == general.pending
+    assert fast.stats.frames_ok > 150
