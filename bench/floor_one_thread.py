@@ -25,13 +25,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import bench_drivers as bench  # noqa: E402
+import bench_drivers as bench
 
-from m3lab.drivers.create_oi import codec  # noqa: E402
-from m3lab.drivers.create_oi.codec import FrameLayout  # noqa: E402
-from m3lab.drivers.create_oi.device import ODOMETRY_STREAM  # noqa: E402
-from m3lab.drivers.create_oi.models import model_spec  # noqa: E402
-from m3lab.drivers.urg_lrf import scip  # noqa: E402
+from m3lab.drivers.create_oi import codec
+from m3lab.drivers.create_oi.codec import FrameLayout
+from m3lab.drivers.create_oi.device import ODOMETRY_STREAM
+from m3lab.drivers.create_oi.models import model_spec
+from m3lab.drivers.urg_lrf import scip
 
 
 def one_thread(create_pty: str, urg_pty: str, arm_pty: str, stop: threading.Event, counts: dict[str, int]) -> None:

@@ -371,7 +371,7 @@ class Create:
                     break
         except (serial.SerialException, OSError, TypeError) as exc:
             self._fail(DeviceError(f"reading the stream from {self.url} failed: {exc}"))
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 (a parser or odometry bug ends the stream, as in the reader thread)
             self._fail(exc)
         finally:
             self._caller_read_at = time.monotonic()

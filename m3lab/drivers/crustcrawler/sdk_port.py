@@ -94,7 +94,7 @@ class UrlPortHandler(PortHandler):
     def getBytesAvailable(self) -> int:
         return len(self._rx) + self.ser.in_waiting
 
-    def getCurrentTime(self) -> float:  # noqa: N802
+    def getCurrentTime(self) -> float:
         # milliseconds, as the SDK's, but monotonic: a wall-clock step cannot stretch or cut a timeout
         return time.monotonic() * 1000.0
 
@@ -126,7 +126,7 @@ class UrlPortHandler(PortHandler):
             return data
         self._drained_at = None
         remaining_s = (self.packet_timeout - (time.monotonic() * 1000.0 - self.packet_start_time)) / 1000.0
-        if not select.select((self._fd,), (), (), remaining_s if remaining_s > 0.0 else 0.0)[0]:
+        if not select.select((self._fd,), (), (), max(0.0, remaining_s))[0]:
             return b""
         try:
             chunk = read_descriptor(self._fd, READ_CHUNK)
