@@ -103,19 +103,20 @@ class Arm:
         self.close()
 
     # --- one transaction through the SDK --------------------------------------------
-    def _transact(self, what: str, servo_id: int, call, valid=None):  # type: ignore[no-untyped-def]
+    def _transact(self, what: str, servo_id: int, call, valid=None, first=None):  # type: ignore[no-untyped-def]
         """Run an SDK call returning (..., result, error) and map failures to errors.
 
         A timeout, a corrupt status packet, a status whose checksum bit says the servo got our
         instruction damaged, or a reply that `valid` rejects (e.g. the wrong length) is counted
-        and tried again, up to `retries` more times.
+        and tried again, up to `retries` more times. `first` is the outcome of a first call
+        already made (read_bytes' fast path), taken as the first attempt.
         """
         result = COMM_SUCCESS
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
             self.stats.transactions += 1
-            *value, result, error = call()
+            *value, result, error = first if attempt == 0 and first is not None else call()
             if result == COMM_SUCCESS and not error:  # the common case, without building ErrorFlag values
                 value = value[0] if value else None
                 if valid is None or valid(value):
@@ -161,10 +162,25 @@ class Arm:
         return value[0] if value else None
 
     def read_bytes(self, servo_id: int, address: int, length: int) -> bytes:
+        # The common case, a clean status of the right length, is taken straight from the SDK's
+        # readTxRx; any other outcome is that first attempt of _transact (counted, retried, mapped).
+        outcome = self.packets.readTxRx(self.port, servo_id, address, length)
+        data, result, error = outcome
+        if result == COMM_SUCCESS and not error and len(data) == length:
+            stats = self.stats
+            stats.transactions += 1
+            if stats.alarms:
+                stats.alarms.pop(servo_id, None)
+            return bytes(data)
+        return self._read_bytes_after(servo_id, address, length, outcome)
+
+    def _read_bytes_after(self, servo_id: int, address: int, length: int, outcome: tuple) -> bytes:  # type: ignore[type-arg]
+        """A READ whose first attempt (`outcome`) was not a clean status: through _transact."""
         data = self._transact(
             f"read of {length} bytes at {address}", servo_id,
             lambda: self.packets.readTxRx(self.port, servo_id, address, length),
             valid=lambda d: d is not None and len(d) == length,  # an 8-bit sum cannot catch a damaged length byte
+            first=outcome,
         )
         return bytes(data)
 
@@ -309,7 +325,8 @@ class Arm:
         )
 
     def servo_position(self, servo_id: int) -> float:
-        return _POSITION.to_si(self.read_raw(servo_id, "present_position"))
+        raw = int.from_bytes(self.read_bytes(servo_id, _POSITION.address, _POSITION.size), "little")
+        return _POSITION.to_si(raw)
 
     def joint_positions(self) -> np.ndarray:
         """Present joint angles (rad) of the five joints."""
@@ -396,7 +413,21 @@ class Arm:
         if q is not None:
             goals = {j.servo_id: self._servo_goal(j, a) for j, a in zip(self.config.joints, q)}
             self.sync_write_raw("goal_position", goals)
-        return np.array([self.servo_position(i) for i in self.config.servo_ids])
+        # servo_position for each servo, with read_bytes' clean case written out in the loop
+        read, port, stats = self.packets.readTxRx, self.port, self.stats
+        address, size = _POSITION.address, _POSITION.size
+        out = []
+        for servo_id in self.config.servo_ids:
+            data, result, error = read(port, servo_id, address, size)
+            if result == COMM_SUCCESS and not error and len(data) == size:
+                stats.transactions += 1
+                if stats.alarms:
+                    stats.alarms.pop(servo_id, None)
+                out.append((data[0] | data[1] << 8) - ct.CENTRE_TICK)
+            else:  # counted, retried and mapped to an error as in read_bytes
+                out.append(int.from_bytes(self._read_bytes_after(servo_id, address, size, (data, result, error)),
+                                          "little") - ct.CENTRE_TICK)
+        return np.array(out) * ct.RAD_PER_TICK
 
     # --- safety ----------------------------------------------------------------------
     def hold(self, tries: int = 3) -> list[int]:
