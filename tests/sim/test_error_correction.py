@@ -146,3 +146,12 @@ def test_inspector_awards_at_the_timeout_among_the_bids_in(inspector) -> None:
 
     out = inspector.handle(TimerFired(("auction", 3)), 15.0)
     assert {m.data for m in sent(out, MsgType.AWARD)} == {(3, 1, 1)}
+
+
+def test_a_run_with_misses_replays_identically(tmp_path, capsys) -> None:
+    log = tmp_path / "ec.jsonl"
+    assert main(["sim", "--structure", "testbed", "--robots", "2", "--no-trading", "--remove", "7,13",
+                 "--log", str(log)]) == 0
+    assert main(["replay", str(log), "--verify"]) == 0
+    out = capsys.readouterr().out
+    assert "identical" in out and "13 missing" in out and "15 award" in out
