@@ -24,9 +24,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from m3lab.sim.engine import PlacementFaults  # noqa: E402
-from m3lab.sim.run import SimConfig, no_trading, run  # noqa: E402
-from m3lab.structure.loader import load_structure  # noqa: E402
+from m3lab.sim.engine import PlacementFaults
+from m3lab.sim.run import SimConfig, no_trading, run
+from m3lab.structure.loader import load_structure
 
 TABLE3_REMOVED = (7, 4, 5, 8, 13)
 
@@ -95,7 +95,7 @@ def main() -> int:
     r = t3["result"]
     for robot, labels in t3["rows"].items():
         print(f"   robot {robot + 1}: " + ", ".join(labels))
-    print(f"   awards: " + ", ".join(f"tile {t} -> robot {w + 1}" for t, w in t3["awards"]))
+    print("   awards: " + ", ".join(f"tile {t} -> robot {w + 1}" for t, w in t3["awards"]))
     print(f"   makespan {r['makespan']:.1f} s, violations {r['violations']}, every tile stands once: {r['built_once']}")
     print(f"\n2. Ex. 3 (cube:5, 125 tiles, 7 robots, preplanned plan), seeds 0-{args.seeds - 1}, scan {args.scan_s:g} s")
     print(f"   {'p(miss)':>7s} {'misses':>7s} {'found':>6s} {'makespan / no misses, mean [min, max]':>38s} {'detected after (s)':>19s}"
@@ -104,7 +104,7 @@ def main() -> int:
         ratio = row["ratio"]
         det = f"{row['detection_s']:.1f}" if row["detection_s"] is not None else "-"
         print(f"   {row['p']:>7.2f} {row['misses']:>7.1f} {row['found']:>6.1f} {f'{ratio[0]:.3f} [{ratio[1]:.3f}, {ratio[2]:.3f}]':>38s}"
-              f" {det:>19s} {row['messages_per_tile']:>15.2f} {row['violations']:>10d} {str(row['all_stand']):>9s}")
+              f" {det:>19s} {row['messages_per_tile']:>15.2f} {row['violations']:>10d} {row['all_stand']!s:>9s}")
     return 0
 
 

@@ -34,13 +34,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from m3lab.behaviours.patrol import PatrolPlan  # noqa: E402
-from m3lab.drivers.kinect_freenect.calibration import KinectCalibration  # noqa: E402
-from m3lab.perception.inspection import TileState, VirtualStructure, inspect_views  # noqa: E402
-from m3lab.perception.inspection.pipeline import pose_error  # noqa: E402
-from m3lab.perception.inspection.views import KinectMount  # noqa: E402
-from m3lab.perception.kinect_render import KinectNoise, KinectScene, render_frame  # noqa: E402
-from m3lab.structure.loader import load_structure  # noqa: E402
+from m3lab.behaviours.patrol import PatrolPlan
+from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
+from m3lab.perception.inspection import TileState, VirtualStructure, inspect_views
+from m3lab.perception.inspection.pipeline import pose_error
+from m3lab.perception.inspection.views import KinectMount
+from m3lab.perception.kinect_render import KinectNoise, KinectScene, render_frame
+from m3lab.structure.loader import load_structure
 
 LEVELS = {"m3lab": (0.02, 3.0), "paper": (0.05, 10.0)}  # position bound m, yaw bound deg
 

@@ -377,7 +377,7 @@ class AssemblyAgent:
         distance = ((x - self.cache_xy[0]) ** 2 + (y - self.cache_xy[1]) ** 2) ** 0.5
         bid = f.remaining[self.me] - s.bid_a_blocks * self.ctx.mean_build_time * waiting + s.bid_b_s_per_m * distance
         self.bids_out.add(tile)
-        self._send(msg.src, MsgType.BID, (tile, rnd, int(round(bid * 1000))), out)
+        self._send(msg.src, MsgType.BID, (tile, rnd, round(bid * 1000)), out)
 
     def _learn_missing(self, tile: int, rnd: int) -> None:
         f = self.forest

@@ -16,13 +16,19 @@ import pytest
 from m3lab.cli.main import main
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.errors import ConfigError
-from m3lab.perception.inspection import (ClassifySettings, TileState, VirtualStructure, classify, inspect_view,
-                                         merge_states, sensing_vector)
+from m3lab.perception.inspection import (
+    ClassifySettings,
+    TileState,
+    VirtualStructure,
+    classify,
+    inspect_view,
+    merge_states,
+    sensing_vector,
+)
 from m3lab.perception.inspection.pipeline import InspectionError, pose_error
 from m3lab.perception.inspection.views import KinectMount, load_views
 from m3lab.perception.kinect_render import KinectNoise, KinectScene, render_frame
 from m3lab.structure.loader import load_structure
-from m3lab.structure.model import Tile
 
 CAL = KinectCalibration()
 MOUNT = KinectMount()
@@ -116,7 +122,7 @@ def test_a_missing_tile_is_found_and_the_pose_recovered(testbed) -> None:
 def test_a_tile_hidden_from_the_view_is_occluded_not_missing(testbed) -> None:
     # from the -y side, tile 9 (low, at the +y end) is behind tiles 11 and 6
     pose = facing(1.5 * math.pi)
-    depth, T_true, truth_ids = view(real_scene(testbed), pose, rng=3)
+    depth, T_true, _ = view(real_scene(testbed), pose, rng=3)
     virtual_only = VirtualStructure(testbed).cast(T_true, CAL.intrinsics("depth"))["tile_ids"]
     assert np.count_nonzero(virtual_only == 9) < 100
     result = inspect_view(depth, MOUNT.T_world_camera(off(pose, -0.02, 0.01, -3.0)), VirtualStructure(testbed), CAL)
@@ -208,7 +214,7 @@ def test_mount_places_the_kinect_on_the_base() -> None:
 
 def test_a_view_that_does_not_line_up_classifies_nothing(testbed) -> None:
     pose = facing(math.pi)
-    depth, T_true, _ = view(real_scene(testbed, missing={9}), pose, rng=11)
+    depth, _, _ = view(real_scene(testbed, missing={9}), pose, rng=11)
     result = inspect_view(depth, MOUNT.T_world_camera(off(pose, 0.0, 0.0, 35.0)), VirtualStructure(testbed), CAL)
     assert not result.aligned and result.alignment < 0.8
     assert set(result.states.values()) == {TileState.OCCLUDED}

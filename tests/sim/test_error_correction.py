@@ -71,7 +71,7 @@ def test_every_tile_stands_at_the_end_under_misses_and_message_loss(seed: int) -
 
 def test_without_misses_the_inspection_only_delays_the_build() -> None:
     plain, _ = run(load_structure("cube:3"), no_trading(SimConfig(robots=3, seed=2)))
-    checked, trace = corrected("cube:3", 3, seed=2)
+    checked, _ = corrected("cube:3", 3, seed=2)
     assert checked["placements_failed"] == checked["missing_detected"] == 0
     assert checked["built_once"] and checked["violations"] == 0
     assert checked["makespan"] > plain["makespan"]  # each tile waits for its supports to be seen

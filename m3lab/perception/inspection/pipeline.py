@@ -23,7 +23,12 @@ from m3lab.calibration.floor import CalibrationError, FloorFitSettings, fit_floo
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.pointcloud import depth_to_points, transform_points
 from m3lab.errors import M3labError
-from m3lab.perception.inspection.classify import ClassifySettings, TileState, classify, merge_states
+from m3lab.perception.inspection.classify import (
+    ClassifySettings,
+    TileState,
+    classify,
+    merge_states,
+)
 from m3lab.perception.inspection.virtual import VirtualStructure
 
 
@@ -47,8 +52,8 @@ class InspectionSettings:
     min_candidates: int = 200
     min_alignment: float = 0.8          # a view that puts fewer of C_1 within score_distance_m of S_a is not trusted
     support_distance_m: float = 0.012   # a reading supports a tile when within this of the virtual depth
-    classify: ClassifySettings = ClassifySettings()
-    floor: FloorFitSettings = FloorFitSettings()
+    classify: ClassifySettings = field(default_factory=ClassifySettings)
+    floor: FloorFitSettings = field(default_factory=FloorFitSettings)
 
 
 @dataclass
@@ -144,7 +149,7 @@ def align_to_structure(points_world: np.ndarray, virtual: VirtualStructure, came
     coarse = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(wide)).voxel_down_sample(settings.search_voxel_m)
     coarse_points = np.asarray(coarse.points)
     search_target = virtual.target_cloud(settings.search_target_m)
-    steps = int(round(settings.search_yaw_deg / settings.search_step_deg))
+    steps = round(settings.search_yaw_deg / settings.search_step_deg)
     best: tuple[float, np.ndarray] | None = None
     for k in range(-steps, steps + 1):
         T = _yaw_about(camera_xy, math.radians(k * settings.search_step_deg))
