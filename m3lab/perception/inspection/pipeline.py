@@ -14,7 +14,7 @@ Where this departs from the paper, and why:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +30,8 @@ from m3lab.perception.inspection.classify import (
     merge_states,
 )
 from m3lab.perception.inspection.virtual import VirtualStructure
+
+__all__ = ["InspectionError", "InspectionSettings", "ViewInspection", "align_to_structure", "inspect_view", "inspect_views", "pose_error"]
 
 
 class InspectionError(M3labError):
@@ -226,5 +228,3 @@ def pose_error(T_estimate: np.ndarray, T_true: np.ndarray) -> tuple[float, float
     angle = math.acos(max(-1.0, min(1.0, (np.trace(delta[:3, :3]) - 1) / 2)))
     return float(np.linalg.norm(T_estimate[:3, 3] - T_true[:3, 3])), angle
 
-
-__all__: Iterable[str] = ["InspectionError", "InspectionSettings", "ViewInspection", "align_to_structure", "inspect_view", "inspect_views", "pose_error"]
