@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from m3lab.coordinator.agent import AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
 
 KEY_PREFIX = "m3lab/robot"
@@ -87,14 +88,17 @@ class ZenohTransport:
 class WallClockRunner:
     """Drives one agent from a thread: messages, timers on the host clock, and placements."""
 
-    def __init__(self, agent: AssemblyAgent, placer: Callable[[int, Callable[[], None]], None],
+    def __init__(self, agent: AssemblyAgent | InspectorAgent, placer: Callable[[int, Callable[[], None]], None] | None,
                  clock: Callable[[], float] | None = None,
-                 on_delivery: Callable[[Message, float], None] | None = None) -> None:
+                 on_delivery: Callable[[Message, float], None] | None = None,
+                 scanner: Callable[[tuple[int, ...], Callable[[tuple[tuple[int, int], ...]], None]], None] | None = None) -> None:
         """`clock` (default: seconds since this runner was made) is the agent's `now`; a team
         shares one so that its robots' times compare. `on_delivery(msg, now)` sees each message
-        as the agent gets it: what a run log records."""
+        as the agent gets it: what a run log records. The scanning robot's runner has a
+        `scanner(tiles, done)` in place of a placer: it inspects the tiles and calls `done(q^s)`."""
         self.agent = agent
         self.placer = placer
+        self.scanner = scanner
         self.transport: Transport | None = None
         self.events: queue.Queue = queue.Queue()
         self._timers: list[tuple[float, int, tuple]] = []
@@ -150,5 +154,9 @@ class WallClockRunner:
             heapq.heappush(self._timers, (self.now() + delay, next(self._counter), token))
         for action in out.actions:
             if isinstance(action, Build):
+                assert self.placer is not None, "an agent without a placer asked to build"
                 tile = action.tile
                 self.placer(tile, lambda tile=tile: self.events.put(PlacementDone(tile)))
+            elif isinstance(action, Scan):
+                assert self.scanner is not None, "an agent without a scanner asked to scan"
+                self.scanner(action.tiles, lambda sensed: self.events.put(ScanDone(tuple(sensed))))

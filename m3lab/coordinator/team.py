@@ -6,14 +6,16 @@ each robot has its own Zenoh session, and nothing but messages passes between th
 
 from __future__ import annotations
 
+import random
 import socket
 import threading
 import time
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
+from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
 from m3lab.coordinator.runtime import WallClockRunner, ZenohTransport, zenoh_config
-from m3lab.errors import M3labError
+from m3lab.errors import ConfigError, M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
@@ -26,6 +28,9 @@ class TeamRecord:
     placements: dict[int, list[tuple[int, float, float]]] = field(default_factory=dict)  # tile -> (robot, start, end)
     violations: int = 0
     log: list[dict] = field(default_factory=list)  # with record_log: each delivery, {"t", src, dst, type, seq, data}
+    failed: list[int] = field(default_factory=list)  # placements that left no tile (error correction)
+    missed: list[tuple[int, float]] = field(default_factory=list)  # the same, as (tile, start)
+    inspector: InspectorAgent | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -44,10 +49,31 @@ def free_tcp_ports(n: int) -> list[int]:
 
 
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
-             base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False) -> TeamRecord:
+             base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
+             faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0) -> TeamRecord:
     """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
-    in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it."""
+    in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
+
+    With error correction (`settings.error_correction`), the scanning robot's coordinator runs as
+    one more node over Zenoh; `faults` (m3lab.sim.engine.PlacementFaults) makes placements leave
+    no tile, and its scans are answered after `faults.scan_s` from the tiles the placers put down.
+    """
     import zenoh
+
+    from m3lab.sim.engine import (
+        ERROR_CORRECTION_WITH_TRADING,
+        PlacementFaults,
+        cache_positions,
+    )
+
+    faults = faults or PlacementFaults()
+    correcting = settings.error_correction
+    if correcting and settings.trading:
+        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
+    if faults.any and not correcting:
+        raise ConfigError("placements that fail need error correction in the agents (error_correction)")
+    fail_rng = random.Random(seed * 1_000_003 + 17)
+    nodes = plan.robots + (1 if correcting else 0)
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
     record = TeamRecord()
@@ -61,13 +87,16 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         with record.lock:
             record.log.append({"t": now, **msg.to_dict()})
     sessions, runners = [], []
-    ports = free_tcp_ports(plan.robots) if base_port is None else [base_port + r for r in range(plan.robots)]
+    ports = free_tcp_ports(nodes) if base_port is None else [base_port + r for r in range(nodes)]
     endpoints = [f"tcp/127.0.0.1:{port}" for port in ports]
-    for r in range(plan.robots):
+    for r in range(nodes):
         sessions.append(zenoh.open(zenoh_config([endpoints[r]], endpoints[:r])))
+    caches = cache_positions(ctx, plan)
     for r in range(plan.robots):
         agent = AssemblyAgent(r, ctx, plan, n1[r], settings)
         agent.n1_of = {q: n1[q] for q in range(plan.robots)}
+        if correcting:
+            agent.inspector, agent.cache_xy = plan.robots, caches[r]
 
         def placer(tile: int, done, robot=r) -> None:
             start = clock()
@@ -77,7 +106,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
             def finish() -> None:
                 with record.lock:
-                    placed.add(tile)
+                    earlier = len(record.placements.get(tile, []))
+                    if (tile in faults.first_fails and earlier == 0) or fail_rng.random() < faults.probability:
+                        record.failed.append(tile)  # the robot believes it placed it; nothing is there
+                        record.missed.append((tile, start))
+                    else:
+                        placed.add(tile)
                     record.placements.setdefault(tile, []).append((robot, start, clock()))
                 done()
 
@@ -85,6 +119,20 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
         runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None)
         runner.transport = ZenohTransport(r, sessions[r], runner.deliver)
+        runners.append(runner)
+    if correcting:
+        record.inspector = InspectorAgent(plan.robots, plan.robots, ctx, inspector_settings)
+
+        def scanner(tiles: tuple[int, ...], done) -> None:
+            def answer() -> None:
+                with record.lock:
+                    sensed = tuple((t, 1 if t in placed else -1) for t in tiles)
+                done(sensed)
+
+            threading.Timer(faults.scan_s, answer).start()
+
+        runner = WallClockRunner(record.inspector, None, clock, log_delivery if record_log else None, scanner)
+        runner.transport = ZenohTransport(plan.robots, sessions[plan.robots], runner.deliver)
         runners.append(runner)
     time.sleep(0.5)  # let the peers connect before the start broadcast
     try:

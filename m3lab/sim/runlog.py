@@ -51,12 +51,16 @@ class RunLog:
 
     @classmethod
     def recorded(cls, settings: dict, result: dict, deliveries: Iterable[dict],
-                 placements: Iterable[tuple[int, int, float, float]], planned_owner: dict[int, int]) -> "RunLog":
+                 placements: Iterable[tuple[int, int, float, float]], planned_owner: dict[int, int],
+                 missed: Iterable[tuple[int, float]] = ()) -> "RunLog":
         """A log from deliveries (`{"t", "src", "dst", "type", "seq", "data"}`) and placements
-        (robot, tile, start, end) in any order: the simulator's or a Zenoh team's."""
+        (robot, tile, start, end) in any order: the simulator's or a Zenoh team's. `missed` names
+        the placements, by (tile, start), that left no tile (error correction)."""
         messages = [{"kind": "message", **entry} for entry in deliveries]
+        misses = set(missed)
         lines = sorted(({"kind": "placement", "robot": robot, "tile": tile, "start": start, "end": end,
-                         "planned_owner": planned_owner[tile]} for robot, tile, start, end in placements),
+                         "planned_owner": planned_owner[tile], **({"left_no_tile": True} if (tile, start) in misses else {})}
+                        for robot, tile, start, end in placements),
                        key=lambda p: (p["start"], p["robot"]))
         return cls(settings, m3lab.__version__, messages, lines, dict(result))
 
@@ -131,11 +135,13 @@ def first_difference(logged: RunLog, replayed: RunLog) -> str | None:
 
 def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-6) -> list[str]:
     """What a log's placements show wrong, in words: a tile never placed or placed twice, a tile
-    started before one of its supports was in place, a robot placing two tiles at once."""
+    started before one of its supports was in place, a robot placing two tiles at once. A
+    placement that left no tile (`left_no_tile`, error correction) places nothing."""
     problems: list[str] = []
     placed: dict[int, list[dict]] = {}
     for p in log.placements:
-        placed.setdefault(int(p["tile"]), []).append(p)
+        if not p.get("left_no_tile"):
+            placed.setdefault(int(p["tile"]), []).append(p)
     to_build = set(structure.to_build())
     missing = sorted(to_build - set(placed))
     if missing:

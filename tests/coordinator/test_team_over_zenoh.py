@@ -25,3 +25,28 @@ def test_three_robots_build_a_cube_over_zenoh():
     assert record.violations == 0
     robots = {p[0][0] for p in record.placements.values()}
     assert robots == {0, 1, 2}
+
+
+def test_missed_placements_are_found_and_placed_again_over_zenoh():
+    """The scanning robot's coordinator as one more Zenoh node: tiles 7 and 13 of the testbed
+    leave nothing the first time; both are found, auctioned and placed again."""
+    from m3lab.coordinator.inspector import InspectorSettings
+    from m3lab.coordinator.reliable import RetrySettings
+    from m3lab.sim.engine import PlacementFaults
+    from m3lab.structure.loader import load_structure
+
+    s = load_structure("testbed")
+    ctx = PlanningContext.of(s, expected_times(s, BuildTimeDistribution.parse("fixed:0.05")))
+    plan = make_plan(ctx, 2).plan
+    retry = RetrySettings(timeout_s=0.05, max_timeout_s=0.4)
+    settings = replace(AgentSettings(), trading=False, error_correction=True, grace_s=0.5, end_repeat_s=0.1,
+                       stuck_after_s=1.0, refused_cooldown_s=0.5, retry=retry)
+    durations = {t: 0.05 for t in ctx.to_build}
+    record = run_team(ctx, plan, durations, settings, timeout_s=60,
+                      faults=PlacementFaults(first_fails=frozenset({7, 13}), scan_s=0.1),
+                      inspector_settings=InspectorSettings(bid_timeout_s=0.5, rescan_s=0.1, retry=retry))
+    assert sorted(record.failed) == [7, 13]
+    assert sorted(t for _, t in record.inspector.missing_found) == [7, 13]
+    assert sorted(record.placements) == sorted(ctx.to_build)
+    assert all(len(p) == (2 if t in (7, 13) else 1) for t, p in record.placements.items())
+    assert record.violations == 0

@@ -155,3 +155,17 @@ def test_a_run_with_misses_replays_identically(tmp_path, capsys) -> None:
     assert main(["replay", str(log), "--verify"]) == 0
     out = capsys.readouterr().out
     assert "identical" in out and "13 missing" in out and "15 award" in out
+
+
+def test_team_command_corrects_over_zenoh_and_its_log_checks(tmp_path, capsys) -> None:
+    import json
+
+    log = tmp_path / "team.jsonl"
+    assert main(["team", "--structure", "testbed", "--robots", "2", "--no-trading", "--remove", "7",
+                 "--speedup", "50", "--log", str(log), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["placements_failed"] == out["missing_detected"] == 1 and out["built_once"] and out["violations"] == 0
+    assert main(["replay", str(log), "--verify"]) == 0
+    assert "every tile once" in capsys.readouterr().out
+    assert main(["team", "--structure", "testbed", "--robots", "2", "--remove", "7"]) == 2
+    assert "--no-trading" in capsys.readouterr().err

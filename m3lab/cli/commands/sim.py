@@ -65,13 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="... by at least K mean build times (default 2, the paper's)")
     p.add_argument("--rto", type=float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
     p.add_argument("--rto-max", type=float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
-    p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
-                   help="error correction (section 3.5): each placement leaves no tile with probability P; the "
-                        "scanning robot finds it and auctions it (needs --no-trading)")
-    p.add_argument("--remove", default="", metavar="IDS",
-                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
-    p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
-                   help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
+    add_fault_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
@@ -125,6 +119,26 @@ def run_sim(args: argparse.Namespace) -> int:
 
 def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfig:
     """Missed placements from --missed-placements / --remove turn on the error correction of section 3.5."""
+    faults = faults_from(args, structure)
+    if not faults.any:
+        return cfg
+    if cfg.agent.trading:
+        raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
+    return replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=faults)
+
+
+def add_fault_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
+                   help="error correction (section 3.5): each placement leaves no tile with probability P; the "
+                        "scanning robot finds it and auctions it (needs --no-trading)")
+    p.add_argument("--remove", default="", metavar="IDS",
+                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
+    p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
+                   help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
+
+
+def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
+    """The missed placements that --missed-placements, --remove and --scan-s ask for, checked."""
     probability_ = getattr(args, "missed_placements", 0.0) or 0.0
     remove = parse_tile_ids(getattr(args, "remove", "") or "", "--remove")
     unknown = sorted(set(remove) - set(structure.tiles))
@@ -136,12 +150,7 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
     scan_s = getattr(args, "scan_s", PlacementFaults.scan_s)
     if not scan_s > 0:
         raise ConfigError(f"--scan-s {scan_s}: must be a positive number of seconds")
-    faults = PlacementFaults(probability_, frozenset(remove), scan_s)
-    if not faults.any:
-        return cfg
-    if cfg.agent.trading:
-        raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
-    return replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=faults)
+    return PlacementFaults(probability_, frozenset(remove), scan_s)
 
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:

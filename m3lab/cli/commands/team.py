@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
+from m3lab.cli.commands.sim import add_fault_arguments, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
@@ -27,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
     p.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
     add_method_arguments(p)
+    p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
+    add_fault_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
@@ -35,11 +38,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 #: the options of `m3lab team` that a run log records
-TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split", "built_batch", "speedup")
+TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split", "built_batch", "speedup",
+                 "no_trading", "missed_placements", "remove", "scan_s")
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
+    from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING
 
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
@@ -50,18 +56,32 @@ def run(args: argparse.Namespace) -> int:
     k = max(args.speedup, 1e-6)
     durations = {t: d / k for t, d in actual_times(structure, dist, args.seed).items()}
     s = agent_settings(args)
-    settings = replace(s, retry=replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k),
-                       stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
+    if args.no_trading:
+        s = replace(s, trading=False, split=False)
+    faults = faults_from(args, structure)
+    if faults.any:
+        if s.trading:
+            raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
+        s = replace(s, error_correction=True)
+    retry = replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k)
+    settings = replace(s, retry=retry, stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
+    base = InspectorSettings()
+    inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
     record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
-                      record_log=bool(args.log))
+                      record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
+                      inspector_settings=inspector, seed=args.seed)
+    misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
     for placements in record.placements.values():
         for robot, _, end in placements:
             ends[robot] = max(ends.get(robot, 0.0), end)
     result = {"structure": structure.name, "robots": args.robots, "tiles": len(ctx.to_build),
               "placed": sum(len(p) for p in record.placements.values()),
-              "built_once": all(len(p) == 1 for p in record.placements.values()) and len(record.placements) == len(ctx.to_build),
+              "built_once": all(len(p) == 1 + misses.get(t, 0) for t, p in record.placements.items())
+                            and len(record.placements) == len(ctx.to_build),
+              "placements_failed": len(record.failed),
+              "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
               "makespan_scaled_s": max(ends.values(), default=0.0) * k}
     if args.log:
@@ -81,4 +101,4 @@ def _write_log(path: Path, args: argparse.Namespace, record, planned_owner: dict
 
     settings = {"runner": "team", **run_settings(args, TEAM_SETTINGS)}
     placements = ((robot, tile, start, end) for tile, ps in record.placements.items() for robot, start, end in ps)
-    RunLog.recorded(settings, result, record.log, placements, planned_owner).write(path)
+    RunLog.recorded(settings, result, record.log, placements, planned_owner, record.missed).write(path)
