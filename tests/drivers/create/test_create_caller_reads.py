@@ -52,8 +52,13 @@ def test_the_reader_thread_takes_the_port_back_when_no_caller_reads(create_pty: 
         create.stream()
         first = create.next_reading(1.0)
         names = _readers(create)
-        time.sleep(HANDOVER_S + 0.3)
+        # the standing-by reader looks every HANDOVER_S, so it takes over within two of them;
+        # the deadline leaves room for a loaded machine
+        deadline = time.monotonic() + 2 * HANDOVER_S + 3.0
         latest = create.latest
+        while time.monotonic() < deadline and not (latest is not None and latest.seq > first.seq + 10):
+            time.sleep(0.05)
+            latest = create.latest
         assert latest is not None and latest.seq > first.seq + 10  # kept current without a caller
         assert "create-stream" in names
         # and the frames read meanwhile wait for the caller, oldest first, none lost
