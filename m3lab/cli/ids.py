@@ -1,12 +1,12 @@
-"""Tile id lists on the command line: `7,4-5` is tiles 7, 4 and 5."""
+"""Id lists on the command line: `7,4-5` is ids 7, 4 and 5 (tiles, tags)."""
 
 from __future__ import annotations
 
 from m3lab.errors import ConfigError
 
 
-def parse_tile_ids(text: str, where: str) -> list[int]:
-    """The ids of `text` (empty: none); `where` names the option in the error."""
+def parse_id_ranges(text: str, where: str, example: str = "1-9,12") -> list[int]:
+    """The ids of `text` (empty: none); `where` names the option in the error, `example` shows the form."""
     ids: list[int] = []
     if not text.strip():
         return ids
@@ -15,5 +15,5 @@ def parse_tile_ids(text: str, where: str) -> list[int]:
             lo, _, hi = part.strip().partition("-")
             ids += list(range(int(lo), int(hi or lo) + 1))
     except ValueError:
-        raise ConfigError(f"{where} {text!r}: expected tile ids like 1-9,12") from None
+        raise ConfigError(f"{where} {text!r}: expected ids like {example}") from None
     return ids

@@ -257,11 +257,7 @@ class AssemblyAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            due = self.link.due(token[1])
-            if due is not None:
-                msg, delay = due
-                out.messages.append(msg)
-                out.timers.append((delay, token))
+            self.link.resend_into(out, token[1])
         elif kind == "stuck":
             self.stuck_timer_set = False
             self._ask_for_confirmations(now, out)
@@ -844,10 +840,7 @@ class AssemblyAgent:
     # ---- sending ----------------------------------------------------------------------------
 
     def _send(self, dst: int, mtype: MsgType, data: tuple[int, ...], out: Output) -> Message:
-        msg, delay = self.link.send(dst, mtype, data)
-        out.messages.append(msg)
-        out.timers.append((delay, ("rtx", msg.seq)))
-        return msg
+        return self.link.send_into(out, dst, mtype, data)
 
     def _broadcast(self, mtype: MsgType, flag: int, data: tuple[int, ...], out: Output, exclude: int | None = None) -> None:
         for r in sorted(self.neighbours()):

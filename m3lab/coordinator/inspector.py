@@ -69,8 +69,6 @@ class InspectorAgent:
         self.missing_found: list[tuple[float, int]] = []   # (time, tile)
         self.awards: list[tuple[float, int, int]] = []     # (time, tile, winner)
         self.stopped = False
-        self.gave_up = False
-        self.traded_to: dict[int, int] = {}
 
     def handle(self, event: object, now: float) -> Output:
         out = Output()
@@ -137,11 +135,7 @@ class InspectorAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            due = self.link.due(token[1])
-            if due is not None:
-                msg, delay = due
-                out.messages.append(msg)
-                out.timers.append((delay, token))
+            self.link.resend_into(out, token[1])
         elif kind == "rescan":
             self.rescan_timer = False
         elif kind == "auction":
@@ -178,6 +172,4 @@ class InspectorAgent:
             self._send(r, MsgType.AWARD, (auction.tile, auction.round, winner), out)
 
     def _send(self, dst: int, mtype: MsgType, data: tuple[int, ...], out: Output) -> None:
-        msg, delay = self.link.send(dst, mtype, data)
-        out.messages.append(msg)
-        out.timers.append((delay, ("rtx", msg.seq)))
+        self.link.send_into(out, dst, mtype, data)

@@ -8,8 +8,12 @@ repaired by the next copy) but act on each (src, seq) once.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from m3lab.coordinator.messages import Message, MsgType
+
+if TYPE_CHECKING:
+    from m3lab.coordinator.agent import Output
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,21 @@ class ReliableLink:
         self.unacked[msg.seq] = (msg, 0)
         self.stats.sent[int(mtype)] = self.stats.sent.get(int(mtype), 0) + 1
         return msg, self.settings.timeout_s
+
+    def send_into(self, out: Output, dst: int, mtype: MsgType, data: tuple[int, ...]) -> Message:
+        """Send through an agent's Output: the message, and the timer that checks for its ack."""
+        msg, delay = self.send(dst, mtype, data)
+        out.messages.append(msg)
+        out.timers.append((delay, ("rtx", msg.seq)))
+        return msg
+
+    def resend_into(self, out: Output, seq: int) -> None:
+        """On an ("rtx", seq) timer: the copy to resend and the next check, unless it was acked."""
+        due = self.due(seq)
+        if due is not None:
+            msg, delay = due
+            out.messages.append(msg)
+            out.timers.append((delay, ("rtx", seq)))
 
     def ack_for(self, msg: Message) -> Message:
         self.stats.acks += 1

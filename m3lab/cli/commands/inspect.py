@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from m3lab.cli.ids import parse_tile_ids
+from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json, print_table
 from m3lab.errors import ConfigError
 
@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _ids(text: str | None, where: str) -> list[int] | None:
-    return None if text is None else parse_tile_ids(text, where)
+    return None if text is None else parse_id_ranges(text, where)
 
 
 def _mount(text: str | None):

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from m3lab.calibration.boards import parse_board
+from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json
 from m3lab.drivers.overhead_cams.calibration_file import keep_existing
 from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, official_tag_image
@@ -48,13 +49,7 @@ def px_for(mm: float, dpi: int, what: str) -> int:
 
 
 def parse_ids(text: str) -> list[int]:
-    ids: list[int] = []
-    try:
-        for part in text.split(","):
-            lo, _, hi = part.strip().partition("-")
-            ids += list(range(int(lo), int(hi or lo) + 1))
-    except ValueError:
-        raise ConfigError(f"--tags {text!r}: expected ids like 0-3,7") from None
+    ids = parse_id_ranges(text, "--tags", "0-3,7")
     if not ids or min(ids) < 0 or max(ids) > 586:
         raise ConfigError(f"--tags {text!r}: tag36h11 ids run from 0 to 586")
     return ids

@@ -7,9 +7,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
-from m3lab.cli.ids import parse_tile_ids
+from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
+from m3lab.coordinator.agent import AgentSettings
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING, PlacementFaults, RunTrace
@@ -122,9 +123,14 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
     faults = faults_from(args, structure)
     if not faults.any:
         return cfg
-    if cfg.agent.trading:
+    return replace(cfg, agent=correcting(cfg.agent), faults=faults)
+
+
+def correcting(settings: AgentSettings) -> AgentSettings:
+    """The agents' settings with error correction on; refused with the reason when they trade."""
+    if settings.trading:
         raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
-    return replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=faults)
+    return replace(settings, error_correction=True)
 
 
 def add_fault_arguments(p: argparse.ArgumentParser) -> None:
@@ -140,7 +146,7 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
 def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     """The missed placements that --missed-placements, --remove and --scan-s ask for, checked."""
     probability_ = getattr(args, "missed_placements", 0.0) or 0.0
-    remove = parse_tile_ids(getattr(args, "remove", "") or "", "--remove")
+    remove = parse_id_ranges(getattr(args, "remove", "") or "", "--remove")
     unknown = sorted(set(remove) - set(structure.tiles))
     if unknown:
         raise ConfigError(f"--remove {unknown}: not tiles of {structure.name!r}")

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from m3lab.cli.commands.plan import add_structure_arguments
-from m3lab.cli.commands.sim import add_fault_arguments, faults_from
+from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
@@ -45,7 +45,6 @@ TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split",
 def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
-    from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING
 
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
@@ -60,9 +59,7 @@ def run(args: argparse.Namespace) -> int:
         s = replace(s, trading=False, split=False)
     faults = faults_from(args, structure)
     if faults.any:
-        if s.trading:
-            raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
-        s = replace(s, error_correction=True)
+        s = correcting(s)
     retry = replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k)
     settings = replace(s, retry=retry, stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
