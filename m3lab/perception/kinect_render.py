@@ -112,16 +112,10 @@ class KinectScene:
         for tile_id, mesh in structure_meshes(structure, T_world_structure, tiles).items():
             self.add_mesh(*mesh, tile_id)
 
-    def closest_tiles(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For (N, 3) world points: the distance to the nearest surface, and that surface's tile id."""
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Each (N, 3) world point's distance to the nearest surface of the scene."""
         query = o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float32))
-        found = self._scene.compute_closest_points(query)
-        nearest = found["points"].numpy().astype(np.float64)
-        geometry = found["geometry_ids"].numpy().astype(np.int64)
-        lookup = np.full(max(self._tile_of_geometry, default=0) + 2, NO_HIT, dtype=np.int32)
-        for g, tile in self._tile_of_geometry.items():
-            lookup[g] = tile
-        return np.linalg.norm(nearest - points, axis=1), lookup[geometry]
+        return self._scene.compute_distance(query).numpy().astype(np.float64)
 
     def cast(self, T_world_camera: np.ndarray, intrinsics: Intrinsics) -> dict[str, np.ndarray]:
         """Ray cast every pixel: depth along the optical axis, tile ids, and |cos| of the incidence."""

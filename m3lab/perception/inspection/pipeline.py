@@ -184,12 +184,11 @@ def support_counts(depth_m: np.ndarray, T_world_camera: np.ndarray, virtual: Vir
     seen = np.isfinite(depth_m)
     tiles = cast["tile_ids"]
     agree = seen & (np.abs(np.where(seen, depth_m, 0.0) - cast["z"]) < settings.support_distance_m)
-    physical, virtual_support = {}, {}
-    for t in virtual.tiles:
-        on_tile = tiles == t
-        virtual_support[t] = int(np.count_nonzero(on_tile & seen))
-        physical[t] = int(np.count_nonzero(on_tile & agree))
-    return physical, virtual_support
+    on_tiles = tiles >= 0  # not the floor, not a miss
+    size = max(virtual.tiles) + 1
+    seen_per_tile = np.bincount(tiles[on_tiles & seen], minlength=size)
+    agree_per_tile = np.bincount(tiles[on_tiles & agree], minlength=size)
+    return ({t: int(agree_per_tile[t]) for t in virtual.tiles}, {t: int(seen_per_tile[t]) for t in virtual.tiles})
 
 
 def inspect_view(depth_m: np.ndarray, T_guess: np.ndarray, virtual: VirtualStructure,

@@ -51,7 +51,7 @@ class VirtualStructure:
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """Each (N, 3) world point's distance to the nearest tile surface of S_a."""
-        return self.surface.closest_tiles(points)[0]
+        return self.surface.distances(points)
 
     def target_cloud(self, spacing_m: float = TARGET_SPACING_M):
         """Points on every tile's surface with its face normals, about `spacing_m` apart: the
