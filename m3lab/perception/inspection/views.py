@@ -119,20 +119,24 @@ def simulate_views(structure: Structure, out: str | Path, missing: list[int], vi
     unknown = [t for t in missing if t not in structure.tiles]
     if unknown:
         raise ConfigError(f"--missing {unknown}: not tiles of {structure.name!r}")
+    for name, value in (("--position-error-m", position_error_m), ("--yaw-error-deg", yaw_error_deg)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{name} {value}: must be a non-negative number")
+    if centre is None:
+        xy = np.array([t.position[:2] for t in structure.tiles.values()])
+        centre = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+    viewpoints = PatrolPlan(centre, radius_m, views).viewpoints()  # checked before anything is written
     root = Path(out)
     if root.exists() and any(root.iterdir()):
         raise ConfigError(f"--out {root}: the directory is not empty; m3lab does not overwrite views")
     root.mkdir(parents=True, exist_ok=True)
-    if centre is None:
-        xy = np.array([t.position[:2] for t in structure.tiles.values()])
-        centre = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
     rng = np.random.default_rng(seed)
     scene = KinectScene()
     scene.add_floor()
     scene.add_structure(structure, tiles=[t for t in structure.tiles if t not in set(missing)])
     cal = KinectCalibration()
     captured, truth_views = [], []
-    for k, (x, y, yaw) in enumerate(PatrolPlan(centre, radius_m, views).viewpoints()):
+    for k, (x, y, yaw) in enumerate(viewpoints):
         T_true = mount.T_world_camera((x, y, yaw))
         rendered = render_frame(scene, T_true, cal.intrinsics("depth"), KinectNoise(), rng=rng)
         name = f"depth_{k:02d}.npy"
