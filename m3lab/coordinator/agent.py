@@ -75,6 +75,8 @@ class AgentSettings:
     end_give_up_s: float = 900.0    # a finished robot that hears no end broadcast for this long stops
     start_repeats: int = 2
     cut_columns: bool = False       # a split may cut off the column I am placing in, when nothing else fits
+    free_roots: bool = False        # a tile need not wait for its tree children that are root candidates
+    steal_urgent: bool = False      # about to place a tile nothing waits on, ask an N1 neighbour for one that others wait on
     error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
@@ -180,9 +182,18 @@ class AssemblyAgent:
 
     def _count(self, t: int) -> None:
         f = self.forest
-        self.unbuilt_children[t] = sum(1 for c in f.children[t] if c not in f.built)
+        self.unbuilt_children[t] = self._waiting_children(t)
         self.unbuilt_supports[t] = sum(1 for s in self.ctx.cons_pred[t] if s not in f.built)
         self._push_if_ready(t)
+
+    def _free_root(self, tile: int) -> bool:
+        """With `free_roots`, a root candidate is reached from outside the structure, so its
+        tree parent need not wait for it."""
+        return self.settings.free_roots and tile in self.root_candidates
+
+    def _waiting_children(self, t: int) -> int:
+        f = self.forest
+        return sum(1 for c in f.children[t] if c not in f.built and not self._free_root(c))
 
     def _supports_seen(self, t: int) -> bool:
         """With error correction, a tile waits until the VI robot has seen each of its supports in place."""
@@ -208,7 +219,8 @@ class AssemblyAgent:
         self.builder_of[tile] = by
         self.version += 1
         parent = f.parent.get(tile)
-        if parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children:
+        if (parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children
+                and not self._free_root(tile)):
             self.unbuilt_children[parent] -= 1
             self._push_if_ready(parent)
         for s in self.ctx.cons_succ[tile]:
@@ -451,7 +463,7 @@ class AssemblyAgent:
         # will tell, as section 3.2.2 has it); after a split it is the receiver's new root
         f.move(tiles, head, None, receiver, as_root=as_root)
         if old_parent is not None and old_parent in self.unbuilt_children:
-            self.unbuilt_children[old_parent] = sum(1 for c in f.children[old_parent] if c not in f.built)
+            self.unbuilt_children[old_parent] = self._waiting_children(old_parent)
             self._push_if_ready(old_parent)
         for r in self.n1:
             if r != receiver:
@@ -467,8 +479,8 @@ class AssemblyAgent:
         subtree's parents because the asker may be an N2 robot with an old model of its tree.
         """
         kind = msg.data[0]
-        if kind == 0:
-            tiles = self._choose_split()
+        if kind in (0, 3):
+            tiles = self._choose_split() if kind == 0 else self._choose_urgent()
             if tiles is None:
                 busy = 1 if self.own_unbuilt else 0  # 0: I have nothing left, never ask me again
                 self._send(msg.src, MsgType.SPLIT_REQUEST, (2, msg.seq, busy), out)
@@ -548,10 +560,69 @@ class AssemblyAgent:
         if kept is not None:
             above = f.parent[kept]
             f.prune_children(above, set(f.children[above]) - {kept})
-            self.unbuilt_children[above] = sum(1 for c in f.children[above] if c not in f.built)
+            self.unbuilt_children[above] = self._waiting_children(above)
         if head == f.roots[self.me]:
             f.roots[self.me] = kept if kept is not None else building
         return f.unbuilt_subtree(head)
+
+    def _choose_urgent(self) -> list[int] | None:
+        """For a kind 3 ask: the column of a ready tile that others wait on and that I will not
+        place next, cut off at the nearest root candidate above it, or None.
+
+        The column's other branches that end in a root candidate stay with me as trees of their
+        own, as in `_choose_split`; a column with a branch that cannot be cut is not given.
+        """
+        if not self.settings.trading:
+            return None
+        f, ctx = self.forest, self.ctx
+        ready = sorted((p, t) for p, t in set(self.heap) if self._is_ready(t))
+        if len(ready) < 2:
+            return None
+        mine_next = ready[0][1]
+        for _, tile in ready[1:]:
+            if ctx.supported_count[tile] < 1:
+                continue
+            path = [tile]
+            while path[-1] not in self.root_candidates and f.parent.get(path[-1]) is not None:
+                path.append(f.parent[path[-1]])
+            head = path[-1]
+            if head not in self.root_candidates or any(p in f.built or p == self.building for p in path):
+                continue
+            on_path = set(path)
+            if mine_next in on_path:
+                continue
+            cut = [c for p in path[1:] for c in f.children[p] if c not in on_path and c not in f.built]
+            if any(c not in self.root_candidates for c in cut) or (head == f.roots[self.me] and not cut):
+                continue
+            for p in path[1:]:
+                f.prune_children(p, on_path)
+                self.unbuilt_children[p] = self._waiting_children(p)
+            if head == f.roots[self.me]:  # my root goes: the largest branch cut off is my root now
+                f.roots[self.me] = max(cut, key=lambda c: (f.work[c], -c))
+            return [head, *reversed(path[:-1])]
+        return None
+
+    def _ask_for_urgent(self, ready: int, out: Output) -> bool:
+        """About to place `ready`, which no tile waits on: ask the N1 neighbour with the most
+        ready tiles that others do wait on (two or more in my model, one of which it is likely
+        placing) for one of them (type 9, kind 3). True while the request is out."""
+        if self.ctx.supported_count[ready] > 0:
+            return False
+        f, now = self.forest, self.now
+        best: tuple[int, int] | None = None
+        for r in self.n1:
+            if r in self.known_finished or r in self.split_declined or self.split_retry_at.get(r, 0.0) > now:
+                continue
+            urgent = sum(1 for t in f.members[r] if t not in f.built and self.ctx.supported_count[t] > 0
+                         and all(c in f.built for c in f.children[t])
+                         and all(x in f.built for x in self.ctx.cons_pred[t]))
+            if urgent >= 2 and (best is None or urgent > best[0]):
+                best = (urgent, r)
+        if best is None:
+            return False
+        msg = self._send(best[1], MsgType.SPLIT_REQUEST, (3,), out)
+        self.pending_split = (msg.seq, best[1])
+        return True
 
     def _branch_kept(self, head: int) -> tuple[bool, int | None]:
         """Whether the tile I am placing lies in `head`'s subtree, and if so the branch I keep:
@@ -602,7 +673,7 @@ class AssemblyAgent:
         for t in tiles:
             self._count(t)
         if parent is not None:
-            self.unbuilt_children[parent] = sum(1 for c in f.children[parent] if c not in f.built)
+            self.unbuilt_children[parent] = self._waiting_children(parent)
         pairs: list[int] = []
         for t in tiles:
             p = f.parent.get(t)
@@ -621,9 +692,24 @@ class AssemblyAgent:
             if f.owner.get(t) == self.me:
                 continue
             f.assign(t, msg.src, None if p == NO_PARENT else p)
+            self._break_stale_loop(t)
             self.routing_hint.pop(t, None)
             if p == NO_PARENT and i == 0:
                 f.roots[msg.src] = t
+
+    def _break_stale_loop(self, tile: int) -> None:
+        """The news that `tile` hangs under its parent is newer than my model of the tiles above:
+        if they lead back to `tile` (a split cut a branch off as a root of its own, which the
+        giver's N1 does not hear), the tile that hung from `tile` on that loop is now a root."""
+        f = self.forest
+        below, node = tile, f.parent.get(tile)
+        for _ in range(len(f.owner)):
+            if node is None:
+                return
+            if node == tile:
+                f.assign(below, f.owner.get(below), None)
+                return
+            below, node = node, f.parent.get(node)
 
     def _on_nodes_lost(self, msg: Message, now: float, out: Output) -> None:
         f = self.forest
@@ -661,6 +747,9 @@ class AssemblyAgent:
             self._ask_for_split(out, wait=False)  # idle, or about to close my tree: a split is work too
             if self.pending_split is not None:
                 return
+        if s.split and s.steal_urgent and ready is not None and self.pending is None:
+            if self.pending_split is not None or self._ask_for_urgent(ready, out):
+                return  # the answer comes in a round trip; then I take the best of my heap
         if ready is not None and not (self.pending is not None and self.pending.trade.parent == ready):
             if not (self.pending is not None and s.hold_root and only_root):
                 heapq.heappop(self.heap)
