@@ -75,8 +75,9 @@ class AgentSettings:
     end_give_up_s: float = 900.0    # a finished robot that hears no end broadcast for this long stops
     start_repeats: int = 2
     cut_columns: bool = False       # a split may cut off the column I am placing in, when nothing else fits
-    free_roots: bool = False        # a tile need not wait for its tree children that are root candidates
-    steal_urgent: bool = False      # about to place a tile nothing waits on, ask an N1 neighbour for one that others wait on
+    steal_urgent: bool = False      # before placing a tile few others wait on, ask an N1 neighbour for one more waited on
+    steal_below: int = 1            # ... "few": at most this many tiles on the chain above mine (c_ki)
+    steal_backlog: int = 2          # ... from a neighbour with at least this many such ready tiles in my model
     error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
@@ -186,14 +187,9 @@ class AssemblyAgent:
         self.unbuilt_supports[t] = sum(1 for s in self.ctx.cons_pred[t] if s not in f.built)
         self._push_if_ready(t)
 
-    def _free_root(self, tile: int) -> bool:
-        """With `free_roots`, a root candidate is reached from outside the structure, so its
-        tree parent need not wait for it."""
-        return self.settings.free_roots and tile in self.root_candidates
-
     def _waiting_children(self, t: int) -> int:
         f = self.forest
-        return sum(1 for c in f.children[t] if c not in f.built and not self._free_root(c))
+        return sum(1 for c in f.children[t] if c not in f.built)
 
     def _supports_seen(self, t: int) -> bool:
         """With error correction, a tile waits until the VI robot has seen each of its supports in place."""
@@ -219,8 +215,7 @@ class AssemblyAgent:
         self.builder_of[tile] = by
         self.version += 1
         parent = f.parent.get(tile)
-        if (parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children
-                and not self._free_root(tile)):
+        if parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children:
             self.unbuilt_children[parent] -= 1
             self._push_if_ready(parent)
         for s in self.ctx.cons_succ[tile]:
@@ -472,17 +467,19 @@ class AssemblyAgent:
     def _on_split_message(self, msg: Message, now: float, out: Output) -> None:
         """Type 9, the split of the paper's future work, chosen by the robot that gives.
 
-        (0,) asks for a subtree with its own valid root; (1, request seq, k, head, then the k - 1
-        other tiles each with its parent, m, built supports...) offers one; (2, request seq, busy)
-        declines, busy 0 meaning that the giver has nothing left at all. The giver chooses
+        (0,) asks for a subtree with its own valid root; (3, c) asks for a ready tile with more
+        than c tiles on the chain above it (`_choose_urgent`); (1, request seq, k, head, then the
+        k - 1 other tiles each with its parent, m, built supports...) offers one; (2, request
+        seq, busy) declines, busy 0 meaning that the giver has too little left ever to split
+        (under two mean build times; asking it again would only cost messages). The giver chooses
         because only it knows its tree exactly and which tile it is placing, and it sends the
         subtree's parents because the asker may be an N2 robot with an old model of its tree.
         """
         kind = msg.data[0]
         if kind in (0, 3):
-            tiles = self._choose_split() if kind == 0 else self._choose_urgent()
+            tiles = self._choose_split() if kind == 0 else self._choose_urgent(msg.data[1])
             if tiles is None:
-                busy = 1 if self.own_unbuilt else 0  # 0: I have nothing left, never ask me again
+                busy = 1 if self._may_split_later() else 0  # 0: never ask me again
                 self._send(msg.src, MsgType.SPLIT_REQUEST, (2, msg.seq, busy), out)
                 return
             f = self.forest
@@ -514,6 +511,11 @@ class AssemblyAgent:
                 self.forest.mark_built(s_)
                 self.builder_of[s_] = msg.src
         self._receive(tiles, None, out, as_root=True, parents=parents, giver_knows=msg.src)
+
+    def _may_split_later(self) -> bool:
+        """Whether an asker should try me again: a split needs two mean build times of my work
+        left, and my work only shrinks unless a trade or split brings me more."""
+        return self.forest.remaining[self.me] >= 2 * self.ctx.mean_build_time - 1e-6
 
     def _choose_split(self) -> list[int] | None:
         """My subtree with a root candidate at its head and nearest half my remaining work.
@@ -565,12 +567,16 @@ class AssemblyAgent:
             f.roots[self.me] = kept if kept is not None else building
         return f.unbuilt_subtree(head)
 
-    def _choose_urgent(self) -> list[int] | None:
-        """For a kind 3 ask: the column of a ready tile that others wait on and that I will not
-        place next, cut off at the nearest root candidate above it, or None.
+    def _choose_urgent(self, above: int) -> list[int] | None:
+        """For a kind 3 ask: a ready tile with more than `above` tiles on the chain above it, one
+        that I will not place next, with the tiles from it up to the nearest root candidate
+        (its column, in a cube); None when I have no such tile.
 
-        The column's other branches that end in a root candidate stay with me as trees of their
-        own, as in `_choose_split`; a column with a branch that cannot be cut is not given.
+        Other branches hanging from that stretch must end in root candidates: they stay with me
+        as trees of their own, as in `_choose_split`. If my root goes, the largest of them is my
+        root. This is list scheduling's "longest chain first" spread over neighbours: without
+        it, a robot that drew long placements sits on a backlog of tiles that others wait on
+        while its neighbours place top tiles that nothing waits on.
         """
         if not self.settings.trading:
             return None
@@ -580,7 +586,7 @@ class AssemblyAgent:
             return None
         mine_next = ready[0][1]
         for _, tile in ready[1:]:
-            if ctx.supported_count[tile] < 1:
+            if ctx.supported_count[tile] <= above:
                 continue
             path = [tile]
             while path[-1] not in self.root_candidates and f.parent.get(path[-1]) is not None:
@@ -603,24 +609,26 @@ class AssemblyAgent:
         return None
 
     def _ask_for_urgent(self, ready: int, out: Output) -> bool:
-        """About to place `ready`, which no tile waits on: ask the N1 neighbour with the most
-        ready tiles that others do wait on (two or more in my model, one of which it is likely
-        placing) for one of them (type 9, kind 3). True while the request is out."""
-        if self.ctx.supported_count[ready] > 0:
+        """About to place `ready`, which at most `steal_below` tiles wait on: ask the N1 neighbour
+        with the most ready tiles that more tiles wait on (at least `steal_backlog` in my model,
+        one of which it is likely placing) for one of them (type 9, kind 3). True while the
+        request is out; the answer comes in a round trip, and I then take the best of my heap."""
+        mine = self.ctx.supported_count[ready]
+        if mine > self.settings.steal_below:
             return False
         f, now = self.forest, self.now
         best: tuple[int, int] | None = None
         for r in self.n1:
             if r in self.known_finished or r in self.split_declined or self.split_retry_at.get(r, 0.0) > now:
                 continue
-            urgent = sum(1 for t in f.members[r] if t not in f.built and self.ctx.supported_count[t] > 0
+            urgent = sum(1 for t in f.members[r] if t not in f.built and self.ctx.supported_count[t] > mine
                          and all(c in f.built for c in f.children[t])
                          and all(x in f.built for x in self.ctx.cons_pred[t]))
-            if urgent >= 2 and (best is None or urgent > best[0]):
+            if urgent >= self.settings.steal_backlog and (best is None or urgent > best[0]):
                 best = (urgent, r)
         if best is None:
             return False
-        msg = self._send(best[1], MsgType.SPLIT_REQUEST, (3,), out)
+        msg = self._send(best[1], MsgType.SPLIT_REQUEST, (3, mine), out)
         self.pending_split = (msg.seq, best[1])
         return True
 
@@ -747,9 +755,9 @@ class AssemblyAgent:
             self._ask_for_split(out, wait=False)  # idle, or about to close my tree: a split is work too
             if self.pending_split is not None:
                 return
-        if s.split and s.steal_urgent and ready is not None and self.pending is None:
-            if self.pending_split is not None or self._ask_for_urgent(ready, out):
-                return  # the answer comes in a round trip; then I take the best of my heap
+        if (s.split and s.steal_urgent and ready is not None and self.pending is None
+                and (self.pending_split is not None or self._ask_for_urgent(ready, out))):
+            return  # a kind 3 ask is out: its answer may bring a tile to place before `ready`
         if ready is not None and not (self.pending is not None and self.pending.trade.parent == ready):
             if not (self.pending is not None and s.hold_root and only_root):
                 heapq.heappop(self.heap)

@@ -26,7 +26,7 @@ class MsgType(IntEnum):
     SUPPORT_BUILT = 6     # built a support of a node the receiver holds: (built node, supported node)
     ACK = 7               # acknowledgement: (acknowledged seq,)
     CONFIRM_REQUEST = 8   # is this node built? then resend type 1: (node, asking robot)
-    SPLIT_REQUEST = 9     # split: (0,) ask; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
+    SPLIT_REQUEST = 9     # split: (0,) ask; (3, c) ask for a tile with more than c above it; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
     BUILT_LIST = 10       # m3lab's: sender built these nodes (node, node, ...), with built_batch > 1
     PLACED_REPORT = 11    # section 3.5, robot -> VI: I placed this node: (node,)
     SENSED_PRESENT = 12   # VI -> every robot: these nodes are seen in place (q^s = 1): (nodes...)

@@ -17,8 +17,10 @@ METHODS: dict[str, dict[str, object]] = {
     "paper": {},
     # splits (type 9): an idle robot takes a subtree with its own root from a busy one;
     # placements are told to N1 two at a time, and at once when they support a neighbour's tile;
-    # when no other subtree fits, a split may cut off the column the giver is placing in
-    "m3lab": {"split": True, "built_batch": 2, "cut_columns": True},
+    # when no other subtree fits, a split may cut off the column the giver is placing in;
+    # a robot about to place a tile that (almost) nothing waits on first asks a neighbour with a
+    # backlog of ready tiles that others wait on for one of them (type 9, kind 3)
+    "m3lab": {"split": True, "built_batch": 2, "cut_columns": True, "steal_urgent": True},
 }
 DEFAULT_METHOD = "m3lab"
 

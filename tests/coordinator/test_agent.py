@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PendingTrade, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.agent import (
+    AgentSettings, AssemblyAgent, Build, Output, PendingTrade, PlacementDone, StartSignal, TimerFired,
+)
 from m3lab.coordinator.messages import Message, MsgType
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.planner import make_plan
@@ -255,3 +257,126 @@ def test_without_column_cuts_that_split_is_declined():
     giver, replies = _placing_a_lower_tile_under_my_root(cut_columns=False)
     assert replies == [(2, 7, 1)]                 # declined, still busy
     assert giver.forest.owner[24] == 0
+
+
+# ---- asking for a tile that others wait on (type 9, kind 3) ---------------------------------
+
+def _backlog(steal_urgent=True):
+    """cube:3, 2 robots: robot 0 (root 24) has its bottom layer placed and is placing 11; its
+    other middle-layer tiles 12, 15 and 18 are ready, and each carries a top tile."""
+    ctx, plan, agents = team(n=3, robots=2, split=True, steal_urgent=steal_urgent)
+    giver = agents[0]
+    f = giver.forest
+    assert f.roots[0] == 24 and f.parent[18] == 27 and f.parent[15] == 24
+    for t in (2, 3, 5, 6, 9):
+        giver._learn_built(t, 0, 0.0, Output())
+    giver.started, giver.building = True, 11
+    giver.heap = [(p, t) for p, t in giver.heap if t != 11]
+    return ctx, agents, giver
+
+
+def test_a_kind_3_ask_gets_a_waited_on_ready_tile_that_the_giver_would_not_place_next():
+    ctx, agents, giver = _backlog()
+    mine_next = giver._peek_ready()
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 7, (3, 0)), 1.0)
+    (offer,) = [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
+    kind, seq, k, head = offer[:4]
+    assert (kind, seq, k) == (1, 7, 2)
+    tile, parent = offer[4:6]
+    assert parent == head and head in ctx.structure.root_candidates and giver.forest.parent[tile] == head
+    assert tile in (12, 15, 18) and tile != mine_next and ctx.supported_count[tile] == 1
+    f = giver.forest
+    assert f.owner[head] == 1 and f.owner[tile] == 1
+    assert giver._peek_ready() == mine_next       # it keeps what it places next
+    for t in f.members[0] - f.built:               # what stays hangs under my own tiles or is a root
+        assert f.parent[t] is None or f.owner[f.parent[t]] == 0
+        assert f.parent[t] is not None or t in ctx.structure.root_candidates
+
+
+def test_a_kind_3_ask_may_take_the_givers_root_when_the_rest_of_its_top_can_be_cut_off():
+    import heapq
+
+    ctx, agents, giver = _backlog()
+    f = giver.forest
+    giver.heap = [(p, t) for p, t in giver.heap if t != 18]
+    f.mark_built(18)              # left ready: 12 and 15, and 27 that nothing waits on
+    giver.heap = [(p - 10.0 if t == 12 else p, t) for p, t in giver.heap]
+    heapq.heapify(giver.heap)     # suppose its heap puts 12 first: what can go is 15, under the root 24
+    assert giver._peek_ready() == 12
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 8, (3, 0)), 1.0)
+    (offer,) = [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
+    assert offer[:6] == (1, 8, 2, 24, 15, 24)
+    assert f.owner[24] == 1 and f.parent[21] is None and f.parent[27] is None
+    assert f.roots[0] == 21       # the larger of the two top branches cut off is its root now
+
+
+def test_a_kind_3_ask_is_declined_when_the_only_waited_on_ready_tile_is_the_givers_next():
+    ctx, agents, giver = _backlog()
+    f = giver.forest
+    for t in (15, 18):
+        f.mark_built(t)
+    giver.heap = [(p, t) for p, t in giver.heap if t not in (15, 18)]
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 9, (3, 0)), 1.0)
+    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 9, 1)]
+    assert f.owner[12] == 0
+
+
+def test_a_robot_about_to_place_a_tile_nothing_waits_on_first_asks_a_neighbour_with_a_backlog():
+    ctx, agents, giver = _backlog()
+    asker = agents[1]
+    f = asker.forest
+    for t in (2, 3, 5, 6, 9, 11):
+        f.mark_built(t)       # the asker's model of robot 0: 12, 15 and 18 ready, each under a top tile
+    for t in sorted(f.members[1], key=lambda t: ctx.height[t]):
+        if ctx.supported_count[t] > 0:
+            asker._learn_built(t, 1, 0.0, Output())
+    asker.started = True
+    top = asker._peek_ready()
+    assert top is not None and ctx.supported_count[top] == 0
+    out = asker.handle(TimerFired(("split",)), 2.0)
+    assert not out.actions                                      # it waits for the answer
+    (ask,) = [m for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
+    assert ask.dst == 0 and ask.data == (3, 0)
+    reply = giver.handle(ask, 2.01)
+    (offer,) = [m for m in reply.messages if m.type == MsgType.SPLIT_REQUEST]
+    out = asker.handle(offer, 2.02)
+    (build,) = out.actions
+    assert build.tile == offer.data[4]                          # the waited-on tile before its own top tile
+
+
+def test_without_steal_urgent_the_robot_places_its_top_tile_at_once():
+    ctx, agents, giver = _backlog(steal_urgent=False)
+    asker = agents[1]
+    f = asker.forest
+    for t in (2, 3, 5, 6, 9, 11):
+        f.mark_built(t)
+    for t in sorted(f.members[1], key=lambda t: ctx.height[t]):
+        if ctx.supported_count[t] > 0:
+            asker._learn_built(t, 1, 0.0, Output())
+    asker.started = True
+    top = asker._peek_ready()
+    out = asker.handle(TimerFired(("split",)), 2.0)
+    assert [a.tile for a in out.actions] == [top]
+    assert not [m for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
+
+
+def test_a_split_ask_is_declined_for_good_by_a_robot_with_under_two_mean_build_times_left():
+    ctx, plan, agents = team(n=3, robots=2, split=True)
+    giver = agents[0]
+    f = giver.forest
+    for t in sorted(f.members[0] - {24}, key=lambda t: ctx.height[t]):
+        f.mark_built(t)
+    giver.started, giver.building = True, 24
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 5, (0,)), 1.0)
+    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 5, 0)]
+
+
+def test_news_that_closes_a_loop_in_a_stale_model_of_a_tree_makes_the_tile_below_a_root():
+    ctx, plan, agents = team(n=3, robots=2)
+    me = agents[1]
+    f = me.forest
+    assert f.parent[27] == 24 and f.owner[24] == 0
+    # robot 0 cut 27 off as a root of its own and now reports 24 hanging under 27
+    me.handle(Message(0, 1, MsgType.NODES_RECEIVED, 3, (24, 27)), 1.0)
+    assert f.parent[24] == 27 and f.parent[27] is None
+    assert 27 not in f.unbuilt_subtree(24) or 24 not in f.unbuilt_subtree(27)
