@@ -24,6 +24,7 @@ from pathlib import Path
 
 from m3lab.cli.commands.experiments import left_aligned
 from m3lab.cli.output import print_table
+from m3lab.sim.baselines import wait_after_floor, window_pass_rate
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
 from m3lab.sim.experiments import cases, run_case, run_table, summarize_case
 from m3lab.sim.network import NetworkSettings
@@ -178,19 +179,24 @@ WINDOW = 10  # the bar is judged on means over 10 seeds
 
 def wait_after_wide(seeds: int, bar: float) -> list[dict]:
     """m3lab's mean wait after on seeds 0..seeds-1 of every barred case, beside the ideal central
-    list schedule's from the same draws, and how many of the 10-seed windows meet the bar."""
+    list schedule's from the same draws, how many of the 10-seed windows meet the bar, and the
+    floor of any scheduler that knows only expected times (`wait_after_floor`) with how often
+    a 10-run mean at that floor meets the bar."""
     out = []
+    floors: dict[int, object] = {}
     for table, only in ((5, ["Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6"]), (6, ["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])):
         for case in [c for c in cases(table) if c.example in only]:
             result = run_case(case, range(seeds), methods=("m3lab",))
             ours = [r["wait_after_mean"] for r in result.runs["m3lab"]]
             central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
             windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]
+            floor = floors.setdefault(case.robots, wait_after_floor(PAPER_DISTRIBUTION, case.robots))
             out.append({"example": case.example, "robots": case.robots, "seeds": len(ours),
                         "m3lab": statistics.fmean(ours), "central": statistics.fmean(central),
                         "windows": len(windows),
                         "m3lab_windows_ok": sum(statistics.fmean(o) <= bar for o, _ in windows),
-                        "central_windows_ok": sum(statistics.fmean(c) <= bar for _, c in windows)})
+                        "central_windows_ok": sum(statistics.fmean(c) <= bar for _, c in windows),
+                        "floor": float(floor.mean()), "floor_window_pass_rate": window_pass_rate(floor, WINDOW, bar)})
             print(f"wait after over {seeds} seeds: {case.example} done", file=sys.stderr)
     return out
 
@@ -211,8 +217,8 @@ def main() -> int:
     ap.add_argument("--plan-sizes", type=str, help="comma-separated N for the plan timing (default 8,12,16,20,25,30,35,40)")
     ap.add_argument("--plan-repeats", type=int, default=3, help="whole plan processes per size, median (default 3)")
     ap.add_argument("--plan-timeout", type=float, default=240.0, help="give up on one plan process after this many s")
-    ap.add_argument("--wide-seeds", type=int, default=100,
-                    help="m3lab's wait after on this many seeds beside the ideal central list's (default 100; 0: skip)")
+    ap.add_argument("--wide-seeds", type=int, default=300,
+                    help="m3lab's wait after on this many seeds beside the ideal central list's and the floor (default 300; 0: skip)")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
     args = ap.parse_args()
     count = args.seeds or (3 if args.quick else 10)
@@ -266,10 +272,20 @@ def main() -> int:
     if wide:
         print(f"mean wait after construction (s) over seeds 0-{args.wide_seeds - 1}, m3lab beside the ideal central list "
               f"schedule from the same draws, and how many {WINDOW}-seed windows have a mean within the bar ({mean_build:.2f} s)")
-        print_table(["case", "robots", "seeds", "m3lab", "central list", "windows ok: m3lab", "windows ok: central list"],
+        print_table(["case", "robots", "seeds", "m3lab", "central list", "windows ok: m3lab", "windows ok: central list",
+                     "floor", "P(window ok) at the floor"],
                     left_aligned([[w["example"], w["robots"], w["seeds"], f"{w['m3lab']:.2f}", f"{w['central']:.2f}",
-                                   f"{w['m3lab_windows_ok']} of {w['windows']}", f"{w['central_windows_ok']} of {w['windows']}"]
+                                   f"{w['m3lab_windows_ok']} of {w['windows']}", f"{w['central_windows_ok']} of {w['windows']}",
+                                   f"{w['floor']:.2f}", f"{w['floor_window_pass_rate']:.2f}"]
                                   for w in wide]))
+        all_pass = 1.0
+        for w in wide:
+            all_pass *= w["floor_window_pass_rate"]
+        print(f"  (floor = the mean wait after when no robot is short of ready work until the work runs out for all at once, "
+              f"20,000 end games of {PAPER_DISTRIBUTION} draws, the level of a list schedule never short of ready work, "
+              f"which knowing only expected times cannot tell the long last placements from the short; "
+              f"a scheduler exactly at the floor meets the bar on every case of one {WINDOW}-seed set with probability "
+              f"{all_pass:.2f})")
         print()
     print("messages sent (types 1-6, 8, 9, 10; first sends only), mean [min, max]; bar: mean <= the paper's count with >= 125 tiles, "
           "0 violations and every tile built once in every run of every method")

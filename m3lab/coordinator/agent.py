@@ -78,6 +78,7 @@ class AgentSettings:
     steal_urgent: bool = False      # before placing a tile few others wait on, ask an N1 neighbour for one more waited on
     steal_below: int = 1            # ... "few": at most this many tiles on the chain above mine (c_ki)
     steal_backlog: int = 2          # ... from a neighbour with at least this many such ready tiles in my model
+    steal_wait_s: float = 0.1       # ... and wait this long for the answer before placing my own tile
     error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
@@ -124,6 +125,7 @@ class AssemblyAgent:
         self.searched_at_version = -1
         self.stuck_timer_set = False
         self.pending_split: tuple[int, int] | None = None   # (request seq, peer)
+        self.urgent_ask: int | None = None  # the seq of a kind 3 ask whose answer I wait for before placing
         self.split_declined: set[int] = set()
         self.split_retry_at: dict[int, float] = {}
         self.split_timer_set = False
@@ -284,6 +286,8 @@ class AssemblyAgent:
                 out.timers.append((self.settings.end_repeat_s, ("start",)))
         elif kind == "split":
             self.split_timer_set = False
+        elif kind == "steal" and self.urgent_ask == token[1]:
+            self.urgent_ask = None  # no answer yet (lost, or a slow link): I place my own tile meanwhile
         elif kind == "stop":
             # a last word for any neighbour that missed the complete list under loss
             self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
@@ -494,6 +498,7 @@ class AssemblyAgent:
         if pending is None or pending[0] != msg.data[1]:
             return
         self.pending_split = None
+        self.urgent_ask = None
         self.version += 1
         if kind == 2:
             if msg.data[2]:
@@ -585,6 +590,8 @@ class AssemblyAgent:
         if len(ready) < 2:
             return None
         mine_next = ready[0][1]
+        # the tile I am placing stays, and so does the tile a trade I asked for will hang under
+        blocked = {self.building, self.pending.trade.parent if self.pending else None}
         for _, tile in ready[1:]:
             if ctx.supported_count[tile] <= above:
                 continue
@@ -592,7 +599,7 @@ class AssemblyAgent:
             while path[-1] not in self.root_candidates and f.parent.get(path[-1]) is not None:
                 path.append(f.parent[path[-1]])
             head = path[-1]
-            if head not in self.root_candidates or any(p in f.built or p == self.building for p in path):
+            if head not in self.root_candidates or any(p in f.built or p in blocked for p in path):
                 continue
             on_path = set(path)
             if mine_next in on_path:
@@ -611,8 +618,9 @@ class AssemblyAgent:
     def _ask_for_urgent(self, ready: int, out: Output) -> bool:
         """About to place `ready`, which at most `steal_below` tiles wait on: ask the N1 neighbour
         with the most ready tiles that more tiles wait on (at least `steal_backlog` in my model,
-        one of which it is likely placing) for one of them (type 9, kind 3). True while the
-        request is out; the answer comes in a round trip, and I then take the best of my heap."""
+        one of which it is likely placing) for one of them (type 9, kind 3). I wait for the
+        answer (a round trip) up to `steal_wait_s`, then take the best of my heap; an answer that
+        comes later is still taken."""
         mine = self.ctx.supported_count[ready]
         if mine > self.settings.steal_below:
             return False
@@ -630,6 +638,8 @@ class AssemblyAgent:
             return False
         msg = self._send(best[1], MsgType.SPLIT_REQUEST, (3, mine), out)
         self.pending_split = (msg.seq, best[1])
+        self.urgent_ask = msg.seq
+        out.timers.append((self.settings.steal_wait_s, ("steal", msg.seq)))
         return True
 
     def _branch_kept(self, head: int) -> tuple[bool, int | None]:
@@ -756,7 +766,7 @@ class AssemblyAgent:
             if self.pending_split is not None:
                 return
         if (s.split and s.steal_urgent and ready is not None and self.pending is None
-                and (self.pending_split is not None or self._ask_for_urgent(ready, out))):
+                and (self.urgent_ask is not None or (self.pending_split is None and self._ask_for_urgent(ready, out)))):
             return  # a kind 3 ask is out: its answer may bring a tile to place before `ready`
         if ready is not None and not (self.pending is not None and self.pending.trade.parent == ready):
             if not (self.pending is not None and s.hold_root and only_root):

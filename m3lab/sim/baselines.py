@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import heapq
 
+import numpy as np
+
 from m3lab.planning.context import PlanningContext
+from m3lab.sim.buildtimes import BuildTimeDistribution
 
 
 def critical_path(ctx: PlanningContext, times: dict[int, float]) -> float:
@@ -61,3 +64,30 @@ def _topological(ctx: PlanningContext) -> list[int]:
 
     g = ctx.structure.constraint_graph.subgraph(ctx.to_build)
     return list(nx.lexicographical_topological_sort(g))
+
+
+def wait_after_floor(dist: BuildTimeDistribution, robots: int, runs: int = 20_000, seed: int = 0,
+                     horizon_s: float = 300.0) -> np.ndarray:
+    """The mean wait after of `runs` end games in which no robot is ever short of ready work until
+    the work runs out for all of them at once: each robot places draws back to back, and none
+    starts another after `horizon_s`. Each robot's last placement is then a length-biased draw
+    that a scheduler knowing only expected times could not pick out in advance; a list schedule
+    that is never short of ready work ends at about this level, chains and trees only add to it,
+    and the ideal central list schedule approaches it on a large structure. One value per run.
+    """
+    rng = np.random.default_rng([seed, robots, 0x666C6F6F72])
+    per_robot = int(horizon_s / max(dist.mean, 1e-9) * 3) + 16   # enough draws to pass the horizon
+    draws = dist.sample(rng, runs * robots * per_robot).reshape(runs, robots, per_robot)
+    ends = np.cumsum(draws, axis=2)
+    past = ends > horizon_s
+    if not past[:, :, -1].all():
+        raise ValueError("wait_after_floor: too few draws to pass the horizon")
+    last = np.take_along_axis(ends, past.argmax(axis=2)[:, :, None], axis=2)[:, :, 0]   # first end past it
+    return (last.max(axis=1, keepdims=True) - last).mean(axis=1)
+
+
+def window_pass_rate(values: np.ndarray, window: int, bar: float, trials: int = 20_000, seed: int = 0) -> float:
+    """How often the mean of `window` runs drawn from `values` is within `bar`."""
+    rng = np.random.default_rng([seed, window, 0x77696E])
+    picks = rng.choice(values, size=(trials, window))
+    return float((picks.mean(axis=1) <= bar).mean())
