@@ -2,7 +2,7 @@
 
 Prints, from the same draws per seed:
 - makespan / lower bound per Table 5/6 case for the ideal central list schedule, no trading, the
-  paper's method (trading) and m3lab's method (split, notices by 2); bar <= 1.10 on cases with >= 125 tiles;
+  paper's method (trading) and m3lab's method (split, asks, notices by 2); bar <= 1.10 on cases with >= 125 tiles;
 - mean wait after construction against one mean build time (8.07 s);
 - messages sent against the paper's count for the same case, and violations / built-once;
 - simulator speed on cube:8 with 7 robots (simulated makespan / sim_wall_s, median; bar >= 2000x);

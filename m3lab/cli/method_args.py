@@ -12,7 +12,8 @@ from m3lab.errors import ConfigError
 
 def add_method_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
-                   help="m3lab: the paper's trading with splits and placements told two at a time (default); "
+                   help="m3lab: the paper's trading with splits, asks for tiles that others wait on, and placements "
+                        "told two at a time (default); "
                         "paper: the paper's method as written")
     p.add_argument("--split", action=argparse.BooleanOptionalAction, default=None,
                    help="idle robots may split off a subtree with its own root (type 9); default: as --method says")
@@ -34,8 +35,10 @@ def agent_settings(args: argparse.Namespace, base: AgentSettings | None = None) 
 
 
 def describe_method(settings: AgentSettings) -> str:
-    """A short label, e.g. 'trading + split, notices by 2'."""
+    """A short label, e.g. 'trading + split + asks, notices by 2'."""
     label = "trading + split" if settings.split else "trading"
+    if settings.split and settings.steal_urgent:
+        label += " + asks"
     if settings.built_batch > 1:
         label += f", notices by {settings.built_batch}"
     return label

@@ -42,7 +42,7 @@ from m3lab.structure.model import Structure
 
 METHODS = ("trading", "no_trading", "m3lab")
 METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
-                "m3lab": "m3lab (split, notices by 2)"}
+                "m3lab": "m3lab (split, asks, notices by 2)"}
 
 # Ex. 13: the paper's rows y = 4 and y = 5, counted from 1; our cube coordinates count from 0.
 EX13_BEFORE_ROW, EX13_AFTER_ROW = 3, 4

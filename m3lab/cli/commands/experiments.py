@@ -26,7 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "experiments",
         help="run the paper's simulation tables (5, 6, 1) and print ours beside the paper's",
         description="Run the paper's cases for every seed with the paper's method (trading), m3lab's method "
-        "(trading with splits and placements told two at a time) and no trading, from the same build-time "
+        "(trading with splits, asks for tiles that others wait on and placements told two at a time) and no "
+        "trading, from the same build-time "
         "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
         "for the ideal central list schedule and each method. Progress goes to stderr.",
     )
