@@ -1,0 +1,93 @@
+"""The scanning robot's "scan these tiles" carried out: the patrol, then section 3.4's inspection.
+
+`WallClockRunner(inspector, None, clock, scanner=PatrolScanner(...))` hands the inspector's Scan
+actions to this scanner: it drives the patrol around the structure with the Create, takes a
+Kinect view at each viewpoint, inspects the views against the tiles believed built, and calls
+`done(q^s)` with 1 (present), -1 (missing) or 0 (undetermined) for each tile it was asked
+about, so the inspector goes on exactly as it does in the simulator.
+
+What it believes built (S_a) is the structure's base, every tile it has seen in place before,
+and the tiles it is asked about: a tile reported placed is believed built until a view says
+otherwise. Between scans the robot's world frame is carried on odometry, as the placer does.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from m3lab.behaviours.cycle import Frames
+from m3lab.behaviours.patrol import PatrolPlan
+from m3lab.behaviours.runner import run_patrol, world_frames
+from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
+from m3lab.errors import M3labError
+from m3lab.perception.inspection.classify import sensing_vector
+from m3lab.perception.inspection.pipeline import InspectionSettings, inspect_views
+from m3lab.perception.inspection.views import KinectMount
+from m3lab.perception.inspection.virtual import VirtualStructure
+from m3lab.structure.model import Structure
+
+
+class ScanFailed(M3labError):
+    """The patrol did not reach its viewpoints, so nothing was inspected."""
+
+
+def depth_in_metres(frame, calibration: KinectCalibration) -> np.ndarray:
+    """A Kinect frame's depth in metres, NaN where there is no reading."""
+    if frame.depth_format == "11bit":
+        return calibration.depth_model.raw_to_metres(frame.depth)
+    return np.where(frame.depth > 0, frame.depth.astype(np.float64) / 1000.0, np.nan)
+
+
+@dataclass
+class PatrolScanner:
+    create: object                  # m3lab.drivers.create_oi.device.Create, in safe mode
+    kinect: object                  # any KinectSource
+    structure: Structure            # in the world frame
+    plan: PatrolPlan
+    world_start: tuple[float, float, float]
+    mount: KinectMount = field(default_factory=KinectMount)
+    calibration: KinectCalibration = field(default_factory=KinectCalibration)
+    settings: InspectionSettings = field(default_factory=InspectionSettings)
+    on_scan: Callable[[dict[int, int]], None] | None = None
+    seen_present: set[int] = field(default_factory=set)
+    error: BaseException | None = None
+    _frames: Frames | None = None
+
+    def __post_init__(self) -> None:
+        self.seen_present |= set(self.structure.prebuilt)
+
+    def __call__(self, tiles: tuple[int, ...], done: Callable[[tuple[tuple[int, int], ...]], None]) -> None:
+        threading.Thread(target=self._run, args=(tiles, done), name="scan", daemon=True).start()
+
+    def _run(self, tiles: tuple[int, ...], done: Callable[[tuple[tuple[int, int], ...]], None]) -> None:
+        try:
+            sensed = self.scan(tiles)
+            done(tuple(sorted(sensed.items())))
+        except BaseException as exc:  # the host loop sees it and stops the robot
+            self.error = exc
+
+    def scan(self, tiles: Iterable[int]) -> dict[int, int]:
+        """Patrol, inspect, and return q^s for `tiles`."""
+        asked = sorted(set(tiles))
+        if self._frames is None:
+            self._frames = world_frames(self.create, self.world_start)
+        views: list[tuple[np.ndarray, np.ndarray]] = []
+
+        def capture(index: int, pose: tuple[float, float, float]) -> None:
+            views.append((depth_in_metres(self.kinect.grab(), self.calibration), self.mount.T_world_camera(pose)))
+
+        outcome = run_patrol(self.create, self.plan, self._frames, capture)
+        if not outcome.done:
+            raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
+        believed = sorted(self.seen_present | set(asked))
+        _, merged = inspect_views(views, VirtualStructure(self.structure, believed), self.calibration, self.settings)
+        q = sensing_vector({t: merged[t] for t in asked})
+        self.seen_present |= {t for t, v in q.items() if v == 1}
+        self.seen_present -= {t for t, v in q.items() if v == -1}
+        if self.on_scan is not None:
+            self.on_scan(q)
+        return q

@@ -1,0 +1,51 @@
+"""The scanning robot's Scan carried out on the simulated testbed: the patrol with the simulated
+Create, views from a simulated Kinect riding on it, and the inspection of section 3.4."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from m3lab.behaviours.patrol import PatrolPlan
+from m3lab.behaviours.scanner import PatrolScanner
+from m3lab.drivers.create_oi.device import Create
+from m3lab.mocks.fake_kinect import MountedVirtualKinect
+from m3lab.mocks.fake_robot import FakeRobot
+from m3lab.perception.kinect_render import KinectScene, VirtualKinect
+from m3lab.structure.loader import load_structure
+
+
+def _scene(structure, missing):
+    scene = KinectScene()
+    scene.add_floor()
+    scene.add_structure(structure, tiles=[t for t in structure.tiles if t not in missing])
+    return scene
+
+
+@pytest.mark.slow
+def test_a_scan_patrols_the_testbed_finds_the_missing_tile_and_sees_it_once_placed_again():
+    structure = load_structure("testbed")
+    xy = np.array([t.position[:2] for t in structure.tiles.values()])
+    centre = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+    plan = PatrolPlan(centre, radius_m=0.8, views=4)
+    start = plan.viewpoints()[0]
+    with FakeRobot.build(start=start) as robot:
+        kinect = MountedVirtualKinect(VirtualKinect(_scene(structure, {13}), np.eye(4), rng=1), lambda: robot.pose)
+        with Create(robot.paths["create"]) as create:
+            create.safe()
+            scanner = PatrolScanner(create, kinect, structure, plan, start)
+            answered = threading.Event()
+            got = {}
+            reported = tuple(range(3, 15))            # every tile placed so far, none seen yet
+            scanner(reported, lambda sensed: (got.update(sensed), answered.set()))
+            assert answered.wait(240), f"no answer: {scanner.error!r}"
+            assert set(got) == set(reported)
+            assert got[13] == -1                      # reported placed, but not there
+            assert all(got[t] != -1 for t in reported if t != 13)   # there: present, or at worst undetermined
+            assert sum(got[t] == 1 for t in reported) >= 8
+            assert 13 not in scanner.seen_present and {1, 2} <= scanner.seen_present
+            # the tile is placed again; the second patrol goes on from where the first ended
+            kinect.kinect.scene = _scene(structure, set())
+            assert scanner.scan([13]) == {13: 1}
