@@ -24,8 +24,8 @@ from m3lab.behaviours.patrol import PatrolPlan
 from m3lab.behaviours.runner import run_patrol, world_frames
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.errors import M3labError
-from m3lab.perception.inspection.classify import sensing_vector
-from m3lab.perception.inspection.pipeline import InspectionSettings, inspect_views
+from m3lab.perception.inspection.classify import TileState, merge_states, sensing_vector
+from m3lab.perception.inspection.pipeline import InspectionError, InspectionSettings, ViewInspection, inspect_view
 from m3lab.perception.inspection.views import KinectMount
 from m3lab.perception.inspection.virtual import VirtualStructure
 from m3lab.structure.model import Structure
@@ -54,6 +54,7 @@ class PatrolScanner:
     settings: InspectionSettings = field(default_factory=InspectionSettings)
     on_scan: Callable[[dict[int, int]], None] | None = None
     seen_present: set[int] = field(default_factory=set)
+    skipped: list[str] = field(default_factory=list)   # why views of the last scan were left out
     error: BaseException | None = None
     _frames: Frames | None = None
 
@@ -71,7 +72,9 @@ class PatrolScanner:
             self.error = exc
 
     def scan(self, tiles: Iterable[int]) -> dict[int, int]:
-        """Patrol, inspect, and return q^s for `tiles`."""
+        """Patrol, inspect, and return q^s for `tiles`. A view the inspection cannot use (too few
+        readings near the structure, no floor) is left out, as one that does not line up is:
+        with no usable view every tile is undetermined (0), and the inspector scans again."""
         asked = sorted(set(tiles))
         if self._frames is None:
             self._frames = world_frames(self.create, self.world_start)
@@ -83,9 +86,16 @@ class PatrolScanner:
         outcome = run_patrol(self.create, self.plan, self._frames, capture)
         if not outcome.done:
             raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
-        believed = sorted(self.seen_present | set(asked))
-        _, merged = inspect_views(views, VirtualStructure(self.structure, believed), self.calibration, self.settings)
-        q = sensing_vector({t: merged[t] for t in asked})
+        virtual = VirtualStructure(self.structure, sorted(self.seen_present | set(asked)))
+        inspected: list[ViewInspection] = []
+        self.skipped = []
+        for k, (depth, T_guess) in enumerate(views):
+            try:
+                inspected.append(inspect_view(depth, T_guess, virtual, self.calibration, self.settings))
+            except InspectionError as exc:  # like a view that does not line up: it says nothing
+                self.skipped.append(f"view {k}: {exc}")
+        merged = merge_states({t: (v.states[t], v.virtual[t]) for t in v.states} for v in inspected)
+        q = sensing_vector({t: merged.get(t, TileState.OCCLUDED) for t in asked})
         self.seen_present |= {t for t, v in q.items() if v == 1}
         self.seen_present -= {t for t, v in q.items() if v == -1}
         if self.on_scan is not None:

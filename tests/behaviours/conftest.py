@@ -19,7 +19,7 @@ def behave_on_fake_robot() -> Callable[..., subprocess.CompletedProcess]:
 
     def run(start: str, behaviour: str, *args: str, arm: bool = False, with_urg: bool = True,
             fake_args: tuple[str, ...] = (), timeout_s: float = 120.0):
-        fake = subprocess.Popen([*CLI, "fake", "robot", "--start", start, *fake_args],
+        fake = subprocess.Popen([*CLI, "fake", "robot", f"--start={start}", *fake_args],
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         try:
             paths = json.loads(fake.stdout.readline())

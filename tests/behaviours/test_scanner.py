@@ -49,3 +49,30 @@ def test_a_scan_patrols_the_testbed_finds_the_missing_tile_and_sees_it_once_plac
             # the tile is placed again; the second patrol goes on from where the first ended
             kinect.kinect.scene = _scene(structure, set())
             assert scanner.scan([13]) == {13: 1}
+
+
+@pytest.mark.slow
+def test_the_cli_scan_calls_no_tile_missing_from_views_of_something_else(tmp_path, behave_on_fake_robot):
+    import json
+
+    from m3lab.cli.main import main
+
+    rec = tmp_path / "rec"   # frames of the renderer's default scene, not of the testbed
+    assert main(["kinect", "render", "--out", str(rec), "--frames", "4", "--json"]) == 0
+    proc = behave_on_fake_robot("-0.8,0.056,0", "scan", "--start=-0.8,0.056,0", "--structure", "testbed",
+                                "--tiles", "3-14", "--views", "4", "--radius-m", "0.8", "--kinect", str(rec), "--json",
+                                with_urg=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert sorted(int(t) for t in out["q"]) == list(range(3, 15))
+    assert out["missing"] == [] and out["undetermined"] == list(range(3, 15))
+    assert len(out["views_left_out"]) == 4 and "readings near the structure" in out["views_left_out"][0]
+
+
+def test_the_cli_scan_refuses_tiles_that_are_not_in_the_structure(capsys):
+    from m3lab.cli.main import main
+
+    assert main(["behave", "scan", "--start", "0,0,0", "--structure", "testbed", "--tiles", "3-20",
+                 "--kinect", "kinect://0", "--create", "loop://"]) == 2
+    err = capsys.readouterr().err
+    assert "[15, 16, 17, 18, 19, 20]: not tiles of 'testbed'" in err and "Traceback" not in err

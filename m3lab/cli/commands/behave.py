@@ -1,4 +1,4 @@
-"""`m3lab behave align|pickup|cycle|patrol|build`: run a behaviour state machine on a robot's devices.
+"""`m3lab behave align|pickup|cycle|patrol|scan|build`: run a behaviour state machine on a robot's devices.
 
 `align` squares the robot up to the flat face ahead (a parts cache, the structure's base) with
 its laser and stops at `--target-m` from it. It drives the Create, so Ctrl-C or any error stops
@@ -65,6 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_log(p)
     p.set_defaults(func=_logged(cmd_cycle))
     _add_patrol(cmds)
+    _add_scan(cmds)
     _add_build(cmds)
 
 
@@ -74,16 +75,42 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     p = cmds.add_parser("patrol", help=text, description=text)
     _ports(p, urg=False)
     _add_start(p)
-    p.add_argument("--centre", required=True, metavar="X,Y", help="the structure's centre on the floor, world frame, m")
-    p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
-    p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
-    p.add_argument("--keep-out-m", type=float, default=0.5,
-                   help="refuse a plan whose legs pass closer than this to the centre (default 0.5)")
+    _add_patrol_plan(p)
     p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_patrol))
+
+
+def _add_patrol_plan(p: argparse.ArgumentParser, centre_required: bool = True) -> None:
+    p.add_argument("--centre", required=centre_required, metavar="X,Y",
+                   help="the structure's centre on the floor, world frame, m" + ("" if centre_required else
+                                                                                 " (default: the middle of its tiles)"))
+    p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
+    p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
+    p.add_argument("--keep-out-m", type=float, default=0.5,
+                   help="refuse a plan whose legs pass closer than this to the centre (default 0.5)")
+
+
+def _add_scan(cmds: argparse._SubParsersAction) -> None:
+    text = ("the scanning robot's scan (section 3.4): patrol round the structure, take a Kinect view at each "
+            "viewpoint, and say of each tile reported placed whether it is there (1), missing (-1) or not "
+            "determined (0); drives the Create")
+    p = cmds.add_parser("scan", help=text, description=text)
+    _ports(p, urg=False)
+    _add_start(p)
+    p.add_argument("--structure", required=True, help="a structure file or built-in, in the world frame")
+    p.add_argument("--tiles", required=True, metavar="IDS", help="the tiles reported placed, like 3-14 or 3,5,7")
+    p.add_argument("--seen", default="", metavar="IDS", help="tiles already seen in place (believed built too)")
+    _add_patrol_plan(p, centre_required=False)
+    p.add_argument("--kinect", required=True, help="kinect://N, or a fakenect recording directory")
+    p.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG",
+                   help="the Kinect's optical centre on base_link, m, and its pitch down, deg (default: the "
+                        "simulated mount)")
+    p.add_argument("--json", action="store_true", help="print q^s and the patrol as JSON on stdout")
+    _add_log(p)
+    p.set_defaults(func=_logged(cmd_scan))
 
 
 def _add_build(cmds: argparse._SubParsersAction) -> None:
@@ -282,15 +309,10 @@ def cmd_patrol(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from m3lab.behaviours.patrol import PatrolPlan
     from m3lab.behaviours.runner import run_patrol
 
     start = _start_pose(args)
-    try:
-        cx, cy = (float(v) for v in args.centre.split(","))
-    except ValueError:
-        raise ConfigError(f"--centre {args.centre!r}: expected X,Y in metres") from None
-    plan = PatrolPlan((cx, cy), args.radius_m, args.views, keep_out_m=args.keep_out_m)
+    plan = _patrol_plan(args)
     _require_ports(args, ("create",))
     out = Path(args.out) if args.out else None
     if args.kinect and out is None:
@@ -335,6 +357,63 @@ def cmd_patrol(args: argparse.Namespace) -> int:
                      for v in result["views"]])
     if not outcome.done:
         return _not_ok("patrol", f"not done: {outcome.reason}")
+    return 0
+
+
+def _patrol_plan(args: argparse.Namespace, structure=None):  # type: ignore[no-untyped-def]
+    from m3lab.behaviours.patrol import PatrolPlan
+
+    if args.centre is None:
+        xy = [t.position[:2] for t in structure.tiles.values()]
+        centre = (sum(x for x, _ in xy) / len(xy), sum(y for _, y in xy) / len(xy))
+    else:
+        try:
+            centre = tuple(float(v) for v in args.centre.split(","))
+        except ValueError:
+            raise ConfigError(f"--centre {args.centre!r}: expected X,Y in metres") from None
+        if len(centre) != 2:
+            raise ConfigError(f"--centre {args.centre!r}: expected X,Y in metres")
+    return PatrolPlan(centre, args.radius_m, args.views, keep_out_m=args.keep_out_m)
+
+
+def cmd_scan(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.scanner import PatrolScanner, ScanFailed
+    from m3lab.cli.ids import parse_id_ranges
+    from m3lab.drivers.kinect_freenect.source import open_kinect
+    from m3lab.perception.inspection.views import KinectMount
+    from m3lab.structure.loader import load_structure
+
+    structure = load_structure(args.structure)
+    tiles = parse_id_ranges(args.tiles, "--tiles", "3-14")
+    seen = parse_id_ranges(args.seen, "--seen", "3,4")
+    unknown = sorted(t for t in {*tiles, *seen} if t not in structure.tiles)
+    if unknown:
+        raise ConfigError(f"--tiles/--seen {unknown}: not tiles of {structure.name!r}")
+    if not tiles:
+        raise ConfigError("--tiles: give at least one tile reported placed")
+    mount = KinectMount() if args.kinect_mount is None else KinectMount.parse(args.kinect_mount)
+    plan = _patrol_plan(args, structure)
+    start = _start_pose(args)
+    _require_ports(args, ("create",))
+    kinect = open_kinect(args.kinect)
+    try:
+        with Create(args.create, args.model) as create:
+            create.safe()
+            scanner = PatrolScanner(create, kinect, structure, plan, start, mount=mount, seen_present=set(seen))
+            try:
+                q = scanner.scan(tiles)
+            except ScanFailed as exc:
+                return _not_ok("scan", str(exc))
+            for reason in scanner.skipped:
+                print(f"m3lab behave scan: {reason}", file=sys.stderr)
+    finally:
+        kinect.close()
+    if args.json:
+        print_json({"q": {str(t): v for t, v in q.items()}, "missing": [t for t, v in q.items() if v == -1],
+                    "undetermined": [t for t, v in q.items() if v == 0], "views_left_out": scanner.skipped})
+    else:
+        name = {1: "present", -1: "MISSING", 0: "undetermined"}
+        print_table(["tile", "q", "state"], [(t, v, name[v]) for t, v in q.items()])
     return 0
 
 
