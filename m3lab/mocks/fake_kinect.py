@@ -19,10 +19,10 @@ class MountedVirtualKinect:
     """`VirtualKinect` whose mount follows `body_pose()` (base_link in the world: x, y, yaw)."""
 
     def __init__(self, kinect: VirtualKinect, body_pose: Callable[[], tuple[float, float, float]],
-                 mount: KinectMount = KinectMount()) -> None:
+                 mount: KinectMount | None = None) -> None:
         self.kinect = kinect
         self.body_pose = body_pose
-        self.mount = mount
+        self.mount = mount or KinectMount()
 
     def grab(self) -> KinectFrame:
         self.kinect.T_world_mount = self.mount.T_world_camera(self.body_pose())
