@@ -68,8 +68,7 @@ def trial(structure, seed: int, level: tuple[float, float], cal: KinectCalibrati
     scene = KinectScene()
     scene.add_floor()
     scene.add_structure(structure, tiles=[t for t in s_a if t not in missing])
-    xy = np.array([t.position[:2] for t in structure.tiles.values()])
-    plan = PatrolPlan((float(xy[:, 0].mean()), float(xy[:, 1].mean())), 0.8, 6, first_angle_rad=float(rng.uniform(0, 2 * math.pi)))
+    plan = PatrolPlan(structure.centroid(), 0.8, 6, first_angle_rad=float(rng.uniform(0, 2 * math.pi)))
     views, truth = [], []
     bound_m, bound_deg = level
     for pose in plan.viewpoints():

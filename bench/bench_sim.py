@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from m3lab.cli.commands.experiments import left_aligned
 from m3lab.cli.output import print_table
@@ -183,7 +186,7 @@ def wait_after_wide(seeds: int, bar: float) -> list[dict]:
     floor of any scheduler that knows only expected times (`wait_after_floor`) with how often
     a 10-run mean at that floor meets the bar."""
     out = []
-    floors: dict[int, object] = {}
+    floors: dict[int, np.ndarray] = {}
     for table, only in ((5, ["Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6"]), (6, ["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])):
         for case in [c for c in cases(table) if c.example in only]:
             result = run_case(case, range(seeds), methods=("m3lab",))
@@ -278,9 +281,7 @@ def main() -> int:
                                    f"{w['m3lab_windows_ok']} of {w['windows']}", f"{w['central_windows_ok']} of {w['windows']}",
                                    f"{w['floor']:.2f}", f"{w['floor_window_pass_rate']:.2f}"]
                                   for w in wide]))
-        all_pass = 1.0
-        for w in wide:
-            all_pass *= w["floor_window_pass_rate"]
+        all_pass = math.prod(w["floor_window_pass_rate"] for w in wide)
         print(f"  (floor = the mean wait after when no robot is short of ready work until the work runs out for all at once, "
               f"20,000 end games of {PAPER_DISTRIBUTION} draws, the level of a list schedule never short of ready work, "
               f"which knowing only expected times cannot tell the long last placements from the short; "

@@ -35,13 +35,6 @@ class ScanFailed(M3labError):
     """The patrol did not reach its viewpoints, so nothing was inspected."""
 
 
-def depth_in_metres(frame, calibration: KinectCalibration) -> np.ndarray:
-    """A Kinect frame's depth in metres, NaN where there is no reading."""
-    if frame.depth_format == "11bit":
-        return calibration.depth_model.raw_to_metres(frame.depth)
-    return np.where(frame.depth > 0, frame.depth.astype(np.float64) / 1000.0, np.nan)
-
-
 @dataclass
 class PatrolScanner:
     create: object                  # m3lab.drivers.create_oi.device.Create, in safe mode
@@ -81,7 +74,7 @@ class PatrolScanner:
         views: list[tuple[np.ndarray, np.ndarray]] = []
 
         def capture(index: int, pose: tuple[float, float, float]) -> None:
-            views.append((depth_in_metres(self.kinect.grab(), self.calibration), self.mount.T_world_camera(pose)))
+            views.append((self.kinect.grab().depth_metres(self.calibration), self.mount.T_world_camera(pose)))
 
         outcome = run_patrol(self.create, self.plan, self._frames, capture)
         if not outcome.done:

@@ -13,6 +13,7 @@ and unbuilt supports; and a model (a Forest) of the trees of its N1 neighbours.
 from __future__ import annotations
 
 import heapq
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.messages import (
@@ -624,14 +625,12 @@ class AssemblyAgent:
         mine = self.ctx.supported_count[ready]
         if mine > self.settings.steal_below:
             return False
-        f, now = self.forest, self.now
+        now = self.now
         best: tuple[int, int] | None = None
         for r in self.n1:
             if r in self.known_finished or r in self.split_declined or self.split_retry_at.get(r, 0.0) > now:
                 continue
-            urgent = sum(1 for t in f.members[r] if t not in f.built and self.ctx.supported_count[t] > mine
-                         and all(c in f.built for c in f.children[t])
-                         and all(x in f.built for x in self.ctx.cons_pred[t]))
+            urgent = sum(1 for t in self._ready_in_model(r) if self.ctx.supported_count[t] > mine)
             if urgent >= self.settings.steal_backlog and (best is None or urgent > best[0]):
                 best = (urgent, r)
         if best is None:
@@ -893,17 +892,23 @@ class AssemblyAgent:
         A neighbour refuses to give a tile it is building, and the message format does not say
         which one that is; asking for this one would mostly be refused.
         """
-        f = self.forest
         best: tuple[float, int] | None = None
+        for t in self._ready_in_model(robot):
+            key = (heap_priority(self.ctx, t, 0.0, self.settings.w), t)
+            if best is None or key < best:
+                best = key
+        return None if best is None else best[1]
+
+    def _ready_in_model(self, robot: int) -> Iterator[int]:
+        """A neighbour's tiles that are ready in my model: unbuilt, with their tree children and
+        supports built (the one it is placing among them, as I do not know which it is)."""
+        f = self.forest
         for t in f.members[robot]:
             if t in f.built or any(c not in f.built for c in f.children[t]):
                 continue
             if any(s not in f.built for s in self.ctx.cons_pred[t]):
                 continue
-            key = (heap_priority(self.ctx, t, 0.0, self.settings.w), t)
-            if best is None or key < best:
-                best = key
-        return None if best is None else best[1]
+            yield t
 
     def _finish(self, out: Output) -> None:
         if self.finished:

@@ -27,9 +27,7 @@ def _scene(structure, missing):
 @pytest.mark.slow
 def test_a_scan_patrols_the_testbed_finds_the_missing_tile_and_sees_it_once_placed_again():
     structure = load_structure("testbed")
-    xy = np.array([t.position[:2] for t in structure.tiles.values()])
-    centre = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
-    plan = PatrolPlan(centre, radius_m=0.8, views=4)
+    plan = PatrolPlan(structure.centroid(), radius_m=0.8, views=4)
     start = plan.viewpoints()[0]
     with FakeRobot.build(start=start) as robot:
         kinect = MountedVirtualKinect(VirtualKinect(_scene(structure, {13}), np.eye(4), rng=1), lambda: robot.pose)

@@ -364,8 +364,7 @@ def _patrol_plan(args: argparse.Namespace, structure=None):  # type: ignore[no-u
     from m3lab.behaviours.patrol import PatrolPlan
 
     if args.centre is None:
-        xy = [t.position[:2] for t in structure.tiles.values()]
-        centre = (sum(x for x, _ in xy) / len(xy), sum(y for _, y in xy) / len(xy))
+        centre = structure.centroid()
     else:
         try:
             centre = tuple(float(v) for v in args.centre.split(","))

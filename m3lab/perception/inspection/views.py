@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
+from m3lab.drivers.kinect_freenect.pointcloud import mm_to_metres
 from m3lab.drivers.kinect_freenect.pose import kinect_pose
 from m3lab.errors import ConfigError
 from m3lab.structure.model import Structure
@@ -98,7 +99,7 @@ def load_views(directory: str | Path, calibration: KinectCalibration | None = No
         if fmt == "11bit":
             metres = cal.depth_model.raw_to_metres(depth)
         elif fmt in ("mm", "registered"):
-            metres = np.where(depth > 0, depth.astype(np.float64) / 1000.0, np.nan)
+            metres = mm_to_metres(depth)
         else:
             raise ConfigError(f"{where}.depth_format: {fmt!r} is not 11bit, mm or registered")
         tilt = entry.get("tilt_deg")
@@ -123,8 +124,7 @@ def simulate_views(structure: Structure, out: str | Path, missing: list[int], vi
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{name} {value}: must be a non-negative number")
     if centre is None:
-        xy = np.array([t.position[:2] for t in structure.tiles.values()])
-        centre = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+        centre = structure.centroid()
     viewpoints = PatrolPlan(centre, radius_m, views).viewpoints()  # checked before anything is written
     root = Path(out)
     if root.exists() and any(root.iterdir()):
