@@ -19,6 +19,7 @@ import heapq
 import statistics
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import networkx as nx
 
@@ -29,7 +30,6 @@ from m3lab.planning.plan import Plan
 from m3lab.planning.planner import make_plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.planning.sequence import sequence
-from m3lab.progress import Progress
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
@@ -59,7 +59,7 @@ class Case:
     example: str
     spec: str                              # how the structure is described to a user
     robots: int
-    build: Callable[[], Structure]
+    build: Callable[[], Structure]         # picklable (a top-level function or a partial), for worker processes
     lopsided_robot: int | None = None      # Ex. 12: this robot starts with only its root
 
     @property
@@ -73,7 +73,7 @@ def wall_constraints(n: int, before_row: int = EX13_BEFORE_ROW, after_row: int =
 
 
 def _cube_case(table: int, example: str, n: int, robots: int) -> Case:
-    return Case(table, example, f"cube:{n}", robots, lambda: cube(n))
+    return Case(table, example, f"cube:{n}", robots, partial(cube, n))
 
 
 def _ex13() -> Structure:
@@ -90,8 +90,8 @@ def cases(table: int) -> list[Case]:
         return [_cube_case(6, p.example, 8, p.robots) for p in TABLES[6]]
     if table == 1:
         return [
-            Case(1, "Ex. 11", "example11", 4, lambda: load_structure("example11")),
-            Case(1, "Ex. 12", "cube:8, robot 0 starts with its root only", 7, lambda: cube(8),
+            Case(1, "Ex. 11", "example11", 4, partial(load_structure, "example11")),
+            Case(1, "Ex. 12", "cube:8, robot 0 starts with its root only", 7, partial(cube, 8),
                  lopsided_robot=EX12_ROBOT),
             Case(1, "Ex. 13", f"cube:8 + rows y={EX13_BEFORE_ROW}->{EX13_AFTER_ROW} constraints", 7, _ex13),
         ]
@@ -230,39 +230,100 @@ def method_config(cfg: SimConfig, method: str) -> SimConfig:
     raise ConfigError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
 
 
-def run_case(case: Case, seeds: Sequence[int], methods: Iterable[str] = ("trading", "no_trading"),
-             base: SimConfig | None = None, progress: Progress | None = None) -> CaseResult:
-    """Run `case` for every seed and method; a refused case or a failed run records its error."""
-    base = base or SimConfig()
-    methods = list(methods)
-    out = CaseResult(case, list(seeds), {m: [] for m in methods})
-    try:
-        prepared = prepare_case(case, base)
-    except (StructureError, ConfigError) as exc:  # the planner refuses the case
-        out.error = str(exc)
-        if progress:
-            progress.step(len(seeds) * len(methods))
-        return out
-    for seed in seeds:
-        for method in methods:
-            cfg = method_config(replace(base, robots=case.robots, seed=seed), method)
-            try:
-                result, trace = run(prepared.structure, cfg, (prepared.ctx, prepared.plan))
-            except SimulationError as exc:
-                out.failures.append({"seed": seed, "method": method, "error": str(exc)})
-            else:
-                result["work_per_robot"] = work_per_robot(prepared.structure, cfg)
-                out.runs[method].append(result)
-                if method == "trading" and not out.gantt:
-                    owner = trace.initial_owner
-                    out.gantt = [(p.robot, p.tile, p.start, p.end, p.robot != owner[p.tile]) for p in trace.placements]
-            if progress:
-                progress.step(note=f"{case.example} seed {seed} {method}")
+@dataclass(frozen=True)
+class SeedRun:
+    """One unit of a sweep: every method of one case on one seed's draws (what a worker runs)."""
+
+    case: Case
+    seed: int
+    methods: tuple[str, ...]
+    base: SimConfig
+    keep_gantt: bool = False
+
+
+_PREPARED: dict[tuple, Prepared | str] = {}  # per process: each case planned once (or refused once), not per seed
+
+
+def _prepared(case: Case, base: SimConfig) -> Prepared | str:
+    """The case's plan, or why the planner refuses it."""
+    key = (case.table, case.example, case.spec, case.robots, case.lopsided_robot,
+           repr(base.distribution), repr(base.planner))
+    if key not in _PREPARED:
+        try:
+            _PREPARED[key] = prepare_case(case, base)
+        except (StructureError, ConfigError) as exc:
+            _PREPARED[key] = str(exc)
+    return _PREPARED[key]
+
+
+def run_seed(item: SeedRun) -> dict:
+    """{"runs": {method: result}, "failures": [...], "gantt": [...]}, or {"error": why the case is refused}."""
+    prepared = _prepared(item.case, item.base)
+    if isinstance(prepared, str):
+        return {"error": prepared}
+    out: dict = {"runs": {}, "failures": [], "gantt": []}
+    for method in item.methods:
+        cfg = method_config(replace(item.base, robots=item.case.robots, seed=item.seed), method)
+        try:
+            result, trace = run(prepared.structure, cfg, (prepared.ctx, prepared.plan))
+        except SimulationError as exc:
+            out["failures"].append({"seed": item.seed, "method": method, "error": str(exc)})
+            continue
+        result["work_per_robot"] = work_per_robot(prepared.structure, cfg)
+        out["runs"][method] = result
+        if item.keep_gantt and method == "trading":
+            owner = trace.initial_owner
+            out["gantt"] = [(p.robot, p.tile, p.start, p.end, p.robot != owner[p.tile]) for p in trace.placements]
     return out
 
 
+def run_cases(chosen: Sequence[Case], seeds: Sequence[int], methods: Iterable[str] = ("trading", "no_trading"),
+              base: SimConfig | None = None, *, workers: int | None = 1, ray_address: str | None = None,
+              label: str = "runs", progress: bool | None = None) -> list[CaseResult]:
+    """Run every case for every seed and method through `m3lab.sim.pool.map_runs`.
+
+    A refused case or a failed run records its error; the results are the same whatever the
+    workers, since each run depends on its case, seed and method only.
+    """
+    from m3lab.sim.pool import map_runs
+
+    base = base or SimConfig()
+    methods = tuple(methods)
+    seeds = list(seeds)
+    items = [SeedRun(case, seed, methods, base, keep_gantt=(i == 0)) for case in chosen for i, seed in enumerate(seeds)]
+    outcomes = map_runs(run_seed, items, workers=workers, ray_address=ray_address, label=label, progress=progress)
+    results = []
+    for n, case in enumerate(chosen):
+        out = CaseResult(case, seeds, {m: [] for m in methods})
+        for item, outcome in zip(items[n * len(seeds):(n + 1) * len(seeds)],
+                                 outcomes[n * len(seeds):(n + 1) * len(seeds)]):
+            if not isinstance(outcome, dict):  # the run raised something other than a simulation error
+                out.failures.extend({"seed": item.seed, "method": m, "error": outcome.error} for m in methods)
+            elif "error" in outcome:
+                out.error = outcome["error"]
+            else:
+                for method, result in outcome["runs"].items():
+                    out.runs[method].append(result)
+                out.failures.extend(outcome["failures"])
+                out.gantt = out.gantt or outcome["gantt"]
+        if out.error:
+            out.runs = {m: [] for m in methods}
+            out.failures = []
+        results.append(out)
+    return results
+
+
+def run_case(case: Case, seeds: Sequence[int], methods: Iterable[str] = ("trading", "no_trading"),
+             base: SimConfig | None = None, progress: bool | None = False, *, workers: int | None = 1,
+             ray_address: str | None = None) -> CaseResult:
+    """Run `case` for every seed and method; a refused case or a failed run records its error."""
+    return run_cases([case], seeds, methods, base, workers=workers, ray_address=ray_address,
+                     label=case.example, progress=progress)[0]
+
+
 def run_table(table: int, seeds: Sequence[int], m3lab: bool = False, base: SimConfig | None = None,
-              progress_enabled: bool | None = None, only: Sequence[str] | None = None) -> list[CaseResult]:
+              progress_enabled: bool | None = None, only: Sequence[str] | None = None, *,
+              workers: int | None = 1, ray_address: str | None = None) -> list[CaseResult]:
     chosen = cases(table)
     if only:
         known = {c.example for c in chosen}
@@ -271,11 +332,8 @@ def run_table(table: int, seeds: Sequence[int], m3lab: bool = False, base: SimCo
             raise ConfigError(f"--case {', '.join(unknown)}: Table {table} has {', '.join(sorted(known))}")
         chosen = [c for c in chosen if c.example in only]
     methods = ["trading", "no_trading"] + (["m3lab"] if m3lab else [])
-    progress = Progress(len(chosen) * len(seeds) * len(methods), f"Table {table}", progress_enabled)
-    try:
-        return [run_case(c, seeds, methods, base, progress) for c in chosen]
-    finally:
-        progress.close()
+    return run_cases(chosen, seeds, methods, base, workers=workers, ray_address=ray_address,
+                     label=f"Table {table}", progress=progress_enabled)
 
 
 # ---- summaries ----------------------------------------------------------------------------------

@@ -143,10 +143,13 @@ def _run_on_processes(func: Callable, items: Sequence, workers: int,
 
 def _run_on_ray(func: Callable, items: Sequence, workers: int | None, address: str,
                 settle: Callable[[int, _Outcome], None]) -> None:
-    """One Ray task per item; Ray schedules them on the cluster's CPUs."""
+    """One Ray task per item; Ray schedules them on the cluster's CPUs.
+
+    The Ray connection is made once per process and kept for later sweeps (a local instance
+    takes seconds to start); Ray closes it when the process exits.
+    """
     ray = require("ray", "ray")
-    started = not ray.is_initialized()
-    if started:
+    if not ray.is_initialized():
         try:
             if address == LOCAL_RAY:
                 # its workers import what this process imports, as a process pool's do
@@ -157,14 +160,15 @@ def _run_on_ray(func: Callable, items: Sequence, workers: int | None, address: s
         except (ConnectionError, RuntimeError, ValueError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ConfigError(f"--ray {address}: cannot start or reach a Ray cluster: {reason}") from None
+    remote_call = ray.remote(num_cpus=1)(_call)
+    func_ref = ray.put(func)
+    pending = {remote_call.remote(func_ref, item): i for i, item in enumerate(items)}
     try:
-        remote_call = ray.remote(num_cpus=1)(_call)
-        func_ref = ray.put(func)
-        pending = {remote_call.remote(func_ref, item): i for i, item in enumerate(items)}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
                 settle(pending.pop(ref), ray.get(ref))
-    finally:
-        if started:
-            ray.shutdown()
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref)
+        raise

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.sweep import add_sweep_flags, sweep_options
 from m3lab.errors import ConfigError
 from m3lab.sim.experiments import METHOD_LABEL, CaseResult, run_table, summarize_case
 from m3lab.sim.paper import EX12_LOPSIDED_ROBOT_BUILT, EX13_NODES_BUILT, FIGURES, LABEL, RESULT_KEY
@@ -42,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, metavar="DIR", help="write Fig. 5/6 and per-case Gantt charts (PNG) into DIR")
     p.add_argument("--overwrite", action="store_true", help="allow --plot to replace existing PNGs")
     p.add_argument("--json", action="store_true", help="print every figure, per seed too, as JSON")
+    add_sweep_flags(p)
     p.set_defaults(func=run)
 
 
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                      network=NetworkSettings(loss=args.loss))
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     targets = plot_targets(args)
-    results = run_table(args.table, seeds, m3lab=True, base=base, only=args.case)
+    results = run_table(args.table, seeds, m3lab=True, base=base, only=args.case, **sweep_options(args))
     summaries = [summarize_case(r) for r in results]
     written = write_plots(args.table, results, summaries, targets) if args.plot else []
     if args.json:
