@@ -9,7 +9,11 @@ Prints, from the same draws per seed:
 - runs with 30 % message loss (every run completes, 0 violations, every tile built once);
 - the wall time of whole `m3lab plan --structure cube:N --robots 64` processes as N grows to 40.
 
-    .venv/bin/python bench/bench_sim.py [--quick] [--seeds K] [--json]
+The runs go through m3lab.sim.pool.map_runs: on one worker process per CPU by default
+(`--workers N`; 1 runs them here), or on a Ray cluster with `--ray ADDRESS` ('local' starts one).
+The figures do not depend on the workers, except the wall times.
+
+    .venv/bin/python bench/bench_sim.py [--quick] [--seeds K] [--workers N] [--ray ADDRESS] [--json]
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ from m3lab.cli.commands.experiments import left_aligned
 from m3lab.cli.output import print_table
 from m3lab.sim.baselines import wait_after_floor, window_pass_rate
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
-from m3lab.sim.experiments import cases, run_case, run_table, summarize_case
+from m3lab.cli.sweep import add_sweep_flags, sweep_options
+from m3lab.sim.experiments import METHODS, cases, run_cases, summarize_case
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig
 
@@ -43,15 +48,21 @@ def fmt(stat: dict, digits: int = 3) -> str:
     return f"{stat['mean']:.{digits}f} [{stat['min']:.{digits}f}, {stat['max']:.{digits}f}]"
 
 
-def tables(seeds: list[int]) -> list[dict]:
+def chosen(table: int, only: tuple[str, ...]) -> list:
+    return [c for c in cases(table) if c.example in only]
+
+
+TABLE5 = ("Ex. 1", "Ex. 2", "Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6")
+TABLE6 = ("Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10")  # and Table 5's Ex. 6, run once
+
+
+def tables(seeds: list[int], sweep: dict) -> list[dict]:
     """Table 5's cases, then Table 6's (its Ex. 6 is Table 5's, run once)."""
-    t5 = [summarize_case(r) for r in run_table(5, seeds, m3lab=True)]
-    t6 = [summarize_case(r) for r in run_table(6, seeds, m3lab=True, only=["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])]
-    for s in t5:
-        s["tables"] = "5, 6" if s["example"] == "Ex. 6" else "5"
-    for s in t6:
-        s["tables"] = "6"
-    return t5 + t6
+    results = run_cases(chosen(5, TABLE5) + chosen(6, TABLE6), seeds, METHODS, label="Tables 5 and 6", **sweep)
+    summaries = [summarize_case(r) for r in results]
+    for s in summaries:
+        s["tables"] = "5, 6" if s["example"] == "Ex. 6" else "5" if s["example"] in TABLE5 else "6"
+    return summaries
 
 
 JUDGED = ("trading", "m3lab")  # the methods held to the bars: the paper's, and m3lab's own
@@ -127,13 +138,12 @@ def speed(summaries: list[dict]) -> dict:
             "ok": statistics.median(factors) >= SPEED_BAR}
 
 
-def lossy(seeds: list[int], loss: float = 0.3) -> list[dict]:
+def lossy(seeds: list[int], sweep: dict, loss: float = 0.3) -> list[dict]:
     """Runs over a network that drops `loss` of all transmissions (messages and acks alike)."""
     base = SimConfig(network=NetworkSettings(loss=loss))
     out = []
-    chosen = [c for t in (5, 6) for c in cases(t) if c.example in ("Ex. 3", "Ex. 6", "Ex. 7")]
-    for case in {c.example: c for c in chosen}.values():
-        result = run_case(case, seeds, ("trading", "no_trading", "m3lab"), base)
+    lossy_cases = chosen(5, ("Ex. 3", "Ex. 6")) + chosen(6, ("Ex. 7",))
+    for case, result in zip(lossy_cases, run_cases(lossy_cases, seeds, METHODS, base, label=f"{loss:.0%} loss", **sweep)):
         s = summarize_case(result)
         row = {"example": case.example, "structure": case.spec, "robots": case.robots, "loss": loss,
                "error": s["error"], "failures": result.failures}
@@ -180,27 +190,26 @@ def plan_times(sizes: list[int], timeout_s: float, repeats: int = 3) -> list[dic
 WINDOW = 10  # the bar is judged on means over 10 seeds
 
 
-def wait_after_wide(seeds: int, bar: float) -> list[dict]:
+def wait_after_wide(seeds: int, bar: float, sweep: dict) -> list[dict]:
     """m3lab's mean wait after on seeds 0..seeds-1 of every barred case, beside the ideal central
     list schedule's from the same draws, how many of the 10-seed windows meet the bar, and the
     floor of any scheduler that knows only expected times (`wait_after_floor`) with how often
     a 10-run mean at that floor meets the bar."""
     out = []
     floors: dict[int, np.ndarray] = {}
-    for table, only in ((5, ["Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6"]), (6, ["Ex. 7", "Ex. 8", "Ex. 9", "Ex. 10"])):
-        for case in [c for c in cases(table) if c.example in only]:
-            result = run_case(case, range(seeds), methods=("m3lab",))
-            ours = [r["wait_after_mean"] for r in result.runs["m3lab"]]
-            central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
-            windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]
-            floor = floors.setdefault(case.robots, wait_after_floor(PAPER_DISTRIBUTION, case.robots))
-            out.append({"example": case.example, "robots": case.robots, "seeds": len(ours),
-                        "m3lab": statistics.fmean(ours), "central": statistics.fmean(central),
-                        "windows": len(windows),
-                        "m3lab_windows_ok": sum(statistics.fmean(o) <= bar for o, _ in windows),
-                        "central_windows_ok": sum(statistics.fmean(c) <= bar for _, c in windows),
-                        "floor": float(floor.mean()), "floor_window_pass_rate": window_pass_rate(floor, WINDOW, bar)})
-            print(f"wait after over {seeds} seeds: {case.example} done", file=sys.stderr)
+    wide_cases = chosen(5, ("Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6")) + chosen(6, TABLE6)
+    results = run_cases(wide_cases, range(seeds), ("m3lab",), label=f"wait after, {seeds} seeds", **sweep)
+    for case, result in zip(wide_cases, results):
+        ours = [r["wait_after_mean"] for r in result.runs["m3lab"]]
+        central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
+        windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]
+        floor = floors.setdefault(case.robots, wait_after_floor(PAPER_DISTRIBUTION, case.robots))
+        out.append({"example": case.example, "robots": case.robots, "seeds": len(ours),
+                    "m3lab": statistics.fmean(ours), "central": statistics.fmean(central),
+                    "windows": len(windows),
+                    "m3lab_windows_ok": sum(statistics.fmean(o) <= bar for o, _ in windows),
+                    "central_windows_ok": sum(statistics.fmean(c) <= bar for _, c in windows),
+                    "floor": float(floor.mean()), "floor_window_pass_rate": window_pass_rate(floor, WINDOW, bar)})
     return out
 
 
@@ -223,7 +232,9 @@ def main() -> int:
     ap.add_argument("--wide-seeds", type=int, default=300,
                     help="m3lab's wait after on this many seeds beside the ideal central list's and the floor (default 300; 0: skip)")
     ap.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
+    add_sweep_flags(ap)
     args = ap.parse_args()
+    sweep = sweep_options(args)
     count = args.seeds or (3 if args.quick else 10)
     seeds = list(range(args.first_seed, args.first_seed + count))
     sizes = ([int(x) for x in args.plan_sizes.split(",")] if args.plan_sizes
@@ -231,11 +242,11 @@ def main() -> int:
     mean_build = PAPER_DISTRIBUTION.mean
 
     t0 = time.perf_counter()
-    summaries = tables(seeds)
+    summaries = tables(seeds, sweep)
     sim_speed = speed(summaries)
-    loss_rows = lossy(seeds[:2] if args.quick else seeds[:5])
+    loss_rows = lossy(seeds[:2] if args.quick else seeds[:5], sweep)
     plans = plan_times(sizes, args.plan_timeout, args.plan_repeats)
-    wide = wait_after_wide(args.wide_seeds, mean_build) if args.wide_seeds >= WINDOW else []
+    wide = wait_after_wide(args.wide_seeds, mean_build, sweep) if args.wide_seeds >= WINDOW else []
     elapsed = time.perf_counter() - t0
 
     ratios, ratio_ok = ratio_rows(summaries)
