@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from m3lab import extras
 from m3lab.config import load_yaml, number_list, require
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.frame import KinectFrame
@@ -173,7 +174,7 @@ def fit_floor(
     intrinsics_mode: str = "depth",
 ) -> FloorFit:
     """Fit the floor in one or more depth images (metres, NaN = none) taken from one pose."""
-    import open3d as o3d  # here, not at import: `m3lab --help` should not wait for open3d
+    o3d = extras.require("open3d", "vision")  # here, not at import: `m3lab --help` should not wait for open3d
 
     if not depths_m:
         raise CalibrationError("no depth frames to fit the floor in")

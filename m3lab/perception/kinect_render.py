@@ -25,13 +25,15 @@ from typing import Any
 
 import cv2
 import numpy as np
-import open3d as o3d
 
 from m3lab.drivers.kinect_freenect.calibration import BURRUS_DEPTH, DepthModel, Intrinsics
 from m3lab.drivers.kinect_freenect.pointcloud import pixel_rays
 from m3lab.drivers.kinect_freenect.frame import KinectFrame, TiltState
 from m3lab.drivers.kinect_freenect.pose import kinect_pose
 from m3lab.errors import DeviceError
+from m3lab.extras import require
+
+o3d = require("open3d", "vision")  # the ray casting; without it, importing this says which extra to install
 
 __all__ = ["FLOOR", "NO_HIT", "KinectNoise", "KinectRender", "KinectScene", "VirtualKinect", "kinect_pose", "prism_mesh", "render_depth", "render_frame", "structure_meshes"]
 

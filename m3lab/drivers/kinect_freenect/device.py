@@ -25,14 +25,18 @@ import numpy as np
 from m3lab.drivers.kinect_freenect.calibration import HEIGHT, WIDTH
 from m3lab.drivers.kinect_freenect.frame import KinectFrame, TiltState
 from m3lab.errors import DeviceError
+from m3lab.extras import require
 
-try:  # the binding needs libfreenect at import time; report that as a device problem
-    import freenect
-except ImportError as exc:  # pragma: no cover - depends on the host
-    freenect = None
-    _IMPORT_ERROR = str(exc)
-else:
-    _IMPORT_ERROR = ""
+freenect: Any = None  # libfreenect's binding (extra `kinect`), imported when a Kinect is opened
+
+
+def _binding() -> Any:
+    """The freenect module, or MissingExtra naming `m3lab[kinect]` (it also needs libfreenect)."""
+    global freenect
+    if freenect is None:
+        freenect = require("freenect", "kinect")
+    return freenect
+
 
 TILT_LIMIT_DEG = 27.0  # the motor's range (Microsoft's SDK limit); libfreenect itself clamps at +-31 degrees
 
@@ -68,8 +72,7 @@ class FreenectKinect:
     """One Kinect v1: depth (11-bit raw, mm, registered mm), RGB, tilt motor and accelerometer."""
 
     def __init__(self, index: int = 0, depth_format: str = "11bit", rgb: bool = True, timeout: float = 2.0) -> None:
-        if freenect is None:
-            raise DeviceError(f"the freenect binding cannot be imported: {_IMPORT_ERROR}")
+        _binding()
         self.index = index
         self.depth_format = depth_format
         self.timeout = timeout

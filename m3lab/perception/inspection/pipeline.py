@@ -23,6 +23,7 @@ from m3lab.calibration.floor import CalibrationError, FloorFitSettings, fit_floo
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.pointcloud import depth_to_points, transform_points
 from m3lab.errors import M3labError
+from m3lab.extras import require
 from m3lab.perception.inspection.classify import (
     ClassifySettings,
     TileState,
@@ -112,7 +113,7 @@ def candidate_points(points_world: np.ndarray, virtual: VirtualStructure, settin
 
 
 def _icp(source, target, distance: float, iterations: int, T: np.ndarray) -> np.ndarray:
-    import open3d as o3d
+    o3d = require("open3d", "vision")
 
     reg = o3d.pipelines.registration
     result = reg.registration_icp(source, target, distance, T, reg.TransformationEstimationPointToPlane(),
@@ -142,7 +143,7 @@ def align_to_structure(points_world: np.ndarray, virtual: VirtualStructure, came
     within a few millimetres of S_a wins; then the paper's 6-D point-to-plane ICP runs on C_1
     (the readings inside the structure's box) from there.
     """
-    import open3d as o3d
+    o3d = require("open3d", "vision")
 
     wide = candidate_points(points_world, virtual, settings, settings.search_margin_m)
     if len(wide) < settings.min_candidates:

@@ -14,6 +14,7 @@ import numpy as np
 
 from m3lab.drivers.kinect_freenect.calibration import Intrinsics
 from m3lab.errors import ConfigError
+from m3lab.extras import require
 from m3lab.perception.kinect_render import KinectScene, structure_meshes
 from m3lab.structure.model import Structure
 
@@ -58,7 +59,7 @@ class VirtualStructure:
         ICP's target (built once per spacing; open3d builds a search tree of it per ICP run,
         so the search stages use a coarser one)."""
         if spacing_m not in self._targets:
-            import open3d as o3d
+            o3d = require("open3d", "vision")
 
             mesh = o3d.geometry.TriangleMesh()
             for vertices, triangles in self._meshes.values():
