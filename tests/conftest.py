@@ -30,3 +30,10 @@ def recordings_dir(shared_dir: Path) -> Path:
             pytest.fail(f"{path} is missing")
         pytest.skip(f"{path} is absent")
     return path
+
+
+@pytest.fixture
+def allow_motion(monkeypatch: pytest.MonkeyPatch) -> None:
+    """M3LAB_ALLOW_MOTION=1 for a test that moves the simulated devices of `m3lab fake` (and the
+    subprocesses it starts); never for the contract tests, which may run on real hardware."""
+    monkeypatch.setenv("M3LAB_ALLOW_MOTION", "1")

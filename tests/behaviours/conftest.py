@@ -32,3 +32,8 @@ def behave_on_fake_robot() -> Callable[..., subprocess.CompletedProcess]:
             fake.wait(10)
 
     return run
+
+
+@pytest.fixture(autouse=True)
+def _motion_allowed_on_the_fake_robot(allow_motion: None) -> None:
+    """Every behaviour test drives `m3lab fake robot`: motion is allowed for it."""

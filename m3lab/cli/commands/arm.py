@@ -2,7 +2,10 @@
 
 Every subcommand takes `--port URL` (default: $M3LAB_PORT_ARM). A port that does not answer,
 a wrong device or a corrupt packet is one line on stderr and exit code 2. A motion that fails
-or is interrupted holds the arm (torque on at its present position) before exiting.
+or is interrupted holds the arm (torque on at its present position) before exiting, on SIGINT,
+SIGTERM and SIGHUP too (`m3lab.runtime.safety`). `move`, `torque on` and `calibrate-offsets`
+need motion allowed (`allow_motion: true` in `--lab FILE`, or M3LAB_ALLOW_MOTION=1) and hold the
+servos to the lab's speed limit.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from m3lab.drivers.crustcrawler.config import (
     ArmConfig, config_to_dict, default_config, load_config, parse_config, save_config,
 )
 from m3lab.errors import ConfigError, DeviceError, M3labError
+from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.safety import Safeguard
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -84,6 +89,8 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func, motion: b
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in ids 1-6, sign +1, offset 0)")
     p.add_argument("--baud", type=int, help="bus baud rate (default: the config's, 1000000)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    if motion:
+        p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
     p.set_defaults(func=func, moves=motion)
     return p
 
@@ -109,10 +116,10 @@ def _config(args: argparse.Namespace) -> ArmConfig:
     return load_config(args.config) if args.config else default_config()
 
 
-def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None) -> Arm:
+def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None, limits: MotionLimits | None = None) -> Arm:
     if not args.port:
         raise DeviceError("no port given: pass --port URL or set M3LAB_PORT_ARM")
-    return Arm(args.port, cfg or _config(args), baudrate=args.baud)
+    return Arm(args.port, cfg or _config(args), baudrate=args.baud, **(limits or MotionLimits()).arm_kwargs())
 
 
 # --- commands -------------------------------------------------------------------------
@@ -170,7 +177,9 @@ def cmd_move(args: argparse.Namespace) -> int:
     q = [math.radians(a) for a in args.joints_deg]
     gripper = math.radians(args.gripper_deg) if args.gripper_deg is not None else None
     speed = math.radians(args.speed_deg_s) if args.speed_deg_s else None
-    with _arm(args, cfg) as arm:
+    limits = require_motion("m3lab arm move", args.lab)
+    with Safeguard() as guard, _arm(args, cfg, limits) as arm:
+        guard.watch(arm)
         arm.check_servos()
         took = arm.move(q, gripper, speed, args.timeout_s)
         with arm.motion_guard():
@@ -185,6 +194,8 @@ def cmd_move(args: argparse.Namespace) -> int:
 
 
 def cmd_torque(args: argparse.Namespace) -> int:
+    if args.state == "on":
+        require_motion("m3lab arm torque on", args.lab)
     with _arm(args) as arm:
         arm.check_servos()
         if args.state == "on":
@@ -229,7 +240,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if out is None:
         raise ConfigError("calibrate-offsets needs --out FILE or --config FILE to write the offsets to")
     cfg = _config(args)
-    with _arm(args, cfg) as arm:
+    limits = require_motion("m3lab arm calibrate-offsets (it holds the arm at the end)", args.lab)
+    with _arm(args, cfg, limits) as arm:
         arm.check_servos()
         arm.torque(False)
         if not args.yes:

@@ -7,6 +7,10 @@ face was lost or the time ran out), 2 for bad input or a device that does not an
 `--log FILE` writes every state transition of every machine, one JSON object a line.
 `pickup` aligns to the cache at the arm's reach, then takes the tile on it and lifts it; it
 also moves the arm, which is held (torque on where it is) on Ctrl-C or any error.
+Every behaviour moves the robot, so each needs motion allowed (`allow_motion: true` in `--lab
+FILE`, or M3LAB_ALLOW_MOTION=1) and is held to the lab's speed limits; on SIGINT, SIGTERM,
+SIGHUP or an uncaught error the wheels stop, the Create goes passive and the arm holds before
+the process exits (`m3lab.runtime.safety`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from m3lab.config import parse_pose2d
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.urg_lrf.device import Urg
 from m3lab.errors import ConfigError
+from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.safety import Safeguard
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -158,11 +164,27 @@ def _add_log(p: argparse.ArgumentParser) -> None:
 
 
 def _logged(command):  # type: ignore[no-untyped-def]
-    """Run `command` with the transition log of --log open."""
+    """Run `command` with motion allowed (or refused before anything opens), the process's
+    safeguard installed and the transition log of --log open."""
     def run(args: argparse.Namespace) -> int:
-        with transition_log(args.log):
+        args.motion_limits = require_motion(f"m3lab behave {args.behaviour}", args.lab)
+        with Safeguard() as guard, transition_log(args.log):
+            args.safeguard = guard
             return command(args)
     return run
+
+
+def _create(args: argparse.Namespace) -> Create:
+    """The Create, held to the lab's limits and made safe on every exit the process can catch."""
+    limits: MotionLimits = args.motion_limits
+    return args.safeguard.watch(Create(args.create, args.model, **limits.create_kwargs()))
+
+
+def _arm(args: argparse.Namespace, config):  # type: ignore[no-untyped-def]
+    from m3lab.drivers.crustcrawler.arm import Arm
+
+    limits: MotionLimits = args.motion_limits
+    return args.safeguard.watch(Arm(args.arm, config, **limits.arm_kwargs()))
 
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
@@ -212,6 +234,7 @@ def _ports(p: argparse.ArgumentParser, urg: bool = True, arm: bool = False) -> N
         p.add_argument("--arm", default=os.environ.get("M3LAB_PORT_ARM"),
                        help="pyserial URL or device of the arm's Dynamixel bus (default: $M3LAB_PORT_ARM)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
+    p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
 
 
 def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
@@ -229,7 +252,7 @@ def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[n
             seen = "no face" if face is None else f"face at {face.distance_m:.3f} m, {face.yaw_rad:+.3f} rad"
             print(f"align: {machine.state} ({seen})", file=sys.stderr)
 
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg:
         create.safe()
         return run_alignment(create, urg, settings, on_scan=progress)
 
@@ -251,7 +274,6 @@ def cmd_align(args: argparse.Namespace) -> int:
 
 def cmd_pickup(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_pickup
-    from m3lab.drivers.crustcrawler.arm import Arm
 
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)
     config, mount = _arm_geometry(args)
@@ -259,7 +281,7 @@ def cmd_pickup(args: argparse.Namespace) -> int:
     aligned = _align(args, settings)
     result: dict = {"align": aligned.to_json(), "pickup": None}
     if aligned.aligned:
-        with Arm(args.arm, config) as arm:
+        with _arm(args, config) as arm:
             picked = run_pickup(arm, aligned.face, mount,
                                 on_step=lambda m: print(f"pickup: {m.state}", file=sys.stderr))
         result["pickup"] = picked.to_json()
@@ -278,7 +300,6 @@ def cmd_pickup(args: argparse.Namespace) -> int:
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
-    from m3lab.drivers.crustcrawler.arm import Arm
 
     layout = _layout(args)
     config, mount = _arm_geometry(args)
@@ -289,8 +310,8 @@ def cmd_cycle(args: argparse.Namespace) -> int:
         step, seconds = machine.steps[-1]
         print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
 
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
-            Arm(args.arm, config) as arm:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
+            _arm(args, config) as arm:
         create.safe()
         outcome = run_fetch_and_place(create, urg, arm, layout, start, mount, on_step=progress)
     result = outcome.to_json()
@@ -339,7 +360,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
         print(f"patrol: view {index} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f})", file=sys.stderr)
 
     try:
-        with Create(args.create, args.model) as create:
+        with _create(args) as create:
             create.safe()
             outcome = run_patrol(create, plan, start, capture)
     finally:
@@ -396,7 +417,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
     _require_ports(args, ("create",))
     kinect = open_kinect(args.kinect)
     try:
-        with Create(args.create, args.model) as create:
+        with _create(args) as create:
             create.safe()
             scanner = PatrolScanner(create, kinect, structure, plan, start, mount=mount, seen_present=set(seen))
             try:
@@ -427,7 +448,6 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.coordinator.agent import AssemblyAgent
     from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
-    from m3lab.drivers.crustcrawler.arm import Arm
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
@@ -449,8 +469,8 @@ def cmd_build(args: argparse.Namespace) -> int:
               f"in {outcome.elapsed_s:.1f} s", file=sys.stderr)
 
     t0 = time.monotonic()
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
-            Arm(args.arm, config) as arm:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
+            _arm(args, config) as arm:
         create.safe()
         placer = BehaviourPlacer(create, urg, arm, layout, start, mount, targets, on_cycle=progress)
         runner = WallClockRunner(agent, placer)

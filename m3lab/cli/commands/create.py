@@ -1,8 +1,10 @@
 """`m3lab create sensors|drive`: diagnostics of an iRobot Create, in the OI's own units (mm, mm/s, deg, mV, mA).
 
 Every subcommand takes `--port URL` (default: $M3LAB_PORT_CREATE). A port that does not answer,
-a wrong device or a checksum error is one line on stderr and exit code 2. `drive` stops the
-wheels on Ctrl-C and on any error before it exits.
+a wrong device or a checksum error is one line on stderr and exit code 2. `drive` needs motion
+allowed (`allow_motion: true` in `--lab FILE`, or M3LAB_ALLOW_MOTION=1), is held to the lab's
+speed limits, and stops the wheels and leaves the Create passive on any exit it can catch:
+SIGINT, SIGTERM, SIGHUP, an error (`m3lab.runtime.safety`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.create_oi import codec
 from m3lab.drivers.create_oi.device import OI_MODES, Create
 from m3lab.errors import ConfigError
+from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.safety import Safeguard
 
 SPECIAL_RADII = {"straight": codec.RADIUS_STRAIGHT, "cw": codec.RADIUS_SPIN_CW, "ccw": codec.RADIUS_SPIN_CCW}
 KEEPALIVE_S = 0.1  # resend the drive command this often, well inside the driver's 0.5 s watchdog
@@ -35,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--radius", type=_radius, required=True, metavar="MM",
                    help="turn radius -2000..2000 mm (positive turns left), or straight, cw, ccw (spin in place)")
     p.add_argument("--duration", type=float, required=True, metavar="S", help="how long to drive, in seconds")
+    p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
 
 
 def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argparse.ArgumentParser:  # type: ignore[no-untyped-def]
@@ -58,10 +63,11 @@ def _radius(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a radius in mm or one of {', '.join(SPECIAL_RADII)}, got {text!r}") from None
 
 
-def _open(args: argparse.Namespace) -> Create:
+def _open(args: argparse.Namespace, limits: MotionLimits | None = None) -> Create:
     if not args.port:
         raise ConfigError("no port: give --port URL or set M3LAB_PORT_CREATE")
-    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout)
+    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout,
+                  **(limits or MotionLimits()).create_kwargs())
 
 
 def cmd_sensors(args: argparse.Namespace) -> int:
@@ -85,7 +91,9 @@ def cmd_drive(args: argparse.Namespace) -> int:
     codec.drive(args.velocity, args.radius)  # checks the ranges before anything moves
     if args.duration < 0 or not math.isfinite(args.duration):
         raise ConfigError(f"--duration {args.duration} must be a finite number of seconds >= 0")
-    with _open(args) as create:
+    limits = require_motion("m3lab create drive", args.lab)
+    with Safeguard() as guard, _open(args, limits) as create:
+        guard.watch(create)
         create.safe()
         create.stream()
         end = time.monotonic() + args.duration

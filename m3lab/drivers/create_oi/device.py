@@ -6,7 +6,9 @@ parser and the odometry, every frame. A caller waiting in `next_reading()` reads
 port itself, so a loop over the readings wakes once a frame with no thread hand-off; while
 nobody waits there, a reader thread does it (and keeps `latest` and `pose` current). A watchdog stops the wheels when no
 motion command has come for `watchdog_s`, and closing (also on an error, through `with`)
-stops the wheels before the port is released.
+stops the wheels and leaves the OI passive before the port is released. `make_safe()` does the
+same without closing and refuses motion from then on: what `m3lab.runtime.safety` runs on a
+signal. Every motion command is held to the speed limit (and the acceleration limit, if set).
 """
 
 from __future__ import annotations
@@ -33,6 +35,11 @@ from m3lab.serialio import descriptor, open_port, read_descriptor
 log = logging.getLogger(__name__)
 
 FRAME_PERIOD_S = 0.015
+#: the Create's own top wheel speed: the default speed limit
+MAX_WHEEL_SPEED_M_S = 0.5
+#: a command raises a wheel's speed by at most the acceleration limit times the time since the
+#: last command, counted up to this long: a caller that wants full speed commands at 10 Hz or more
+ACCEL_WINDOW_S = 0.1
 MAX_BACKLOG = 1024  # readings kept for a caller that has not asked for them
 # The reader thread stands by while callers of next_reading() read the port themselves; it takes
 # the port back when no caller has read it for this long (the pose and `latest` then lag once).
@@ -76,7 +83,18 @@ class Create:
     """An iRobot Create 1 or 2. Use as a context manager so that the wheels stop on any exit."""
 
     def __init__(self, url: str, model: str = "create1", *, baudrate: int | None = None, timeout_s: float = 0.5,
-                 watchdog_s: float | None = 0.5) -> None:
+                 watchdog_s: float | None = 0.5, max_speed_m_s: float = MAX_WHEEL_SPEED_M_S,
+                 max_accel_m_s2: float | None = None) -> None:
+        """`max_speed_m_s` caps every wheel's commanded speed; `max_accel_m_s2` (None: the Create's
+        own ramp only) caps how fast a command may raise it. Slowing down is never limited."""
+        if not (math.isfinite(max_speed_m_s) and max_speed_m_s > 0):
+            raise codec.CommandRangeError(f"the speed limit must be a positive number of m/s, got {max_speed_m_s}")
+        if max_accel_m_s2 is not None and not (math.isfinite(max_accel_m_s2) and max_accel_m_s2 > 0):
+            raise codec.CommandRangeError(f"the acceleration limit must be a positive number of m/s², got {max_accel_m_s2}")
+        self.max_speed_mm_s = min(max_speed_m_s, MAX_WHEEL_SPEED_M_S) * 1000.0
+        self.max_accel_mm_s2 = None if max_accel_m_s2 is None else max_accel_m_s2 * 1000.0
+        self.limited_commands = 0  # motion commands the limits changed
+        self.motion_refused: str | None = None  # set by make_safe(): why motion is refused
         self.spec: ModelSpec = model_spec(model)
         self.url = url
         self.timeout_s = timeout_s
@@ -85,7 +103,7 @@ class Create:
         self._port = open_port(url, baudrate or self.spec.baudrate, timeout=0.05)
         # a plain tty or pty is waited on and read on its descriptor; URL handlers through read()
         self._fd = descriptor(self._port) if type(self._port) is serial.Serial else None
-        self._write_lock = threading.Lock()
+        self._write_lock = threading.RLock()  # reentrant: make_safe() may run in a signal handler mid-send
         self._readings: queue.SimpleQueue[Reading | BaseException] = queue.SimpleQueue()
         self._latest: Reading | None = None
         self._seq = 0
@@ -105,6 +123,7 @@ class Create:
         self._last_motion = time.monotonic()
         self._moved = threading.Event()
         self._closed = False
+        self._left_passive = False  # safe() or full() was sent: close() ends with Start (passive)
         self.odometry: Create1Odometry | Create2Odometry = (
             Create2Odometry(self.spec.axle_m, self.spec.encoder_mm_per_count or 0.0)
             if self.spec.name == "create2" else Create1Odometry(self.spec.axle_m))
@@ -126,13 +145,17 @@ class Create:
         self.close()
 
     def close(self) -> None:
-        """Stop the wheels and the stream, then release the port."""
+        """Stop the wheels and the stream, leave the OI passive, then release the port."""
         if self._closed:
             return
         try:
             self._send(codec.drive_direct(0, 0))
+            self._commanded = (0.0, 0.0)
             if self._reader is not None:
                 self._send(codec.pause_stream())
+            if self._left_passive:  # a session that only read sensors never left passive
+                self._send(codec.start())
+                self.mode = "passive"
         except DeviceError as exc:
             log.warning("could not stop the Create on %s: %s", self.url, exc)
         self._closed = True
@@ -169,10 +192,12 @@ class Create:
     def safe(self) -> None:
         self._send(codec.safe())
         self.mode = "safe"
+        self._left_passive = True
 
     def full(self) -> None:
         self._send(codec.full())
         self.mode = "full"
+        self._left_passive = True
 
     def set_baud(self, rate: int) -> None:
         """Change the OI's baud rate and follow it; the OI needs 100 ms to switch."""
@@ -219,7 +244,41 @@ class Create:
     def stop(self) -> None:
         self._motion(codec.drive_direct(0, 0), (0.0, 0.0))
 
+    def make_safe(self) -> None:
+        """Wheels stopped, the OI passive, and every later motion command but a stop refused.
+
+        Safe to call from a signal handler and from any thread; a no-op once the port is closed.
+        """
+        if self._closed:
+            return
+        self.motion_refused = "the Create was made safe (stopped, passive)"
+        self._motion(codec.drive_direct(0, 0), (0.0, 0.0))
+        self._send(codec.start())
+        self.mode = "passive"
+
+    def _limited(self, wheels_mm_s: tuple[float, float]) -> tuple[float, float]:
+        """The wheel speeds the limits allow for a command asking for `wheels_mm_s`."""
+        top = max(abs(w) for w in wheels_mm_s)
+        if top > self.max_speed_mm_s:
+            k = self.max_speed_mm_s / top  # scale both wheels: the same curve, slower
+            wheels_mm_s = (wheels_mm_s[0] * k, wheels_mm_s[1] * k)
+        if self.max_accel_mm_s2 is None:
+            return wheels_mm_s
+        step = self.max_accel_mm_s2 * min(time.monotonic() - self._last_motion, ACCEL_WINDOW_S)
+        out = []
+        for want, now in zip(wheels_mm_s, self._commanded):
+            slowing = abs(want) <= abs(now) and want * now >= 0
+            out.append(want if slowing else now + max(-step, min(step, want - now)))
+        return out[0], out[1]
+
     def _motion(self, command: bytes, wheels_mm_s: tuple[float, float]) -> None:
+        if self.motion_refused and wheels_mm_s != (0.0, 0.0):
+            raise DeviceError(f"motion refused on {self.url}: {self.motion_refused}")
+        limited = self._limited(wheels_mm_s)
+        if limited != wheels_mm_s:
+            self.limited_commands += 1
+            wheels_mm_s = (float(round(limited[0])), float(round(limited[1])))
+            command = codec.drive_direct(int(wheels_mm_s[0]), int(wheels_mm_s[1]))
         self._send(command)
         self._last_was_drive = command[0] == codec.Opcode.DRIVE
         self._commanded = wheels_mm_s

@@ -75,7 +75,9 @@ class Arm:
         baudrate: int | None = None,
         latency_timer_ms: float = SDK_LATENCY_TIMER_MS,
         retries: int = 1,
+        max_speed_rad_s: float | None = None,
     ) -> None:
+        """`max_speed_rad_s` caps every servo's moving speed (default: the AX servo's top speed)."""
         self.url = url
         self.config = config or default_config()
         self.baudrate = baudrate or self.config.baudrate
@@ -85,6 +87,11 @@ class Arm:
         self.packets = PacketHandler(1.0)
         #: status return level by servo id, learnt by check_servos (2, the factory default, until then)
         self.return_levels: dict[int, int] = {}
+        self.max_speed_rad_s = ct.AX["moving_speed"].to_si(1023) if max_speed_rad_s is None else max_speed_rad_s
+        if not (math.isfinite(self.max_speed_rad_s) and self.max_speed_rad_s > 0):
+            raise DeviceError(f"the arm's speed limit must be a positive number of rad/s, got {self.max_speed_rad_s}")
+        self._speed_set = False  # the servos' moving speed is unknown (0, no limit, after power-up) until set
+        self.motion_refused: str | None = None  # set by make_safe(): why motion is refused
 
     # --- lifetime --------------------------------------------------------------------
     def open(self) -> "Arm":
@@ -277,9 +284,21 @@ class Arm:
             self.write_raw(servo_id, "torque_limit", raw)
 
     def set_speed(self, rad_s: float, ids: Iterable[int] | None = None) -> None:
-        """Moving speed of the servos' own profile (rad/s of the servo shaft); never 0, which means no limit."""
+        """Moving speed of the servos' own profile (rad/s of the servo shaft), held to the speed
+        limit; never 0, which means no limit."""
+        rad_s = min(rad_s, self.max_speed_rad_s)
         raw = max(1, ct.AX["moving_speed"].from_si(min(rad_s, ct.AX["moving_speed"].to_si(1023))))
         self.sync_write_raw("moving_speed", {i: raw for i in self._ids(ids)})
+        if ids is None:
+            self._speed_set = True
+
+    def _before_motion(self, sets_speed: bool = False) -> None:
+        """Refuse motion after make_safe(); a motion that does not set the speed itself sets the
+        limit on every servo first, once."""
+        if self.motion_refused:
+            raise DeviceError(f"motion refused on {self.url}: {self.motion_refused}")
+        if not (sets_speed or self._speed_set):
+            self.set_speed(self.max_speed_rad_s)
 
     # --- joint space -----------------------------------------------------------------
     def _servo_goal(self, joint: ServoJoint, q: float) -> int:
@@ -362,6 +381,7 @@ class Arm:
         """Set speed and goals, torque on, wait until the servos stop; holds the arm on any error or Ctrl-C."""
         goals = self.goal_ticks(q, gripper)  # refuse a bad target before anything moves
         with self.motion_guard():
+            self._before_motion(sets_speed=True)
             self.set_speed(speed_rad_s or self.config.moving_speed_rad_s)
             if gripper is None:  # keep the gripper where it is
                 g = self.config.gripper.servo_id
@@ -391,6 +411,7 @@ class Arm:
                                    f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f} deg")
         goal = self._servo_goal(g, angle_rad)
         with self.motion_guard():
+            self._before_motion()
             self.write_raw(g.servo_id, "goal_position", goal)
             self.torque(True, [g.servo_id])
             start = time.monotonic()
@@ -411,6 +432,7 @@ class Arm:
     def poll(self, q: Sequence[float] | None = None) -> np.ndarray:
         """One control cycle: sync-write the goals (if given), then read every servo's present position (rad)."""
         if q is not None:
+            self._before_motion()
             goals = {j.servo_id: self._servo_goal(j, a) for j, a in zip(self.config.joints, q)}
             self.sync_write_raw("goal_position", goals)
         # servo_position for each servo, with read_bytes' clean case written out in the loop
@@ -452,6 +474,17 @@ class Arm:
                 except M3labError:
                     missing.append(servo_id)
         return sorted(missing)
+
+    def make_safe(self) -> None:
+        """Hold where it stands and refuse motion from then on: what a signal or a lost peer leaves.
+
+        A no-op once the port is closed (the servos keep their torque and goals)."""
+        if not self.port.is_open:
+            return
+        self.motion_refused = "the arm was made safe (holding)"
+        missing = self.hold()
+        if missing:
+            raise DeviceError(f"servos {missing} on {self.url} did not answer; the others hold")
 
     @contextlib.contextmanager
     def motion_guard(self) -> Iterator[None]:

@@ -158,3 +158,7 @@ def test_torque_off_then_on_holds_where_it_stands(capsys: pytest.CaptureFixture[
     assert code == 0 and json.loads(out) == {"torque": "on", "ids": [1, 2, 3, 4, 5, 6]}
     assert all(s.get("torque_enable") == 1 for s in bus.servos)
     assert bus.servo(3).get("goal_position") == 600  # no jump back to the old goal
+
+
+# these tests move simulated devices: motion is allowed for them (and their subprocesses)
+pytestmark = pytest.mark.usefixtures("allow_motion")

@@ -72,3 +72,7 @@ def test_fake_arm_refuses_bad_ids(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
         main(["fake", "arm", "--ids", "1,1"])
     assert info.value.code == 2 and "distinct" in capsys.readouterr().err
+
+
+# these tests move simulated devices: motion is allowed for them (and their subprocesses)
+pytestmark = pytest.mark.usefixtures("allow_motion")

@@ -167,3 +167,7 @@ def test_a_port_that_dies_while_streaming_is_a_device_error_for_every_later_read
                 create.next_reading(1.0)
         with pytest.raises(DeviceError, match="reading the stream .* failed"):
             create.next_reading(0.1)
+
+
+# these tests move simulated devices: motion is allowed for them (and their subprocesses)
+pytestmark = pytest.mark.usefixtures("allow_motion")

@@ -172,8 +172,8 @@ def test_close_and_errors_stop_the_wheels(simulated: Target) -> None:
             raise RuntimeError("a failure in the caller")
     time.sleep(0.05)
     assert (sim.requested["right"], sim.requested["left"]) == (0, 0)
-    assert sim.received[-1][:1] in (bytes([145]), bytes([150]))
-    assert bytes([145, 0, 0, 0, 0]) in sim.received[-2:]
+    assert sim.received[-1] == bytes([128]) and sim.mode == 1  # left passive: Start last
+    assert bytes([145, 0, 0, 0, 0]) in sim.received[-3:]
 
 
 def test_leds_and_songs_reach_the_device(simulated: Target) -> None:

@@ -61,3 +61,7 @@ def test_a_different_command_against_the_transcript_is_a_replay_mismatch(capsys:
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "differs" in err and "Traceback" not in err
+
+
+# these tests move simulated devices: motion is allowed for them (and their subprocesses)
+pytestmark = pytest.mark.usefixtures("allow_motion")
