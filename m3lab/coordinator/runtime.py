@@ -4,7 +4,10 @@ The agent is the same sans-I/O state machine that the simulator drives in simula
 this runner feeds it messages from a transport, fires its timers from the host clock, and
 hands its "build X" actions to a placer (on a robot, the placement behaviour; in a network
 test, a timed stand-in). Eclipse Zenoh carries the messages between robots: each robot listens
-on `m3lab/robot/<id>` and publishes to the key of the robot it addresses.
+on `<lab prefix>/<run id>/robot/<id>/from/*` and publishes to `.../robot/<dst>/from/<its id>`.
+Every payload is a signed envelope (`m3lab.coordinator.auth`) around the encoded message, and
+every arriving one goes through the robot's `Intake` (`m3lab.coordinator.intake`) before the
+agent sees it: the agents stay sans-I/O and never see a forged, replayed or malformed message.
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ from collections.abc import Callable
 from typing import Protocol
 
 from m3lab.coordinator.agent import AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.auth import Signer
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
+from m3lab.coordinator.intake import Intake, KeySpace
 from m3lab.coordinator.messages import Message
-
-KEY_PREFIX = "m3lab/robot"
 
 
 class Transport(Protocol):
@@ -44,10 +47,6 @@ def encode(msg: Message) -> bytes:
     return json.dumps(msg.to_dict(), separators=(",", ":")).encode()
 
 
-def decode(payload: bytes) -> Message:
-    return Message.from_dict(json.loads(payload))
-
-
 def zenoh_config(listen: list[str], connect: list[str]):
     """A peer-mode Zenoh config with explicit endpoints and multicast scouting off.
 
@@ -64,20 +63,31 @@ def zenoh_config(listen: list[str], connect: list[str]):
 
 
 class ZenohTransport:
-    """One robot's link: a subscriber on its own key, a publisher per destination."""
+    """One robot's link: a subscriber on its inbox, a publisher per destination, every payload
+    signed on the way out and checked by the intake on the way in."""
 
-    def __init__(self, robot: int, session, deliver: Callable[[Message], None]) -> None:
+    def __init__(self, robot: int, session, deliver: Callable[[Message], None], keys: KeySpace, signer: Signer,
+                 intake: Intake, on_accepted: Callable[[Message], None] | None = None) -> None:
+        """`on_accepted(msg)` (optional) sees each accepted message: what feeds a deadman on peers."""
         self.robot = robot
         self.session = session
+        self.keys, self.signer, self.intake = keys, signer, intake
         self._publishers: dict[int, object] = {}
-        self._sub = session.declare_subscriber(f"{KEY_PREFIX}/{robot}",
-                                               lambda sample: deliver(decode(bytes(sample.payload.to_bytes()))))
+
+        def arrived(sample) -> None:  # type: ignore[no-untyped-def]  # in Zenoh's thread: never raises
+            msg = intake.accept(str(sample.key_expr), bytes(sample.payload.to_bytes()))
+            if msg is not None:
+                if on_accepted is not None:
+                    on_accepted(msg)
+                deliver(msg)
+
+        self._sub = session.declare_subscriber(keys.inbox(robot), arrived)
 
     def send(self, msg: Message) -> None:
         pub = self._publishers.get(msg.dst)
         if pub is None:
-            pub = self._publishers[msg.dst] = self.session.declare_publisher(f"{KEY_PREFIX}/{msg.dst}")
-        pub.put(encode(msg))
+            pub = self._publishers[msg.dst] = self.session.declare_publisher(self.keys.outbox(msg.dst, self.robot))
+        pub.put(self.signer.seal(encode(msg)))
 
     def close(self) -> None:
         self._sub.undeclare()

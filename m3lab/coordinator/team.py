@@ -1,12 +1,14 @@
 """A whole team of agents in one process, in wall time, talking over Zenoh on loopback.
 
 This is the network path of the real testbed with the placements timed instead of performed:
-each robot has its own Zenoh session, and nothing but messages passes between them.
+each robot has its own Zenoh session, and nothing but messages passes between them, each one
+signed under the lab's key (or, without one, a key made for this run) and checked on arrival.
 """
 
 from __future__ import annotations
 
 import random
+import secrets
 import socket
 import threading
 import time
@@ -14,6 +16,15 @@ from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
+from m3lab.coordinator.auth import Signer, Verifier, new_run_id
+from m3lab.coordinator.intake import (
+    ASSEMBLY_ACCEPTS,
+    INSPECTOR_ACCEPTS,
+    Intake,
+    IntakeStats,
+    KeySpace,
+    MessageCheck,
+)
 from m3lab.coordinator.runtime import WallClockRunner, ZenohTransport, zenoh_config
 from m3lab.errors import ConfigError, M3labError
 from m3lab.planning.context import PlanningContext
@@ -31,6 +42,8 @@ class TeamRecord:
     failed: list[int] = field(default_factory=list)  # placements that left no tile (error correction)
     missed: list[tuple[int, float]] = field(default_factory=list)  # the same, as (tile, start)
     inspector: InspectorAgent | None = None
+    intake: IntakeStats = field(default_factory=IntakeStats)  # what the robots' intakes accepted and rejected
+    run_id: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -50,9 +63,12 @@ def free_tcp_ports(n: int) -> list[int]:
 
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
              base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
-             faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0) -> TeamRecord:
+             faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0,
+             key: bytes | None = None, prefix: str = "m3lab", run_id: str | None = None) -> TeamRecord:
     """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
     in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
+    Messages are signed under `key` (None: a random key for this run, which only this process
+    holds) on keys under `prefix` and `run_id` (None: a new random id).
 
     With error correction (`settings.error_correction`), the scanning robot's coordinator runs as
     one more node over Zenoh; `faults` (m3lab.sim.engine.PlacementFaults) makes placements leave
@@ -76,7 +92,16 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     nodes = plan.robots + (1 if correcting else 0)
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
-    record = TeamRecord()
+    record = TeamRecord(run_id=run_id or new_run_id())
+    key = key or secrets.token_bytes(32)
+    keys = KeySpace(record.run_id, prefix)
+    tiles = frozenset(ctx.structure.tiles)
+
+    def link(runner: WallClockRunner, r: int, accepts) -> ZenohTransport:  # type: ignore[no-untyped-def]
+        check = MessageCheck(tiles, nodes, accepts)
+        intake = Intake(r, keys, Verifier(key, record.run_id), check, record.intake)
+        return ZenohTransport(r, sessions[r], runner.deliver, keys, Signer(key, record.run_id, r), intake)
+
     placed: set[int] = set(ctx.structure.prebuilt)
     t0 = time.monotonic()
 
@@ -118,7 +143,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             threading.Timer(durations[tile], finish).start()
 
         runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None)
-        runner.transport = ZenohTransport(r, sessions[r], runner.deliver)
+        runner.transport = link(runner, r, ASSEMBLY_ACCEPTS)
         runners.append(runner)
     if correcting:
         record.inspector = InspectorAgent(plan.robots, plan.robots, ctx, inspector_settings)
@@ -132,7 +157,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             threading.Timer(faults.scan_s, answer).start()
 
         runner = WallClockRunner(record.inspector, None, clock, log_delivery if record_log else None, scanner)
-        runner.transport = ZenohTransport(plan.robots, sessions[plan.robots], runner.deliver)
+        runner.transport = link(runner, plan.robots, INSPECTOR_ACCEPTS)
         runners.append(runner)
     time.sleep(0.5)  # let the peers connect before the start broadcast
     try:

@@ -1,4 +1,9 @@
-"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback."""
+"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback.
+
+Every message is signed under the lab's key ($M3LAB_LAB_KEY_FILE or $M3LAB_LAB_KEY) or, without
+one, a key made for this run; the result counts what the robots accepted and what they
+rejected, by kind (forged, unsigned, replayed, truncated, oversized, garbage, ...).
+"""
 
 from __future__ import annotations
 
@@ -43,11 +48,13 @@ TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split",
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.coordinator.auth import load_lab_key
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
 
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
+    key = load_lab_key()  # checked before any work starts; None: a key for this run only
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))
@@ -67,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
     record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
                       record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
-                      inspector_settings=inspector, seed=args.seed)
+                      inspector_settings=inspector, seed=args.seed, key=key)
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
     for placements in record.placements.values():
@@ -80,7 +87,9 @@ def run(args: argparse.Namespace) -> int:
               "placements_failed": len(record.failed),
               "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
-              "makespan_scaled_s": max(ends.values(), default=0.0) * k}
+              "makespan_scaled_s": max(ends.values(), default=0.0) * k,
+              "run_id": record.run_id, "messages_accepted": record.intake.accepted,
+              "messages_rejected": {kind: n for kind, n in record.intake.rejected.items() if n}}
     if args.log:
         _write_log(Path(args.log), args, record, plan.owner, result)
     if args.json:
@@ -89,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result['structure']}: {result['placed']}/{result['tiles']} tiles placed by {args.robots} robots over Zenoh, "
               f"built once: {'yes' if result['built_once'] else 'NO'}, violations: {result['violations']}, "
               f"makespan {result['makespan_wall_s']:.2f} s wall = {result['makespan_scaled_s']:.0f} s at full scale")
+        if result["messages_rejected"]:
+            rejected = ", ".join(f"{n} {kind}" for kind, n in result["messages_rejected"].items())
+            print(f"messages rejected and never acted on: {rejected}")
     return 0
 
 
