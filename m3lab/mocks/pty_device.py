@@ -4,6 +4,16 @@ The real driver opens the pty's path (or any pyserial URL) and cannot tell it fr
 A device model implements `feed(data, now) -> bytes` (the device's reply to host bytes) and
 `tick(now) -> bytes` (unsolicited output, such as a stream), and this class moves the bytes
 and applies the fault switches.
+
+Two faults are about the link rather than the bytes. A **stall** (`stall(seconds)`): the device
+reads what it is sent and answers nothing, as a wedged device does. An **unplug** (`unplug()`,
+`replug()`, or `unplug_for(seconds)`): the pty is closed, so the driver's reads and writes fail
+as they do when a USB adapter is pulled out, and a new pty is made when it is plugged back. A
+real device comes back under its udev name; a pty comes back under a new /dev/pts number, so
+with `link` the device is reached through a symlink that the new pty takes over (and that is
+gone while unplugged, as /dev/ttyUSB0 is). The model goes on ticking while unplugged (a Create
+keeps driving); one with a `replugged(now)` method is told when power returns (a URG powered
+by its USB cable boots again).
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ import threading
 import time
 import tty
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 
@@ -55,21 +66,61 @@ class Faults:
         return bytes(out)
 
 
-class PtyDevice:
-    """Runs a DeviceModel on the master side of a pty; `path` is the slave for the driver."""
+@dataclass
+class LinkFaults:
+    """Unplugs and stalls on a schedule: every `unplug_every_s` the pty goes away for
+    `replug_after_s`; every `stall_every_s` the device stalls for `stall_for_s` (0: never)."""
 
-    def __init__(self, model: DeviceModel, faults: Faults | None = None, tick_s: float = 0.001) -> None:
+    unplug_every_s: float = 0.0
+    replug_after_s: float = 1.0
+    stall_every_s: float = 0.0
+    stall_for_s: float = 1.0
+
+    @property
+    def active(self) -> bool:
+        return bool(self.unplug_every_s or self.stall_every_s)
+
+
+def _open_raw_pty() -> tuple[int, int, str]:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    attrs = termios.tcgetattr(slave)
+    attrs[3] &= ~termios.ECHO
+    termios.tcsetattr(slave, termios.TCSANOW, attrs)
+    return master, slave, os.ttyname(slave)
+
+
+class PtyDevice:
+    """Runs a DeviceModel on the master side of a pty; `path` is what the driver opens (the
+    symlink `link` when given, else the pty's slave)."""
+
+    def __init__(self, model: DeviceModel, faults: Faults | None = None, tick_s: float = 0.001,
+                 link: str | Path | None = None, link_faults: LinkFaults | None = None) -> None:
         self.model = model
         self.faults = faults or Faults()
         self.tick_s = tick_s
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        attrs = termios.tcgetattr(self._slave)
-        attrs[3] &= ~termios.ECHO
-        termios.tcsetattr(self._slave, termios.TCSANOW, attrs)
-        self.path = os.ttyname(self._slave)
+        self.link = Path(link) if link is not None else None
+        self.link_faults = link_faults or LinkFaults()
+        self._lock = threading.Lock()  # guards the descriptors while plugging
+        self._master: int | None
+        self._slave: int | None
+        self._master, self._slave, self.pty_path = _open_raw_pty()
+        self._link_to(self.pty_path)
+        self.unplugs = 0
+        self.unplugged_at: float | None = None  # time.monotonic() of the last unplug and replug
+        self.replugged_at: float | None = None
+        self._stall_until = 0.0
+        self._replug_at: float | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+
+    @property
+    def path(self) -> str:
+        return str(self.link) if self.link is not None else self.pty_path
+
+    @property
+    def plugged(self) -> bool:
+        return self._master is not None
 
     def start(self) -> "PtyDevice":
         self._thread = threading.Thread(target=self.serve_forever, name=f"pty:{self.path}", daemon=True)
@@ -80,11 +131,10 @@ class PtyDevice:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        with self._lock:
+            self._close_pty()
+        if self.link is not None:
+            self.link.unlink(missing_ok=True)
 
     def __enter__(self) -> "PtyDevice":
         return self.start()
@@ -92,29 +142,107 @@ class PtyDevice:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    # --- link faults ---------------------------------------------------------------------------
+    def unplug(self) -> None:
+        """Pull the cable: the pty closes (the driver's reads and writes fail), the link goes."""
+        with self._lock:
+            if self._master is None:
+                return
+            self._close_pty()
+            if self.link is not None:
+                self.link.unlink(missing_ok=True)
+            self.unplugs += 1
+            self.unplugged_at = time.monotonic()
+
+    def replug(self) -> None:
+        """Plug it back: a new pty, the link pointing at it, the model told that power returned."""
+        with self._lock:
+            self._replug_at = None
+            if self._master is not None:
+                return
+            self._master, self._slave, self.pty_path = _open_raw_pty()
+            self._link_to(self.pty_path)
+            replugged = getattr(self.model, "replugged", None)
+            if replugged is not None:
+                replugged(time.monotonic())
+            self.replugged_at = time.monotonic()
+
+    def unplug_for(self, seconds: float) -> None:
+        """Unplug now and plug back after `seconds` (done by the serving thread)."""
+        self.unplug()
+        self._replug_at = time.monotonic() + seconds
+
+    def stall(self, seconds: float) -> None:
+        """Answer nothing for `seconds` (commands are still read, and dropped)."""
+        self._stall_until = time.monotonic() + seconds
+
+    @property
+    def stalled(self) -> bool:
+        return time.monotonic() < self._stall_until
+
+    def _link_to(self, target: str) -> None:
+        if self.link is None:
+            return
+        tmp = self.link.with_name(f".{self.link.name}.{os.getpid()}.tmp")
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(target)
+        os.replace(tmp, self.link)  # atomic: the link is never half there
+
+    def _close_pty(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._master = self._slave = None
+
+    def _scheduled_faults(self, now: float) -> None:
+        lf = self.link_faults
+        if self._replug_at is not None and time.monotonic() >= self._replug_at:
+            self.replug()
+        if lf.unplug_every_s and self.plugged and now >= (self.unplugs + 1) * lf.unplug_every_s:
+            self.unplug_for(lf.replug_after_s)
+        if lf.stall_every_s and now >= self._next_stall:
+            self._next_stall += lf.stall_every_s
+            self.stall(lf.stall_for_s)
+
+    # --- moving bytes --------------------------------------------------------------------------
     def serve_forever(self) -> None:
         t0 = time.monotonic()
+        self._next_stall = self.link_faults.stall_every_s
         while not self._stop.is_set():
-            ready, _, _ = select.select([self._master], [], [], self.tick_s)
+            now = time.monotonic() - t0
+            self._scheduled_faults(now)
+            master = self._master
+            if master is None:  # unplugged: the device itself goes on (its output goes nowhere)
+                self.model.tick(now)
+                time.sleep(self.tick_s)
+                continue
+            try:
+                ready, _, _ = select.select([master], [], [], self.tick_s)
+            except (OSError, ValueError):
+                continue  # unplugged meanwhile
             now = time.monotonic() - t0
             out = b""
             if ready:
                 try:
-                    data = os.read(self._master, 4096)
+                    data = os.read(master, 4096)
                 except OSError:
-                    return
-                if not self.faults.unplugged:
+                    time.sleep(self.tick_s)  # unplugged meanwhile: the loop sees it next time
+                    continue
+                if not self.faults.unplugged and not self.stalled:
                     out += self.model.feed(data, now)
             out += self.model.tick(now)
-            if out:
-                self._write(self.faults.apply(out))
+            if out and not self.stalled:
+                self._write(master, self.faults.apply(out))
 
-    def _write(self, data: bytes) -> None:
+    def _write(self, master: int, data: bytes) -> None:
         if not data:
             return
         if self.faults.delay_s:
             time.sleep(self.faults.delay_s)
         try:
-            os.write(self._master, data)
+            os.write(master, data)
         except OSError:
-            self._stop.set()
+            pass  # unplugged meanwhile, or nobody listening: the bytes are lost, as on a wire

@@ -12,7 +12,7 @@ import math
 import select
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,8 +20,8 @@ import serial
 
 from m3lab.drivers.urg_lrf import scip
 from m3lab.drivers.urg_lrf.timesync import SensorClock
-from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import descriptor, open_port, read_descriptor
+from m3lab.errors import DeviceError, M3labError, ProtocolError, ReplayMismatch
+from m3lab.serialio import PORT_ERRORS, DeviceGone, PortGone, Reconnector, descriptor, open_port, read_descriptor
 
 DEFAULT_BAUD = 19200
 PROBE_BAUDS = (19200, 57600, 115200)  # the order the field notes give for urg_library
@@ -141,8 +141,10 @@ class Urg:
         timeout: float = 1.0,
         sync_clock: bool = True,
         max_consecutive_errors: int = 10,
-        max_reconnects: int = 3,
-        reconnect_wait_s: float = 0.5,
+        max_reconnects: int | None = None,
+        reconnect_wait_s: float = 0.2,
+        reconnect_s: float = 10.0,
+        retries: int = 2,
     ) -> None:
         self.url = url
         self.baudrate = baudrate
@@ -152,6 +154,8 @@ class Urg:
         self.max_consecutive_errors = max_consecutive_errors
         self.max_reconnects = max_reconnects
         self.reconnect_wait_s = reconnect_wait_s
+        self.retries = retries  # more tries of a GD/GS scan whose reply was damaged or did not come
+        self.link = Reconnector("URG", url, reconnect_s, poll_s=reconnect_wait_s)
         self.port: serial.SerialBase | None = None
         self.info: SensorInfo | None = None
         self.clock = SensorClock()
@@ -179,6 +183,9 @@ class Urg:
         self._direct = self._fd is not None and type(self.port) is serial.Serial
         try:
             self._connect()
+        except PORT_ERRORS as exc:  # the port failed under the set-up (a flush on a tty being unplugged)
+            self._close_port()
+            raise PortGone(f"{self.url}: the port failed while setting the sensor up: {exc}") from None
         except BaseException:
             self._close_port()
             raise
@@ -228,7 +235,7 @@ class Urg:
         if self.port is not None:
             try:
                 self.port.close()
-            except (serial.SerialException, OSError):
+            except PORT_ERRORS:
                 pass
             self.port = None
             self._fd = None
@@ -236,6 +243,8 @@ class Urg:
 
     def reconnect(self) -> None:
         """Close and reopen the port, and set the sensor up again (after a cable glitch or a stall)."""
+        if self.port is not None:
+            self.close()  # QT first, at best effort: a stream still running would delay the handshake
         self._streaming = self._laser_on = False
         self._close_port()
         self._framer.reset()
@@ -281,7 +290,39 @@ class Urg:
         return clock.round_trip_s or 0.0
 
     def scan(self, start: int | None = None, end: int | None = None, cluster: int = 1, encoding: str = "GD") -> Scan:
-        """One scan with GD (3 characters a value) or GS (2), switching the laser on if needed."""
+        """One scan with GD (3 characters a value) or GS (2), switching the laser on if needed.
+
+        A damaged reply (counted in `stats`) or none is asked for again, `retries` more times; a
+        port that went away, or a sensor that stays silent, is reconnected for up to
+        `link.patience_s`. A reply that stays damaged is the ProtocolError of its last try."""
+        failures = 0
+        last: M3labError | None = None
+        while True:
+            try:
+                return self._scan_once(start, end, cluster, encoding)
+            except ReplayMismatch:
+                if last is None:
+                    raise
+                raise last from None  # a transcript holds no second try: its first outcome stands
+            except PortGone as exc:
+                self._recover(str(exc))
+            except ProtocolError as exc:  # a checksum, framing or status error (StatusError included)
+                last = exc
+                self.stats.bad("status" if isinstance(exc, scip.StatusError) else "checksum"
+                               if isinstance(exc, scip.ChecksumError) else "framing", str(exc))
+                if isinstance(exc, scip.StatusError):
+                    self._laser_on = False  # e.g. a sensor that rebooted unseen: its laser is off
+                failures += 1
+                if failures > self.retries:
+                    raise
+            except DeviceError as exc:  # no reply in time, or a reply whose echo did not survive
+                last = exc
+                failures += 1
+                if failures > self.retries:
+                    self._recover(str(exc))
+                    failures = 0
+
+    def _scan_once(self, start: int | None, end: int | None, cluster: int, encoding: str) -> Scan:
         info = self._info()
         if not self._laser_on:
             self.laser_on()
@@ -299,28 +340,41 @@ class Urg:
         request = self.start_stream(start, end, cluster, interval, scans if scans <= 99 else 0, encoding)
         stall_s = self.stall_timeout(request)
         delivered = 0
-        reconnects = 0
         try:
             while not scans or delivered < scans:
-                outcome = self.read_frame(request, stall_s)
+                try:
+                    outcome = self.read_frame(request, stall_s)
+                except PortGone as exc:
+                    outcome = str(exc)
                 if isinstance(outcome, Scan):
                     delivered += 1
-                    reconnects = 0
                     yield outcome
                     continue
-                while True:  # reconnect until the stream runs again, or give up
-                    if reconnects >= self.max_reconnects:
-                        raise DeviceError(f"{self.url}: {outcome}; gave up after {reconnects} reconnects (last error: {self.stats.last_error})")
-                    reconnects += 1
-                    try:
-                        self.reconnect()
-                        self._send_stream_command(request)
-                        break
-                    except DeviceError as exc:
-                        self.stats.last_error = str(exc)
-                        time.sleep(self.reconnect_wait_s)
+                self._recover(outcome, lambda: self._send_stream_command(request))
         finally:
             self.stop_stream()
+
+    def _recover(self, why: str, restart: Callable[[], None] = lambda: None) -> None:
+        """Reconnect (reopen the port, set the sensor up again, `restart` what was running)
+        until it works, for up to `link.patience_s` and `max_reconnects` tries; then a DeviceGone."""
+        link = self.link
+        link.lost(why)
+        tries = 0
+        while True:
+            if self.max_reconnects is not None and tries >= self.max_reconnects:
+                raise DeviceGone(f"{self.url}: {why}; gave up after {tries} reconnects (last error: {self.stats.last_error})")
+            if tries and link.remaining_s() <= 0:
+                raise link.give_up(f"{why}; gave up after {tries} reconnects (last error: {self.stats.last_error})")
+            tries += 1
+            try:
+                self.reconnect()
+                restart()
+            except DeviceError as exc:
+                self.stats.last_error = str(exc)
+                time.sleep(min(self.reconnect_wait_s, max(0.0, link.remaining_s())))
+                continue
+            link.back()
+            return
 
     def start_stream(
         self, start: int | None = None, end: int | None = None, cluster: int = 1, interval: int = 0,
@@ -425,8 +479,8 @@ class Urg:
                 if remaining <= 0 or not select.select((self._fd,), (), (), remaining)[0]:
                     return b""
                 return read_descriptor(self._fd, READ_CHUNK)
-            except (serial.SerialException, OSError, ValueError) as exc:
-                raise DeviceError(f"{self.url}: read failed: {exc}") from None
+            except (*PORT_ERRORS, ValueError) as exc:
+                raise PortGone(f"{self.url}: read failed: {exc}") from None
         try:
             waiting = port.in_waiting
             if not waiting and self._fd is not None:
@@ -435,14 +489,14 @@ class Urg:
                     return b""
                 waiting = port.in_waiting
             return port.read(max(1, waiting))
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise DeviceError(f"{self.url}: read failed: {exc}") from None
+        except (*PORT_ERRORS, ValueError) as exc:
+            raise PortGone(f"{self.url}: read failed: {exc}") from None
 
     def _write(self, data: bytes) -> None:
         try:
             self._port().write(data)
-        except (serial.SerialException, OSError) as exc:
-            raise DeviceError(f"{self.url}: write failed: {exc}") from None
+        except PORT_ERRORS as exc:
+            raise PortGone(f"{self.url}: write failed: {exc}") from None
 
     def _port(self) -> serial.SerialBase:
         if self.port is None:

@@ -1,0 +1,76 @@
+"""Every driver rides out an unplug and replug of its port, and a stall within its patience;
+beyond it, a clear DeviceError. The simulators keep a stable path: a symlink the new pty takes over."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from m3lab.drivers.urg_lrf import Urg
+from m3lab.errors import DeviceError
+from m3lab.mocks.fake_urg import FakeUrg
+from m3lab.mocks.pty_device import PtyDevice
+from m3lab.serialio import LinkEvent
+
+
+def test_the_link_follows_the_replugged_pty(tmp_path: Path) -> None:
+    link = tmp_path / "ttyUSB0"
+    with PtyDevice(FakeUrg(), link=link) as device:
+        first = device.pty_path
+        assert link.resolve() == Path(first).resolve()
+        device.unplug()
+        assert not link.exists() and not device.plugged
+        device.replug()
+        assert link.exists() and device.plugged and link.resolve() == Path(device.pty_path).resolve()
+
+
+def test_urg_stream_goes_on_after_an_unplug_and_replug(tmp_path: Path) -> None:
+    model = FakeUrg()
+    with PtyDevice(model, link=tmp_path / "urg") as device, Urg(device.path, sync_clock=False) as urg:
+        events: list[LinkEvent] = []
+        urg.link.listeners.append(events.append)
+        truth = model.readings(model._scan_params("MD", "0044072501000"))  # type: ignore[arg-type]
+        stream = urg.stream()
+        next(stream)
+        device.unplug_for(0.4)
+        after = None
+        for scan in stream:
+            assert np.array_equal(scan.ranges_mm, truth)
+            if device.replugged_at is not None and scan.received_at > device.replugged_at:
+                after = scan
+                break
+        stream.close()
+        assert after is not None and urg.link.reopens == 1
+        assert [e.state for e in events] == ["lost", "back"] and events[1].gone_s >= 0.3
+
+
+def test_urg_scan_is_asked_again_after_an_unplug(tmp_path: Path) -> None:
+    with PtyDevice(FakeUrg(), link=tmp_path / "urg") as device, Urg(device.path, sync_clock=False) as urg:
+        urg.scan()
+        device.unplug_for(0.3)
+        time.sleep(0.05)
+        assert urg.scan().steps.size == 682
+        assert urg.link.reopens == 1
+
+
+def test_urg_stall_within_its_patience_is_ridden_out(tmp_path: Path) -> None:
+    with PtyDevice(FakeUrg()) as device, Urg(device.path, sync_clock=False, timeout=0.3) as urg:
+        urg.scan()
+        device.stall(1.0)
+        assert urg.scan().steps.size == 682
+
+
+def test_urg_gone_longer_than_its_patience_is_a_clear_error(tmp_path: Path) -> None:
+    with PtyDevice(FakeUrg(), link=tmp_path / "urg") as device, \
+            Urg(device.path, sync_clock=False, timeout=0.2, reconnect_s=0.5) as urg:
+        stream = urg.stream()
+        next(stream)
+        device.unplug()
+        start = time.monotonic()
+        with pytest.raises(DeviceError, match=r"URG on .* gone for .* longer than its 0.5 s of patience"):
+            for _ in stream:
+                pass
+        assert time.monotonic() - start < 5.0
