@@ -136,8 +136,13 @@ class Reconnector:
                           f"of patience: {detail}")
 
     def reopen(self, open_once: Callable[[], T], detail: str) -> T:
-        """Call `open_once` (open the port and set the device up; DeviceError when it cannot)
-        until it works; `back()` is the caller's to call once the device answers."""
+        """Call `open_once` (open the port; DeviceError when it cannot) until it works. The
+        caller calls `back()` once the device answers: a port that opens and fails again at once
+        is the same outage, tried again every `poll_s` until the patience is spent."""
+        if self.lost_at is not None:  # the same outage: the last reopen did not bring the device back
+            if self.remaining_s() <= 0:
+                raise self.give_up(detail)
+            time.sleep(self.poll_s)
         self.lost(detail)
         while True:
             try:

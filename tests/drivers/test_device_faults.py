@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.urg_lrf import Urg
 from m3lab.errors import DeviceError
+from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg
 from m3lab.mocks.pty_device import PtyDevice
 from m3lab.serialio import LinkEvent
@@ -74,3 +76,40 @@ def test_urg_gone_longer_than_its_patience_is_a_clear_error(tmp_path: Path) -> N
             for _ in stream:
                 pass
         assert time.monotonic() - start < 5.0
+
+
+# --- the Create --------------------------------------------------------------------------------
+def test_create_stream_goes_on_after_an_unplug_and_the_first_write_is_a_stop(tmp_path: Path) -> None:
+    model = FakeCreate()
+    with PtyDevice(model, link=tmp_path / "create") as device, Create(device.path, watchdog_s=None) as create:
+        create.safe()
+        create.stream()
+        create.next_reading(1.0)
+        create.drive_direct(0.1, 0.1)
+        time.sleep(0.1)
+        device.unplug_for(0.5)
+        time.sleep(0.2)
+        assert model.requested["right"] == 100  # unplugged: nothing can stop it, it drives on
+        deadline = time.monotonic() + 5.0
+        while True:  # the caller waits through the outage, then the readings go on
+            reading = create.next_reading(1.0)
+            if device.replugged_at is not None and reading.t > device.replugged_at:
+                break
+            assert time.monotonic() < deadline
+        assert model.requested["right"] == 0  # stopped as soon as the port was back
+        assert create.link.reopens == 1 and create.link.last_gone_s > 0.1  # from when the loss was noticed
+
+
+def test_create_stall_within_the_timeout_is_ridden_out_beyond_it_a_clear_error() -> None:
+    with PtyDevice(FakeCreate()) as device, Create(device.path, watchdog_s=None) as create:
+        create.stream()
+        create.next_reading(1.0)
+        device.stall(0.4)
+        time.sleep(0.05)
+        while create.next_reading(1.0).t < time.monotonic() - 0.02:
+            pass  # readings from before the stall
+        device.stall(1.5)
+        time.sleep(0.05)
+        with pytest.raises(DeviceError, match="no answer from .* no stream frame in 0.5 s"):
+            while True:
+                create.next_reading(0.5)

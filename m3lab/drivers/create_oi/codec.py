@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import operator
 import struct
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
 from m3lab.drivers.create_oi.models import ModelSpec
+from m3lab.drivers.create_oi.packets import VALID_RANGES
 from m3lab.errors import M3labError, ProtocolError
 
 
@@ -254,10 +255,28 @@ class Layout:
         return self.data.size
 
     def decode(self, data: bytes | bytearray) -> SensorValues:
-        """Decode a bare reply to Sensors (142) or Query List (149)."""
+        """Decode a bare reply to Sensors (142) or Query List (149). It carries no checksum: its
+        length and the values' ranges (`VALID_RANGES`) are the checks there are."""
         if len(data) != self.data.size:
             raise ProtocolError(f"sensor reply for packets {list(self.ids)} has {len(data)} bytes, expected {self.data.size}")
-        return SensorValues({n: i for i, n in enumerate(self.names)}, self.data.unpack(data))
+        raw = self.data.unpack(data)
+        bad = out_of_range(range_checks(self.names, range(len(self.names))), raw)
+        if bad is not None:
+            raise ProtocolError(f"sensor reply for packets {list(self.ids)}: {bad}")
+        return SensorValues({n: i for i, n in enumerate(self.names)}, raw)
+
+
+def range_checks(names: Sequence[str], indices: Iterable[int]) -> tuple[tuple[int, int, int, str], ...]:
+    """(tuple index, lowest, highest, name) for each value whose range the OI restricts."""
+    return tuple((i, *VALID_RANGES[n], n) for n, i in zip(names, indices) if n in VALID_RANGES)
+
+
+def out_of_range(checks: tuple[tuple[int, int, int, str], ...], raw: tuple[int, ...]) -> str | None:
+    """What is out of its range in an unpacked reply, or None."""
+    for i, lo, hi, name in checks:
+        if not lo <= raw[i] <= hi:
+            return f"{name} = {raw[i]} is outside {lo}..{hi}"
+    return None
 
 
 class FrameLayout:
@@ -294,6 +313,16 @@ class FrameLayout:
         id_indices = [2 + k + sum(len(model.members(pid)) for pid in ids[:k]) for k in range(len(ids))]
         self._structure = operator.itemgetter(0, 1, *id_indices)
         self._expected = (STREAM_HEADER, self.body_length, *ids)
+        self._ranges = range_checks(self.names, value_indices)
+        self.range_errors = 0  # frames whose sum was right but a value out of its range
+
+    def in_range(self, raw: tuple[int, ...]) -> bool:
+        """Are the values of an unpacked frame within what the OI allows? (counted when not)"""
+        for i, lo, hi, _ in self._ranges:
+            if not lo <= raw[i] <= hi:
+                self.range_errors += 1
+                return False
+        return True
 
     def is_frame_at(self, buf: bytes | bytearray, i: int) -> bool:
         """True when `buf[i:i+length]` has this layout's header and ids and a zero checksum."""
@@ -302,7 +331,7 @@ class FrameLayout:
         for pos, pid in self.id_checks:
             if buf[i + pos] != pid:
                 return False
-        return sum(buf[i : i + self.length]) & 0xFF == 0
+        return sum(buf[i : i + self.length]) & 0xFF == 0 and self.in_range(self.frame.unpack_from(buf, i))
 
     def has_structure_at(self, buf: bytes | bytearray, i: int) -> bool:
         """Header and ids match (used to tell a checksum error from bytes that are no frame at all)."""
@@ -311,7 +340,7 @@ class FrameLayout:
     def decode_if_frame(self, frame: bytes | bytearray) -> SensorValues | None:
         """`frame` (exactly `length` bytes) decoded if it is one of this layout (is_frame_at), else None."""
         raw = self.frame.unpack(frame)
-        if self._structure(raw) != self._expected or sum(frame) & 0xFF:
+        if self._structure(raw) != self._expected or sum(frame) & 0xFF or not self.in_range(raw):
             return None
         return SensorValues(self.index, raw)
 
@@ -328,6 +357,9 @@ class FrameLayout:
             raise ProtocolError(f"stream frame does not carry packets {list(self.layout.ids)} with N={self.body_length}")
         if sum(frame) & 0xFF:
             raise ProtocolError(f"stream frame checksum error: bytes sum to {sum(frame) & 0xFF} mod 256, expected 0")
+        bad = out_of_range(self._ranges, self.frame.unpack(frame))
+        if bad is not None:
+            raise ProtocolError(f"stream frame: {bad}")
         return self.decode_at(frame, 0)
 
 

@@ -11,6 +11,7 @@ stops the wheels before the port is released.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import queue
@@ -27,8 +28,8 @@ from m3lab.drivers.create_oi.codec import FrameLayout, Layout, SensorValues
 from m3lab.drivers.create_oi.models import ModelSpec, model_spec
 from m3lab.drivers.create_oi.odometry import Create1Odometry, Create2Odometry, Pose
 from m3lab.drivers.create_oi.stream import StreamParser, StreamStats
-from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import descriptor, open_port, read_descriptor
+from m3lab.errors import DeviceError, M3labError, ProtocolError
+from m3lab.serialio import PORT_ERRORS, PortGone, Reconnector, descriptor, open_port, read_descriptor
 
 log = logging.getLogger(__name__)
 
@@ -76,15 +77,20 @@ class Create:
     """An iRobot Create 1 or 2. Use as a context manager so that the wheels stop on any exit."""
 
     def __init__(self, url: str, model: str = "create1", *, baudrate: int | None = None, timeout_s: float = 0.5,
-                 watchdog_s: float | None = 0.5) -> None:
+                 watchdog_s: float | None = 0.5, reconnect_s: float = 10.0) -> None:
         self.spec: ModelSpec = model_spec(model)
         self.url = url
         self.timeout_s = timeout_s
         self.watchdog_s = watchdog_s
         self.watchdog_trips = 0
-        self._port = open_port(url, baudrate or self.spec.baudrate, timeout=0.05)
+        self.link = Reconnector("Create", url, reconnect_s)
+        self._baudrate = baudrate or self.spec.baudrate
+        self._port = open_port(url, self._baudrate, timeout=0.05)
         # a plain tty or pty is waited on and read on its descriptor; URL handlers through read()
         self._fd = descriptor(self._port) if type(self._port) is serial.Serial else None
+        self._generation = 0  # counts reopens, so that one outage is reopened once
+        self._reopen_lock = threading.Lock()
+        self._stream_ids: list[int] | None = None  # what the stream sends, to ask for again after a reopen
         self._write_lock = threading.Lock()
         self._readings: queue.SimpleQueue[Reading | BaseException] = queue.SimpleQueue()
         self._latest: Reading | None = None
@@ -145,14 +151,14 @@ class Create:
         self._send(codec.start())
         self._send(codec.pause_stream())
         self._drain(0.05)
+        self._send(codec.query_list(self.spec, [35]))
         try:
-            reply = self.query([35])
+            mode = self._read_exact(1, "a Query List of the OI mode")[0]
         except DeviceError:
             raise DeviceError(
                 f"no answer from {self.url}: is it an iRobot {self.spec.name} switched on, at {self._port.baudrate} baud?"
             ) from None
         extra = self._read_some(0.03)
-        mode = reply["oi_mode"]
         if extra or mode not in OI_MODES:
             raise DeviceError(f"wrong device on {self.url}: its reply to a Query List of the OI mode was "
                               f"{bytes([mode]) + extra!r}, not one byte 0-3")
@@ -299,10 +305,12 @@ class Create:
         self._stop_reader()
         self._parser = StreamParser(layout)
         self._rx_since_frame = self._checksum_errors_at_frame = 0
+        self._stream_ids = ids
         self._send(codec.stream(self.spec, ids))
         self._start_reader()
 
     def pause_stream(self) -> None:
+        self._stream_ids = None
         self._send(codec.pause_stream())
         self._stop_reader()
         self._drain(2 * FRAME_PERIOD_S)
@@ -311,6 +319,7 @@ class Create:
         if self._parser is None:
             raise DeviceError("no stream to resume: call stream() first")
         self._parser.reset()
+        self._stream_ids = list(self._parser.layout.layout.ids)
         self._send(codec.resume_stream())
         self._start_reader()
 
@@ -337,14 +346,21 @@ class Create:
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
         readings = self._readings
         deadline = time.monotonic() + timeout_s
-        if readings.empty() and self._reading_stream.is_set():
-            reading = self._read_as_caller(readings, deadline)
-            if reading is not None:
-                return reading
-        try:
-            item = readings.get(timeout=max(0.0, deadline - time.monotonic()))
-        except queue.Empty:
-            raise self._silence_error(timeout_s) from None
+        while True:
+            if readings.empty() and self._reading_stream.is_set():
+                reading = self._read_as_caller(readings, deadline)
+                if reading is not None:
+                    return reading
+            try:
+                item = readings.get(timeout=max(0.0, deadline - time.monotonic()))
+                break
+            except queue.Empty:
+                if self.link.lost_at is None or not self._reading_stream.is_set():
+                    raise self._silence_error(timeout_s) from None
+            # the port is being reopened: the caller waits (a behaviour pauses) while there is patience left
+            if self.link.remaining_s() <= 0:
+                raise self.link.give_up("no stream frame since the port was lost") from None
+            deadline = time.monotonic() + min(timeout_s, self.link.remaining_s())
         if isinstance(item, BaseException):
             readings.put(item)
             raise item
@@ -412,6 +428,8 @@ class Create:
             self._read_frames()
         except (serial.SerialException, OSError, TypeError) as exc:
             self._fail(DeviceError(f"reading the stream from {self.url} failed: {exc}"))
+        except M3labError as exc:  # the port stayed gone: one line to the caller, no thread traceback
+            self._fail(exc)
         except BaseException as exc:
             self._fail(exc)
             raise
@@ -451,13 +469,17 @@ class Create:
         length = parser.layout.length
         # Ask for the rest of the frame in progress: a whole frame then costs one read.
         want = length - parser.pending % length
-        fd = self._fd
-        if fd is None:
-            data = self._port.read(want)  # waits up to the port's own timeout
-        elif not select.select((fd,), (), (), timeout)[0]:
+        generation, fd = self._generation, self._fd
+        try:
+            if fd is None:
+                data = self._port.read(want)  # waits up to the port's own timeout
+            elif not select.select((fd,), (), (), timeout)[0]:
+                return []
+            else:
+                data = read_descriptor(fd, want)
+        except (*PORT_ERRORS, ValueError) as exc:  # ValueError: select() on a descriptor closed meanwhile
+            self._reopen(generation, f"reading the stream failed: {exc}")
             return []
-        else:
-            data = read_descriptor(fd, want)
         if not data:
             return []
         self._rx_since_frame += len(data)
@@ -466,6 +488,8 @@ class Create:
             return []
         self._rx_since_frame = parser.pending
         self._checksum_errors_at_frame = parser.stats.checksum_errors
+        if self.link.lost_at is not None:
+            self.link.back()  # a frame came on the reopened port: the outage is over
         now = time.monotonic()
         new = []
         for values in frames:
@@ -513,13 +537,52 @@ class Create:
 
     # -- bytes ----------------------------------------------------------------------------------
     def _send(self, data: bytes) -> None:
-        if self._closed:
-            raise DeviceError(f"the Create on {self.url} is closed")
-        with self._write_lock:
-            try:
-                self._port.write(data)
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"writing to {self.url} failed: {exc}") from None
+        """Write a command; a port that fails under it is reopened (see _reopen) and it is sent again."""
+        while True:
+            if self._closed:
+                raise DeviceError(f"the Create on {self.url} is closed")
+            generation = self._generation
+            with self._write_lock:
+                try:
+                    self._port.write(data)
+                    return
+                except PORT_ERRORS as exc:
+                    why = f"writing failed: {exc}"
+            self._reopen(generation, why)
+
+    def _reopen(self, generation: int, why: str) -> None:
+        """Reopen a port that failed, within `link.patience_s`; then DeviceGone. The first thing
+        written to the new port is a stop when the last command was motion: the Open Interface
+        has no command timeout, so a Create whose port went away drove on, and nothing could
+        stop it meanwhile. A stream that was running is asked for again."""
+        with self._reopen_lock:
+            if generation != self._generation or self._closed:
+                return  # another thread reopened it already (or the Create is being closed)
+            self._fd = None
+            with contextlib.suppress(*PORT_ERRORS):
+                self._port.close()
+            while True:
+                port = self.link.reopen(lambda: open_port(self.url, self._baudrate, timeout=0.05), why)
+                try:
+                    with self._write_lock:
+                        if self._commanded != (0.0, 0.0):
+                            port.write(codec.drive_direct(0, 0))
+                            self._commanded = (0.0, 0.0)
+                            log.warning("Create on %s: stopped at once on the reopened port (it drove on its last "
+                                        "command while the port was gone)", self.url)
+                        if self._stream_ids is not None:
+                            port.write(codec.stream(self.spec, self._stream_ids))
+                    break
+                except PORT_ERRORS as exc:
+                    why = f"writing to the reopened port failed: {exc}"
+                    with contextlib.suppress(*PORT_ERRORS):
+                        port.close()
+            self._port = port
+            self._fd = descriptor(port) if type(port) is serial.Serial else None
+            if self._parser is not None:
+                self._parser.reset()  # the bytes before the outage end no frame
+            self._rx_since_frame = 0
+            self._generation += 1
 
     def _read_exact(self, n: int, what: str) -> bytes:
         deadline = time.monotonic() + self.timeout_s
@@ -527,8 +590,8 @@ class Create:
         while len(buf) < n and time.monotonic() < deadline:
             try:
                 buf += self._port.read(n - len(buf))
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"reading from {self.url} failed: {exc}") from None
+            except PORT_ERRORS as exc:
+                raise PortGone(f"reading from {self.url} failed: {exc}") from None
         if len(buf) < n:
             raise DeviceError(f"no answer from {self.url} to {what}: {len(buf)} of {n} bytes in {self.timeout_s} s")
         return bytes(buf)
@@ -539,8 +602,8 @@ class Create:
         while time.monotonic() < deadline:
             try:
                 buf += self._port.read(self._port.in_waiting or 1)
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"reading from {self.url} failed: {exc}") from None
+            except PORT_ERRORS as exc:
+                raise PortGone(f"reading from {self.url} failed: {exc}") from None
         return bytes(buf)
 
     def _drain(self, quiet_s: float, limit_s: float = 0.5) -> None:

@@ -123,3 +123,19 @@ CREATE1_PACKETS: Mapping[int, Packet] = _table(_COMMON_ROWS, {})
 CREATE2_PACKETS: Mapping[int, Packet] = _table(_COMMON_ROWS + _CREATE2_ROWS, _CREATE2_RENAMES)
 CREATE1_GROUPS: Mapping[int, tuple[int, ...]] = {g: tuple(r) for g, r in _COMMON_GROUPS.items()}
 CREATE2_GROUPS: Mapping[int, tuple[int, ...]] = {g: tuple(r) for g, r in (_COMMON_GROUPS | _CREATE2_GROUPS).items()}
+
+# The values the OI specification allows, by device-unit name (packets not named take any value
+# their size holds). The replies to Sensors (142) and Query List (149) carry no checksum, and an
+# 8-bit stream sum lets some damaged frames through, so a value outside these is a damaged reply.
+VALID_RANGES: Mapping[str, tuple[int, int]] = {
+    "bumps_wheel_drops": (0, 31), "wall": (0, 1), "cliff_left": (0, 1), "cliff_front_left": (0, 1),
+    "cliff_front_right": (0, 1), "cliff_right": (0, 1), "virtual_wall": (0, 1), "overcurrents": (0, 31),
+    "wheel_overcurrents": (0, 31), "charging_state": (0, 5), "wall_signal": (0, 4095),
+    "cliff_left_signal": (0, 4095), "cliff_front_left_signal": (0, 4095), "cliff_front_right_signal": (0, 4095),
+    "cliff_right_signal": (0, 4095), "cargo_bay_digital_inputs": (0, 31), "cargo_bay_analog_signal": (0, 1023),
+    "charging_sources_available": (0, 3), "oi_mode": (0, 3), "song_number": (0, 15), "song_playing": (0, 1),
+    "requested_velocity_mm_s": (-500, 500), "light_bumper": (0, 63),
+    "light_bump_left_signal": (0, 4095), "light_bump_front_left_signal": (0, 4095),
+    "light_bump_center_left_signal": (0, 4095), "light_bump_center_right_signal": (0, 4095),
+    "light_bump_front_right_signal": (0, 4095), "light_bump_right_signal": (0, 4095), "stasis": (0, 3),
+}

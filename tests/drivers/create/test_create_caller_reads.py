@@ -109,7 +109,8 @@ def test_pause_waits_for_a_caller_that_is_reading(create_pty: PtyDevice) -> None
 
 def test_a_read_error_in_the_caller_ends_the_stream_for_every_later_call(
         create_pty: PtyDevice, monkeypatch: pytest.MonkeyPatch) -> None:
-    with Create(create_pty.path) as create:
+    """A port that keeps failing after each reopen is one outage: beyond the patience, the error."""
+    with Create(create_pty.path, reconnect_s=0.3) as create:
         create.stream()
         create.next_reading(1.0)
 
@@ -118,6 +119,6 @@ def test_a_read_error_in_the_caller_ends_the_stream_for_every_later_call(
 
         monkeypatch.setattr(device, "read_descriptor", broken)
         for _ in range(2):
-            with pytest.raises(DeviceError, match="reading the stream .* failed"):
+            with pytest.raises(DeviceError, match="gone for .* reading the stream failed"):
                 while True:
                     create.next_reading(1.0)  # readings already parsed come first

@@ -158,12 +158,12 @@ def test_a_port_that_dies_while_streaming_is_a_device_error_for_every_later_read
     from m3lab.errors import DeviceError
 
     device = PtyDevice(FakeCreate()).start()
-    with Create(device.path) as create:
+    with Create(device.path, reconnect_s=0.5) as create:
         create.stream()
         create.next_reading(1.0)
-        device.stop()  # the cable is pulled: the pty's other end goes away
-        with pytest.raises(DeviceError, match="reading the stream .* failed"):
+        device.stop()  # the cable is pulled for good: the pty's other end goes away
+        with pytest.raises(DeviceError, match="gone for .* of patience: reading the stream failed"):
             for _ in range(200):
                 create.next_reading(1.0)
-        with pytest.raises(DeviceError, match="reading the stream .* failed"):
+        with pytest.raises(DeviceError, match="gone for .* reading the stream failed"):
             create.next_reading(0.1)

@@ -146,10 +146,22 @@ def test_query_reply_decodes_big_endian_with_sign() -> None:
 
 def test_group_6_frame_round_trip() -> None:
     layout = FrameLayout(CREATE1, [6])
-    data = bytes(range(52))
+    data = bytes(i % 2 for i in range(52))  # within every packet's range
     frame = codec.encode_frame(CREATE1, [(6, data)])
     assert len(frame) == layout.length == 56 and frame[:3] == bytes([19, 53, 6])
     assert dict(layout.decode(frame)) == dict(Layout.of(CREATE1, [6]).decode(data))
+
+
+def test_a_frame_with_a_value_out_of_its_range_is_refused() -> None:
+    layout = FrameLayout(CREATE1, [6])
+    data = bytearray(52)
+    data[40] = 7  # oi_mode (packet 35): 0..3
+    frame = codec.encode_frame(CREATE1, [(6, bytes(data))])  # its checksum is right
+    assert layout.decode_if_frame(frame) is None and layout.range_errors == 1
+    with pytest.raises(ProtocolError, match="oi_mode = 7 is outside 0..3"):
+        layout.decode(frame)
+    with pytest.raises(ProtocolError, match="oi_mode = 7"):
+        Layout.of(CREATE1, [35]).decode(bytes([7]))  # a Query List reply: no checksum, the range is the check
 
 
 def test_command_length_knows_variable_commands() -> None:

@@ -109,15 +109,15 @@ def test_checksum_errors_are_told_apart_from_noise() -> None:
 
 def test_a_checksum_19_frame_followed_by_a_corrupted_frame_is_still_returned() -> None:
     layout = FrameLayout(CREATE1, [6])
-    data = next(bytes([d]) + bytes(51) for d in range(256)
-                if codec.encode_frame(CREATE1, [(6, bytes([d]) + bytes(51))])[-1] == codec.STREAM_HEADER)
+    data = next(bytes(8) + bytes([d]) + bytes(43) for d in range(256)  # byte 8: unused_15, any value
+                if codec.encode_frame(CREATE1, [(6, bytes(8) + bytes([d]) + bytes(43))])[-1] == codec.STREAM_HEADER)
     ambiguous = codec.encode_frame(CREATE1, [(6, data)])
     corrupted = bytearray(codec.encode_frame(CREATE1, [(6, bytes(52))]))
     corrupted[20] ^= 0x40  # a data byte: its header, length and id still say where it starts
-    after = codec.encode_frame(CREATE1, [(6, bytes([7]) + bytes(51))])
+    after = codec.encode_frame(CREATE1, [(6, bytes(8) + bytes([7]) + bytes(43))])
     parser = StreamParser(layout)
-    got = [v["bumps_wheel_drops"] for v in parser.feed(after + ambiguous + bytes(corrupted) + after)]
-    assert got == [7, data[0], 7]
+    got = [v["unused_15"] for v in parser.feed(after + ambiguous + bytes(corrupted) + after)]
+    assert got == [7, data[8], 7]
     assert parser.stats.frames_bad == 1 and parser.stats.checksum_errors == 1
 
 
