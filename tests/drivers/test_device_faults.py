@@ -3,6 +3,7 @@ beyond it, a clear DeviceError. The simulators keep a stable path: a symlink the
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -10,8 +11,10 @@ import numpy as np
 import pytest
 
 from m3lab.drivers.create_oi.device import Create
+from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.urg_lrf import Urg
 from m3lab.errors import DeviceError
+from m3lab.mocks.fake_arm import AxBus, AxServo
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg
 from m3lab.mocks.pty_device import PtyDevice
@@ -113,3 +116,38 @@ def test_create_stall_within_the_timeout_is_ridden_out_beyond_it_a_clear_error()
         with pytest.raises(DeviceError, match="no answer from .* no stream frame in 0.5 s"):
             while True:
                 create.next_reading(0.5)
+
+
+# --- the arm -----------------------------------------------------------------------------------
+def _bus() -> AxBus:
+    return AxBus([AxServo(i, 12) for i in range(1, 7)])
+
+
+def test_arm_unplugged_mid_move_holds_and_goes_on(tmp_path: Path) -> None:
+    bus = _bus()
+    with PtyDevice(bus, link=tmp_path / "arm") as device, Arm(device.path) as arm:
+        arm.check_servos()
+        target = [0.3, 0.2, -0.2, 0.1, 0.0]
+        pull = threading.Timer(0.2, device.unplug_for, (0.4,))  # pulled out while the arm moves
+        pull.start()
+        arm.move(target, speed_rad_s=0.4)  # about 0.75 s of motion
+        pull.join()
+        assert np.allclose(arm.joint_positions(), target, atol=0.02)
+        assert arm.link.reopens == 1
+        assert all(bus.servo(i).get("torque_enable") == 1 for i in range(1, 7))  # torque stayed on: it held
+
+
+def test_arm_gone_longer_than_its_patience_is_a_clear_error(tmp_path: Path) -> None:
+    with PtyDevice(_bus(), link=tmp_path / "arm") as device, Arm(device.path, reconnect_s=0.4) as arm:
+        arm.check_servos()
+        device.unplug()
+        with pytest.raises(DeviceError, match=r"arm bus on .* gone for .* of patience"):
+            arm.joint_positions()
+
+
+def test_arm_stall_is_ridden_out_by_retrying(tmp_path: Path) -> None:
+    with PtyDevice(_bus()) as device, Arm(device.path, retries=20) as arm:
+        arm.check_servos()
+        device.stall(0.3)
+        assert arm.joint_positions().shape == (5,)
+        assert arm.stats.timeouts >= 1

@@ -75,13 +75,15 @@ class Arm:
         baudrate: int | None = None,
         latency_timer_ms: float = SDK_LATENCY_TIMER_MS,
         retries: int = 1,
+        reconnect_s: float = 10.0,
     ) -> None:
         self.url = url
         self.config = config or default_config()
         self.baudrate = baudrate or self.config.baudrate
         self.retries = retries
         self.stats = CommStats()
-        self.port = UrlPortHandler(url, latency_timer_ms)
+        self.port = UrlPortHandler(url, latency_timer_ms, reconnect_s)
+        self.link = self.port.link  # the bus port's outages: reopened within reconnect_s (see sdk_port)
         self.packets = PacketHandler(1.0)
         #: status return level by servo id, learnt by check_servos (2, the factory default, until then)
         self.return_levels: dict[int, int] = {}

@@ -20,6 +20,12 @@ and leaves the rest of the SDK (packet handling, sync write) as it is. Timing ch
   poll; after a timeout, leftover bytes or a pause, the input is flushed. URL handlers (spy://,
   record://, replay://, loop://) keep going through their own read() and write().
 * Packet timeouts are timed on the monotonic clock (the SDK's `getCurrentTime` is wall time).
+* A port that fails under a read, a write or a flush (the USB adapter pulled out: EIO, and
+  tcflush's termios.error, which the SDK would let out as a traceback) is reopened under the
+  same URL for up to `reconnect_s` (`link`, a `Reconnector`). A write is then sent again; a read
+  returns nothing, so the SDK sees a timeout and the Arm tries the transaction again. The
+  servos keep their torque and their goals meanwhile: the arm holds. Beyond the patience, a
+  DeviceGone.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ import serial
 from dynamixel_sdk import PortHandler
 from dynamixel_sdk.port_handler import LATENCY_TIMER
 
-from m3lab.serialio import descriptor, open_port, read_descriptor
+from m3lab.serialio import PORT_ERRORS, Reconnector, descriptor, open_port, read_descriptor
 
 SDK_LATENCY_TIMER_MS = float(LATENCY_TIMER)
 READ_CHUNK = 4096
@@ -44,9 +50,10 @@ KNOWN_EMPTY_S = 0.002
 class UrlPortHandler(PortHandler):
     """PortHandler on `serial_for_url(url)`; use like the SDK's (openPort, setBaudRate, closePort)."""
 
-    def __init__(self, url: str, latency_timer_ms: float = SDK_LATENCY_TIMER_MS) -> None:
+    def __init__(self, url: str, latency_timer_ms: float = SDK_LATENCY_TIMER_MS, reconnect_s: float = 10.0) -> None:
         super().__init__(url)
         self.latency_timer_ms = latency_timer_ms
+        self.link = Reconnector("arm bus", url, reconnect_s)
         self._fd: int | None = None
         self._direct = False  # a plain serial.Serial: read and write its descriptor directly
         self._rx = bytearray()
@@ -72,9 +79,23 @@ class UrlPortHandler(PortHandler):
         self._drained_at = None
         self._direct = False
         self._fd = None
-        super().closePort()
+        try:
+            super().closePort()
+        except PORT_ERRORS:
+            self.is_open = False  # closing a port that is gone: nothing is left to release
+
+    def _reopen(self, exc: BaseException, what: str) -> None:
+        """The port failed under `what`: reopen it (same URL, same baud) within the patience."""
+        baud = self.baudrate
+        self.link.reopen(lambda: self.setupPort(baud), f"{what} failed: {exc}")
 
     def clearPort(self) -> None:
+        try:
+            self._clear()
+        except PORT_ERRORS as exc:
+            self._reopen(exc, "flushing the input")
+
+    def _clear(self) -> None:
         leftover = bool(self._rx)
         self._rx.clear()
         if self._direct:
@@ -92,7 +113,11 @@ class UrlPortHandler(PortHandler):
             self.ser.reset_input_buffer()
 
     def getBytesAvailable(self) -> int:
-        return len(self._rx) + self.ser.in_waiting
+        try:
+            return len(self._rx) + self.ser.in_waiting
+        except PORT_ERRORS as exc:
+            self._reopen(exc, "asking for the bytes waiting")
+            return 0
 
     def getCurrentTime(self) -> float:
         # milliseconds, as the SDK's, but monotonic: a wall-clock step cannot stretch or cut a timeout
@@ -103,6 +128,13 @@ class UrlPortHandler(PortHandler):
         self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_timer_ms * 2.0) + 2.0
 
     def writePort(self, packet) -> int:  # type: ignore[no-untyped-def]
+        while True:
+            try:
+                return self._write(packet)
+            except PORT_ERRORS as exc:
+                self._reopen(exc, "writing")  # then the packet goes out on the reopened port
+
+    def _write(self, packet) -> int:  # type: ignore[no-untyped-def]
         if not self._direct:
             return self.ser.write(packet)
         data = bytes(packet)
@@ -115,6 +147,16 @@ class UrlPortHandler(PortHandler):
         return written
 
     def readPort(self, length: int) -> bytes:  # noqa: N802
+        try:
+            data = self._read(length)
+        except PORT_ERRORS as exc:
+            self._reopen(exc, "reading")
+            return b""  # this status packet is lost: the SDK times out and the Arm asks again
+        if data and self.link.lost_at is not None:
+            self.link.back()  # a servo answered on the reopened port: the outage is over
+        return data
+
+    def _read(self, length: int) -> bytes:
         if not self._direct:
             return self._read_handler(length)
         rx = self._rx
