@@ -76,6 +76,7 @@ class Arm:
         latency_timer_ms: float = SDK_LATENCY_TIMER_MS,
         retries: int = 1,
         max_speed_rad_s: float | None = None,
+        reconnect_s: float = 10.0,
     ) -> None:
         """`max_speed_rad_s` caps every servo's moving speed (default: the AX servo's top speed)."""
         self.url = url
@@ -83,7 +84,8 @@ class Arm:
         self.baudrate = baudrate or self.config.baudrate
         self.retries = retries
         self.stats = CommStats()
-        self.port = UrlPortHandler(url, latency_timer_ms)
+        self.port = UrlPortHandler(url, latency_timer_ms, reconnect_s)
+        self.link = self.port.link  # the bus port's outages: reopened within reconnect_s (see sdk_port)
         self.packets = PacketHandler(1.0)
         #: status return level by servo id, learnt by check_servos (2, the factory default, until then)
         self.return_levels: dict[int, int] = {}
