@@ -66,22 +66,22 @@ def test_prebuilt_tiles_are_not_built_nor_roots(tmp_path: Path) -> None:
 @pytest.mark.parametrize("data, pattern", [
     (with_tile(type="octogon"), r"s\.yaml\.tiles\[1\] \(tile 2\)\.type: unknown tile type 'octogon'"),
     (with_tile(id=1), r"s\.yaml\.tiles\[1\] \(tile 1\)\.id: duplicate tile id 1"),
-    (with_tile(position=[0.0, "x", 0.0]), r"tiles\[1\] \(tile 2\)\.position: expected a list of numbers"),
-    (with_tile(position=[0.0, 0.0]), r"tiles\[1\] \(tile 2\)\.position: expected 3 numbers"),
-    (with_tile(yaw="north"), r"tiles\[1\] \(tile 2\)\.yaw: expected a number"),
-    (with_tile(build_time=-1), r"tiles\[1\] \(tile 2\)\.build_time: expected a positive number"),
-    (with_tile(colour="red"), r"tiles\[1\] \(tile 2\): unknown key colour"),
+    (with_tile(position=[0.0, "x", 0.0]), r"s\.yaml line \d+: tiles\[1\]\.position\[1\]: expected a number, got a string"),
+    (with_tile(position=[0.0, 0.0]), r"s\.yaml line \d+: tiles\[1\]\.position: expected a list of length 3, got 2"),
+    (with_tile(yaw="north"), r"s\.yaml line \d+: tiles\[1\]\.yaw: expected a number, got a string"),
+    (with_tile(build_time=-1), r"tiles\[1\]\.build_time: expected a number > 0"),
+    (with_tile(colour="red"), r"s\.yaml line \d+: tiles\[1\]\.colour: unknown key"),
     ({**GOOD, "constraints": [[1, 7]]}, r"s\.yaml\.constraints\[0\]: unknown tile 7"),
-    ({**GOOD, "constraints": [[1]]}, r"constraints\[0\]: expected a pair of tile ids"),
+    ({**GOOD, "constraints": [[1]]}, r"constraints\[0\]: expected a list of length 2, got 1"),
     ({**GOOD, "prebuilt": [9]}, r"s\.yaml\.prebuilt: unknown tile 9"),
-    ({**GOOD, "tilez": []}, r"s\.yaml: unknown key tilez"),
-    ({"name": "x"}, r"s\.yaml: missing key 'tiles'"),
+    ({**GOOD, "tilez": []}, r"s\.yaml line \d+: tilez: unknown key"),
+    ({"name": "x"}, r"s\.yaml line 1: tiles: missing key"),
     ({**GOOD, "tile_types": {"bent": {"footprint": [[0, 0], [1, 0], [0.2, 0.2], [0, 1]], "height": 1}}},
      r"tile_types\.bent\.footprint: the footprint is not convex"),
     ({**GOOD, "tile_types": {"square": {"footprint": [[0, 0], [1, 0], [0, 1]], "height": 1}}},
      r"tile_types\.square: 'square' is a built-in tile type"),
     ({**GOOD, "tile_types": {"flat": {"footprint": [[0, 0], [1, 0], [0, 1]], "height": 0}}},
-     r"tile_types\.flat\.height: expected a positive number"),
+     r"s\.yaml line \d+: tile_types\.flat\.height: expected a number > 0"),
 ])
 def test_bad_files_name_file_tile_and_key(tmp_path: Path, data: dict, pattern: str) -> None:
     with pytest.raises(ConfigError, match=pattern):
@@ -139,12 +139,12 @@ def test_exterior_override(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("data, pattern", [
-    ({"tiles": {"id": 1}}, r"s\.yaml\.tiles: expected list"),
-    ({"tiles": []}, r"s\.yaml\.tiles: a structure needs at least one tile"),
-    ({"tiles": [{"id": "one", "type": "square", "position": [0, 0, 0]}]}, r"tiles\[0\]\.id: expected int"),
-    ({"tiles": [{"id": 1, "position": [0, 0, 0]}]}, r"tiles\[0\] \(tile 1\): missing key 'type'"),
-    ({"tiles": [{"id": 1, "type": "square", "position": [0, 0, float("nan")]}]}, r"position: expected finite"),
-    ([1, 2], r"s\.yaml: expected a mapping with 'tiles'"),
+    ({"tiles": {"id": 1}}, r"s\.yaml line 1: tiles: expected a list, got a mapping"),
+    ({"tiles": []}, r"s\.yaml line 1: tiles: expected a list of length >= 1"),
+    ({"tiles": [{"id": "one", "type": "square", "position": [0, 0, 0]}]}, r"tiles\[0\]\.id: expected a whole number, got a string"),
+    ({"tiles": [{"id": 1, "position": [0, 0, 0]}]}, r"tiles\[0\]\.type: missing key"),
+    ({"tiles": [{"id": 1, "type": "square", "position": [0, 0, float("nan")]}]}, r"tiles\[0\]\.position\[2\]: expected a finite number"),
+    ([1, 2], r"s\.yaml line 1: \(top level\): expected a mapping, got a list"),
 ])
 def test_malformed_tiles(tmp_path: Path, data: object, pattern: str) -> None:
     with pytest.raises(ConfigError, match=pattern):
