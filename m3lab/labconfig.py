@@ -16,20 +16,21 @@ robots:
 floor:
   structure_pose: [1.0, 0.5, 0.0]   # the structure's origin on the floor: x m, y m, yaw rad
 ```
-Other parts of the project add their own sections; unknown top-level keys are kept in `extra`.
+The keys are declared in m3lab/schema/lab.py (docs/config/lab.md): unknown keys are refused, in
+every section; a part of the project that needs its own section adds it there.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from m3lab.config import load_yaml, number_list, require
+from m3lab.config import load_config
 from m3lab.drivers.overhead_cams.calibration_file import rigid_transform
 from m3lab.errors import ConfigError
+from m3lab.schema.lab import CameraSpec, LabFile, RobotSpec
 
 #: How far a robot's tag may tilt from horizontal: the plane intersection assumes a flat tag.
 MAX_TAG_TILT_RAD = np.radians(1.0)
@@ -64,67 +65,35 @@ class LabConfig:
     cameras: list[CameraConfig]
     robots: list[RobotConfig]
     floor: FloorConfig
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def robot_by_tag(self) -> dict[int, RobotConfig]:
         return {r.tag_id: r for r in self.robots}
 
 
 def load_lab_config(path: str | Path) -> LabConfig:
-    """Read and check a lab config; every problem names the file and the key."""
+    """Read and check a lab config; every problem names the file, the line and the key."""
     path = Path(path)
-    data = load_yaml(path, "lab config")
     where = str(path)
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping at the top level")
-    cameras = [_camera(c, path.parent, f"{where}.cameras[{i}]") for i, c in enumerate(_list(data, "cameras", where))]
-    robots = [_robot(r, f"{where}.robots[{i}]") for i, r in enumerate(_list(data, "robots", where))]
+    spec = load_config(path, LabFile, "lab config")
+    cameras = [_camera(c, path.parent) for c in spec.cameras]
+    robots = [_robot(r, f"{where}.robots[{i}]") for i, r in enumerate(spec.robots)]
     _unique([c.name for c in cameras], f"{where}.cameras", "name")
     _unique([r.id for r in robots], f"{where}.robots", "id")
     _unique([r.tag_id for r in robots], f"{where}.robots", "tag_id")
-    floor = _floor(require(data, "floor", dict, where), f"{where}.floor")
-    extra = {k: v for k, v in data.items() if k not in ("cameras", "robots", "floor")}
-    return LabConfig(path, cameras, robots, floor, extra)
+    return LabConfig(path, cameras, robots, FloorConfig(tuple(spec.floor.structure_pose)))
 
 
-def _list(data: dict, key: str, where: str) -> list:
-    value = require(data, key, list, where)
-    if not value:
-        raise ConfigError(f"{where}.{key}: the list is empty")
-    return value
+def _camera(c: CameraSpec, base: Path) -> CameraConfig:
+    calibration = Path(c.calibration)
+    return CameraConfig(c.name, c.device, calibration if calibration.is_absolute() else base / calibration,
+                        c.focus, c.exposure)
 
 
-def _camera(c: Any, base: Path, where: str) -> CameraConfig:
-    name = require(c, "name", str, where)
-    device = require(c, "device", (int, str), where)
-    calibration = Path(require(c, "calibration", str, where))
-    optional = {}
-    for key in ("focus", "exposure"):
-        if c.get(key) is not None:
-            optional[key] = float(require(c, key, (int, float), where))
-    return CameraConfig(name, device, calibration if calibration.is_absolute() else base / calibration, **optional)
-
-
-def _robot(r: Any, where: str) -> RobotConfig:
-    robot_id = str(require(r, "id", (str, int), where))
-    tag_id = require(r, "tag_id", int, where)
-    if not 0 <= tag_id < 587:
-        raise ConfigError(f"{where}.tag_id: tag36h11 ids run from 0 to 586, got {tag_id}")
-    size = float(require(r, "tag_size", (int, float), where))
-    if size <= 0:
-        raise ConfigError(f"{where}.tag_size: expected a positive edge length in metres, got {size}")
-    height = float(require(r, "tag_height", (int, float), where))
-    T = rigid_transform(require(r, "T_base_tag", list, where), f"{where}.T_base_tag")
+def _robot(r: RobotSpec, where: str) -> RobotConfig:
+    T = rigid_transform(r.T_base_tag, f"{where}.T_base_tag")
     if np.arccos(np.clip(T[2, 2], -1, 1)) > MAX_TAG_TILT_RAD:
         raise ConfigError(f"{where}.T_base_tag: the tag must lie flat, face up (its z axis along base_link's z)")
-    return RobotConfig(robot_id, tag_id, size, height, T)
-
-
-def _floor(f: dict, where: str) -> FloorConfig:
-    if "structure_pose" not in f:
-        return FloorConfig()
-    x, y, yaw = number_list(f["structure_pose"], 3, f"{where}.structure_pose")
-    return FloorConfig((x, y, yaw))
+    return RobotConfig(str(r.id), r.tag_id, r.tag_size, r.tag_height, T)
 
 
 def _unique(values: list, where: str, key: str) -> None:

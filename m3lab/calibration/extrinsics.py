@@ -14,6 +14,7 @@ surveyed centre and where the new calibration's plane intersection puts it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,11 +23,12 @@ import cv2
 import numpy as np
 
 from m3lab.calibration.intrinsics import CalibrationRefused
-from m3lab.config import load_yaml, require
+from m3lab.config import load_config
 from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration
 from m3lab.drivers.overhead_cams.pose import tag_floor_pose, wrap_angle
 from m3lab.drivers.overhead_cams.tags import TagDetection, TagDetector, tag_corners_local
 from m3lab.errors import ConfigError
+from m3lab.schema.survey import SurveyFile
 
 MIN_TAGS = 3
 
@@ -86,27 +88,36 @@ class ExtrinsicsResult:
 def load_survey(path: str | Path, default_size: float | None = None) -> list[SurveyedTag]:
     """Read the surveyed tag list; every problem names the file and the entry."""
     where = str(path)
-    data = load_yaml(path, "tag survey")
-    if not isinstance(data, list) or not data:
-        raise ConfigError(f"{where}: expected a non-empty list of tags ({{id, x, y, yaw, size}})")
+    entries = load_config(path, SurveyFile, "tag survey")  # m3lab/schema/survey.py
     tags: list[SurveyedTag] = []
-    for i, entry in enumerate(data):
+    for i, entry in enumerate(entries):
         at = f"{where}[{i}]"
-        tag_id = require(entry, "id", int, at)
-        values = {k: float(require(entry, k, (int, float), at)) for k in ("x", "y", "yaw")}
-        z = float(require(entry, "z", (int, float), at)) if "z" in entry else 0.0
-        if "size" in entry:
-            size = float(require(entry, "size", (int, float), at))
-        elif default_size is not None:
-            size = default_size
-        else:
+        size = entry.size if entry.size is not None else default_size
+        if size is None:
             raise ConfigError(f"{at}: missing key 'size' (or give --tag-size)")
-        if size <= 0:
+        if not (math.isfinite(size) and size > 0):
             raise ConfigError(f"{at}.size: expected a positive edge length in metres, got {size}")
-        if any(t.tag_id == tag_id for t in tags):
-            raise ConfigError(f"{at}: tag {tag_id} is surveyed twice")
-        tags.append(SurveyedTag(tag_id, values["x"], values["y"], values["yaw"], size, z))
+        if any(t.tag_id == entry.id for t in tags):
+            raise ConfigError(f"{at}: tag {entry.id} is surveyed twice")
+        tags.append(SurveyedTag(entry.id, entry.x, entry.y, entry.yaw, size, entry.z))
+    _refuse_degenerate(tags, where)
     return tags
+
+
+#: surveyed tag centres closer together than this are one point to the pose solver
+MIN_SURVEY_SPREAD_M = 0.05
+
+
+def _refuse_degenerate(tags: list[SurveyedTag], where: str) -> None:
+    """Refuse a survey whose tags all sit on one point or one line: no camera pose follows from it
+    (a survey with every tag at one point came out as a calibration with 588 px error)."""
+    if len(tags) < 2:
+        return
+    centres = np.array([[t.x, t.y] for t in tags])
+    spread = np.linalg.svd(centres - centres.mean(axis=0), compute_uv=False)
+    if spread[0] < MIN_SURVEY_SPREAD_M:
+        raise ConfigError(f"{where}: every surveyed tag is at one point (within {MIN_SURVEY_SPREAD_M} m): "
+                          "no camera pose follows from it; survey each tag where it is")
 
 
 def calibrate_extrinsics(

@@ -29,13 +29,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from m3lab.config import load_yaml, number_list, require
+from m3lab.config import load_document, number_list, require, validate
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.frame import KinectFrame
 from m3lab.drivers.kinect_freenect.pointcloud import depth_to_points
 from m3lab.drivers.kinect_freenect.pose import R_BODY_OPTICAL, body_rotation, pitch_roll_from_up
 from m3lab.drivers.kinect_freenect.source import EndOfRecording, open_kinect
 from m3lab.errors import ConfigError, M3labError
+from m3lab.schema.kinect import KinectFloorFile
 
 SIGMA0, SIGMA2, Z0 = 0.0012, 0.0019, 0.4  # the Kinect v1 axial noise model (Nguyen et al. 2012)
 
@@ -139,7 +140,9 @@ class FloorCalibration:
 
     @classmethod
     def load(cls, path: str | Path) -> FloorCalibration:
-        return cls.from_dict(load_yaml(path, "Kinect floor calibration"), str(path))
+        doc = load_document(path, "Kinect floor calibration")
+        validate(doc.data, KinectFloorFile, str(path), doc)  # m3lab/schema/kinect.py
+        return cls.from_dict(doc.data, str(path))
 
 
 @dataclass

@@ -9,8 +9,6 @@ pages under docs/config/ from these declarations (a test checks that they are cu
 Why msgspec and not pydantic v2: both refuse unknown keys and check ranges; msgspec imports and
 builds these schemas in about a fifth of pydantic's time (docs/validation.md has the numbers),
 and every command pays that at start-up.
+
+The kinds, by their docs page, are listed in `m3lab.schema.kinds.KINDS`.
 """
-
-from m3lab.schema.kinds import KINDS
-
-__all__ = ["KINDS"]

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from m3lab.schema.types import Finite, ImageSize, Matrix4, Negative, NonNegative, NonNegativeInt, Positive, Schema, Vector3
 
 
@@ -23,9 +21,17 @@ class IntrinsicsSpec(Schema):
     cy: Finite
 
 
+class IntrinsicsByMode(Schema):
+    """One camera model per Kinect mode; a mode left out keeps its default."""
+
+    depth: IntrinsicsSpec | None = None
+    rgb: IntrinsicsSpec | None = None
+    registered: IntrinsicsSpec | None = None
+
+
 class KinectCalibrationFile(Schema):
     depth_model: DepthModelSpec | None = None
-    intrinsics: dict[Literal["depth", "rgb", "registered"], IntrinsicsSpec] = {}
+    intrinsics: IntrinsicsByMode | None = None
 
 
 class PlaneSpec(Schema):

@@ -12,8 +12,8 @@ from m3lab.schema.types import Finite, NonNegativeInt, Schema, Vector3
 class CapturedView(Schema):
     """A viewpoint visited; `depth` names the frame's .npy file (none: visited without a Kinect)."""
 
-    index: NonNegativeInt
     believed_pose: Vector3
+    index: NonNegativeInt | None = None
     depth: str | None = None
     depth_format: Literal["11bit", "mm", "registered"] = "11bit"
     tilt_deg: Finite | None = None

@@ -19,7 +19,6 @@ GOOD_LAB = {
          "T_base_tag": [[1, 0, 0, 0.05], [0, 1, 0, 0], [0, 0, 1, 0.42], [0, 0, 0, 1]]},
     ],
     "floor": {"structure_pose": [1.0, 0.5, 0.0]},
-    "coordinator": {"kept": True},
 }
 
 
@@ -36,7 +35,6 @@ def test_good_lab_config(tmp_path):
     assert lab.robot_by_tag()[0].id == "m3-1"
     np.testing.assert_allclose(lab.robots[0].T_base_tag[:3, 3], [0.05, 0, 0.42])
     assert lab.floor.structure_pose == (1.0, 0.5, 0.0)
-    assert lab.extra == {"coordinator": {"kept": True}}
 
 
 def broken(path: str, value):
@@ -55,16 +53,20 @@ def broken(path: str, value):
 @pytest.mark.parametrize(
     "path,value,message",
     [
-        ("cameras", KeyError, "lab.yaml: missing key 'cameras'"),
-        ("cameras", [], "lab.yaml.cameras: the list is empty"),
-        ("cameras.0.name", KeyError, "cameras[0]: missing key 'name'"),
-        ("robots.0.tag_id", 600, "robots[0].tag_id: tag36h11 ids run from 0 to 586"),
+        ("cameras", KeyError, "lab.yaml line 1: cameras: missing key"),
+        ("cameras", [], "cameras: expected a list of length >= 1"),
+        ("cameras.0.name", KeyError, "cameras[0].name: missing key"),
+        ("robots.0.tag_id", 600, "robots[0].tag_id: expected a whole number <= 586"),
         ("robots.0.tag_size", -0.1, "robots[0].tag_size"),
-        ("robots.0.T_base_tag", [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "robots[0].T_base_tag: expected a 4x4 matrix"),
+        ("robots.0.T_base_tag", [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "robots[0].T_base_tag: expected a list of length >= 4"),
         ("robots.0.T_base_tag", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "is not a rotation"),
         ("robots.0.T_base_tag", [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], "must lie flat"),
-        ("floor", KeyError, "missing key 'floor'"),
-        ("floor.structure_pose", [1, 2], "floor.structure_pose: expected 3 numbers"),
+        ("floor", KeyError, "floor: missing key"),
+        ("robots.0.tagid", 0, "robots[0].tagid: unknown key"),
+        ("robots.0.create", "/dev/ttyUSB0", "robots[0].create: unknown key"),
+        ("robots.0.tag_height", float("nan"), "robots[0].tag_height: expected a finite number"),
+        ("coordinator", {"kept": True}, "coordinator: unknown key"),
+        ("floor.structure_pose", [1, 2], "floor.structure_pose: expected a list of length 3, got 2"),
     ],
 )
 def test_bad_lab_config_names_file_and_key(tmp_path, path, value, message):
@@ -100,17 +102,21 @@ def test_calibration_round_trip_keeps_the_old_file(tmp_path):
 @pytest.mark.parametrize(
     "key,value,message",
     [
-        ("camera_matrix", [[1000, 0, 640], [0, 1000, 360]], "camera_matrix: expected a 3x3 matrix"),
+        ("camera_matrix", [[1000, 0, 640], [0, 1000, 360]], "camera_matrix: expected a list of length >= 3"),
+        ("camera_matrix", [[float("nan"), 0, 640], [0, 1000, 360], [0, 0, 1]], "camera_matrix[0][0]: expected a finite number"),
+        ("dist_coeffs", [0.1, float("inf"), 0, 0, 0], "dist_coeffs[1]: expected a finite number"),
+        ("T_world_camera", [[1, 0, 0, float("nan")], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "T_world_camera[0][3]: expected a finite number"),
+        ("focal", 3, "focal: unknown key"),
         ("camera_matrix", [[-5, 0, 640], [0, 1000, 360], [0, 0, 1]], "fx, fy > 0"),
-        ("dist_coeffs", [0.1, 0.2, 0.3], "dist_coeffs: expected 4, 5, 8, 12 or 14"),
-        ("image_size", [1280.5, 720], "image_size: expected two positive integers"),
+        ("dist_coeffs", [0.1, 0.2, 0.3], "dist_coeffs: expected a list of length >= 4"),
+        ("image_size", [1280.5, 720], "image_size[0]: expected a whole number, got a number"),
     ],
 )
 def test_bad_calibration_file(tmp_path, key, value, message):
     data = {"image_size": [1280, 720], "camera_matrix": [[1000, 0, 640], [0, 1000, 360], [0, 0, 1]], "dist_coeffs": [0, 0, 0, 0, 0]}
     data[key] = value
     path = write(tmp_path, data, "cam.yaml")
-    with pytest.raises(ConfigError, match=f"cam.yaml.{key}"):
+    with pytest.raises(ConfigError, match=rf"cam.yaml(\.| line \d+: ){key}"):
         load_calibration(path)
     with pytest.raises(ConfigError) as err:
         load_calibration(path)

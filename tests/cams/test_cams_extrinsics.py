@@ -77,7 +77,7 @@ def test_survey_file_errors(tmp_path):
         load_survey(path)
     assert load_survey(path, 0.1)[0].size == 0.1
     path.write_text(yaml.safe_dump([{"id": 0, "x": 0, "y": "north", "yaw": 0, "size": 0.1}]))
-    with pytest.raises(ConfigError, match=r"survey.yaml\[0\].y: expected int/float"):
+    with pytest.raises(ConfigError, match=r"survey.yaml line 4: \[0\].y: expected a number, got a string"):
         load_survey(path)
 
 

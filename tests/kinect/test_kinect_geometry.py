@@ -50,10 +50,10 @@ def test_calibration_file_round_trip_and_errors(tmp_path) -> None:
     loaded = KinectCalibration.load(path)
     assert loaded.depth == custom.depth and loaded.depth_model == custom.depth_model and loaded.rgb == custom.rgb
     path.write_text("intrinsics:\n  depth: {image_size: [640, 480], fx: 590, fy: 590, cx: 320}\n")
-    with pytest.raises(ConfigError, match=r"kinect.yaml.intrinsics.depth: missing key 'cy'"):
+    with pytest.raises(ConfigError, match=r"kinect.yaml line 2: intrinsics.depth.cy: missing key"):
         KinectCalibration.load(path)
     path.write_text("intrinsics:\n  ir: {}\n")
-    with pytest.raises(ConfigError, match="intrinsics.ir: unknown mode"):
+    with pytest.raises(ConfigError, match="intrinsics.ir: unknown key"):
         KinectCalibration.load(path)
     path.write_text("depth_model: {a: 0.003, b: 3.3}\n")
     with pytest.raises(ConfigError, match="depth_model"):

@@ -192,7 +192,7 @@ def test_bad_view_directories_are_named(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert "views.json" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     (tmp_path / "views.json").write_text("{not json")
-    with pytest.raises(ConfigError, match="views.json: not JSON"):
+    with pytest.raises(ConfigError, match="views.json line 1: views.json is not JSON"):
         load_views(tmp_path)
     (tmp_path / "views.json").write_text(json.dumps({"captured": [{"index": 0, "believed_pose": [0, 0], "depth": "d.npy"}]}))
     with pytest.raises(ConfigError, match=r"captured\[0\]\.believed_pose"):

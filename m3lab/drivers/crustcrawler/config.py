@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from m3lab.config import load_yaml, number_list, require
+from m3lab.config import Document, load_document, number_list, require, validate
 from m3lab.errors import ConfigError
+from m3lab.schema.arm import ArmFile
 
 JOINT_NAMES = ("base_yaw", "shoulder_pitch", "elbow_pitch", "wrist_pitch", "wrist_roll")
 #: The chain the kinematics solve: yaw about z, three pitches about y, roll about the tool axis.
@@ -130,11 +131,17 @@ def default_config() -> ArmConfig:
 def load_config(path: str | Path) -> ArmConfig:
     """Read and check an arm config YAML; every problem names the file and the key."""
     path = Path(path)
-    return parse_config(load_yaml(path, "arm config"), str(path))
+    doc = load_document(path, "arm config")
+    return parse_config(doc.data, str(path), doc)
 
 
-def parse_config(data: Any, where: str) -> ArmConfig:
-    """Check a config mapping (as loaded from YAML); `where` names it in every error."""
+def parse_config(data: Any, where: str, doc: Document | None = None) -> ArmConfig:
+    """Check a config mapping (as loaded from YAML); `where` names it in every error.
+
+    Keys, types and ranges are checked against m3lab/schema/arm.py first (with the line, from
+    `doc`); what follows checks what a schema cannot say (the chain order, the servo range).
+    """
+    validate(data, ArmFile, where, doc)
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping at the top level")
     known = {"baudrate", "moving_speed_rad_s", "measured", "links_m", "arm_to_base_link", "joints", "gripper", "note"}

@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from m3lab.config import load_yaml, number_list, require
+from m3lab.config import load_document, number_list, require, validate
 from m3lab.errors import ConfigError
+from m3lab.schema.kinect import KinectCalibrationFile
 
 WIDTH, HEIGHT = 640, 480
 RAW_NO_DATA = 2047  # DEPTH_11BIT's "no reading"
@@ -154,4 +155,6 @@ class KinectCalibration:
         """Read a calibration file; None gives the defaults."""
         if path is None:
             return cls()
-        return cls.from_dict(load_yaml(path, "Kinect calibration"), str(path))
+        doc = load_document(path, "Kinect calibration")
+        validate(doc.data or {}, KinectCalibrationFile, str(path), doc)  # m3lab/schema/kinect.py
+        return cls.from_dict(doc.data, str(path))

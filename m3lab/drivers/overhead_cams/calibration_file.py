@@ -20,8 +20,9 @@ import cv2
 import numpy as np
 import yaml
 
-from m3lab.config import load_yaml, number_list, require
+from m3lab.config import load_config, number_list
 from m3lab.errors import ConfigError
+from m3lab.schema.camera import CameraCalibrationFile
 
 #: Point undistortion (`cv2.undistortPoints`) iterates until it converges, not OpenCV's default
 #: fixed 5 steps, which leave a visible error towards the image corners with k1 = -0.1.
@@ -64,22 +65,17 @@ class CameraCalibration:
 
 
 def load_calibration(path: str | Path) -> CameraCalibration:
-    """Read and check a calibration file; every problem names the file and the key."""
+    """Read and check a calibration file (m3lab/schema/camera.py); every problem names the file and the key."""
     where = str(path)
-    data = load_yaml(path, "camera calibration")
-    size = number_list(require(data, "image_size", list, where), 2, f"{where}.image_size")
-    if any(v <= 0 or v != int(v) for v in size):
-        raise ConfigError(f"{where}.image_size: expected two positive integers, got {size}")
-    K = matrix(require(data, "camera_matrix", list, where), 3, f"{where}.camera_matrix")
+    spec = load_config(path, CameraCalibrationFile, "camera calibration")
+    K = np.array(spec.camera_matrix, dtype=float)
     if K[0, 0] <= 0 or K[1, 1] <= 0 or np.any(K[2] != [0, 0, 1]) or K[1, 0] != 0 or K[2, 0] != 0:
         raise ConfigError(f"{where}.camera_matrix: expected [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
-    dist = np.array(number_list(require(data, "dist_coeffs", list, where), None, f"{where}.dist_coeffs"))
+    dist = np.array(spec.dist_coeffs, dtype=float)
     if dist.size not in (4, 5, 8, 12, 14):
         raise ConfigError(f"{where}.dist_coeffs: expected 4, 5, 8, 12 or 14 numbers (OpenCV's model), got {dist.size}")
-    pose = None
-    if "T_world_camera" in data:
-        pose = rigid_transform(data["T_world_camera"], f"{where}.T_world_camera")
-    return CameraCalibration((int(size[0]), int(size[1])), K, dist, pose, where)
+    pose = None if spec.T_world_camera is None else rigid_transform(spec.T_world_camera, f"{where}.T_world_camera")
+    return CameraCalibration(spec.image_size, K, dist, pose, where)
 
 
 def save_calibration(path: str | Path, calibration: CameraCalibration, comment: str = "") -> Path | None:

@@ -24,7 +24,9 @@ import numpy as np
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.pointcloud import mm_to_metres
 from m3lab.drivers.kinect_freenect.pose import kinect_pose
+from m3lab.config import load_json, validate
 from m3lab.errors import ConfigError
+from m3lab.schema.views import ViewsFile
 from m3lab.structure.model import Structure
 
 VIEWS_FILE = "views.json"
@@ -72,39 +74,26 @@ def load_views(directory: str | Path, calibration: KinectCalibration | None = No
     index_path = root / VIEWS_FILE
     if not index_path.is_file():
         raise ConfigError(f"{root}: no {VIEWS_FILE} (expected the output of `m3lab behave patrol --kinect ... --out DIR`)")
-    try:
-        index = json.loads(index_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{index_path}: not JSON ({exc.msg} at line {exc.lineno})") from None
-    captured = index.get("captured") if isinstance(index, dict) else None
-    if not isinstance(captured, list):
-        raise ConfigError(f"{index_path}: no 'captured' list of views")
+    index = validate(load_json(index_path, "views.json"), ViewsFile, str(index_path))  # m3lab/schema/views.py
     cal = calibration or KinectCalibration()
     views = []
-    for n, entry in enumerate(captured):
+    for n, entry in enumerate(index.captured):
         where = f"{index_path}: captured[{n}]"
-        if not isinstance(entry, dict) or "depth" not in entry:
+        if entry.depth is None:
             continue  # a viewpoint visited without a Kinect: nothing to inspect
-        pose = entry.get("believed_pose")
-        if not (isinstance(pose, list) and len(pose) == 3 and all(isinstance(v, (int, float)) for v in pose)):
-            raise ConfigError(f"{where}.believed_pose: expected [x, y, yaw]")
-        path = root / str(entry["depth"])
+        pose = entry.believed_pose
+        path = root / entry.depth
         try:
             depth = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise ConfigError(f"{where}: cannot read depth file {path}: {exc}") from None
         if depth.ndim != 2:
             raise ConfigError(f"{path}: expected a 2-D depth image, got shape {depth.shape}")
-        fmt = entry.get("depth_format", "11bit")
-        if fmt == "11bit":
+        if entry.depth_format == "11bit":
             metres = cal.depth_model.raw_to_metres(depth)
-        elif fmt in ("mm", "registered"):
-            metres = mm_to_metres(depth)
         else:
-            raise ConfigError(f"{where}.depth_format: {fmt!r} is not 11bit, mm or registered")
-        tilt = entry.get("tilt_deg")
-        views.append(View(int(entry.get("index", n)), metres, (float(pose[0]), float(pose[1]), float(pose[2])),
-                          float(tilt) if isinstance(tilt, (int, float)) else 0.0))
+            metres = mm_to_metres(depth)
+        views.append(View(n if entry.index is None else entry.index, metres, pose, entry.tilt_deg or 0.0))
     if not views:
         raise ConfigError(f"{index_path}: no view has a depth frame")
     return views

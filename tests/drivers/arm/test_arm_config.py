@@ -31,17 +31,19 @@ def test_defaults_follow_the_issue_and_say_they_are_unmeasured(tmp_path: Path) -
 @pytest.mark.parametrize(
     "edit, message",
     [
-        (lambda d: d.pop("links_m"), "missing key 'links_m'"),
-        (lambda d: d["links_m"].update(upper_arm=-0.1), "links_m.upper_arm: must be positive"),
-        (lambda d: d["joints"][2].update(sign=2), r"joints\[2\] \(elbow_pitch\).sign: must be 1 or -1"),
-        (lambda d: d["joints"][0].update(id=300), r"joints\[0\] \(base_yaw\).id"),
+        (lambda d: d.pop("links_m"), "line 1: links_m: missing key"),
+        (lambda d: d["links_m"].update(upper_arm=-0.1), r"line \d+: links_m.upper_arm: expected a number > 0"),
+        (lambda d: d["joints"][2].update(sign=2), r"joints\[2\].sign: invalid enum value 2"),
+        (lambda d: d["joints"][0].update(id=300), r"joints\[0\].id: expected a whole number <= 253"),
         (lambda d: d["gripper"].update(id=1), "servo ids must be distinct"),
         (lambda d: d["joints"][1].update(limits_rad=[1.0, -1.0]), "lower 1.0 must be below upper"),
         (lambda d: d["joints"][1].update(offset_rad=1.5), "outside its \\+-150 deg range"),
         (lambda d: d["joints"][3].update(axis=[1, 0, 0]), r"joints\[3\] \(wrist_pitch\).axis: the kinematics solve"),
-        (lambda d: d["joints"].pop(), "expected 5 joints"),
-        (lambda d: d.update(colour="red"), "unknown key"),
-        (lambda d: d.update(baudrate="fast"), "baudrate: expected int"),
+        (lambda d: d["joints"].pop(), "joints: expected a list of length >= 5"),
+        (lambda d: d.update(colour="red"), "colour: unknown key"),
+        (lambda d: d["links_m"].update(tool=float("inf")), "links_m.tool: expected a finite number"),
+        (lambda d: d["joints"][1].update(offset_rad=float("nan")), r"joints\[1\].offset_rad: expected a finite number"),
+        (lambda d: d.update(baudrate="fast"), "baudrate: expected a whole number, got a string"),
     ],
 )
 def test_bad_configs_name_file_and_key(tmp_path: Path, edit, message: str) -> None:  # type: ignore[no-untyped-def]
