@@ -6,7 +6,7 @@ from typing import Annotated
 
 import msgspec
 
-from m3lab.schema.types import Finite, Positive, Schema, TileId, Vector2, Vector3
+from m3lab.schema.types import BuildTimeS, Finite, Positive, Schema, TileId, Vector2, Vector3
 
 
 class TileTypeSpec(Schema):
@@ -23,7 +23,7 @@ class TileSpec(Schema):
     type: str
     position: Vector3
     yaw: Finite = 0.0
-    build_time: Positive | None = None
+    build_time: BuildTimeS | None = None
 
 
 class StructureFile(Schema):

@@ -22,6 +22,7 @@ Probability = Annotated[float, msgspec.Meta(ge=0.0, le=1.0, description="a proba
 PositiveInt = Annotated[int, msgspec.Meta(ge=1, description="a whole number >= 1")]
 NonNegativeInt = Annotated[int, msgspec.Meta(ge=0, description="a whole number >= 0")]
 Seed = Annotated[int, msgspec.Meta(ge=0, le=2**32 - 1, description="a seed in 0..2^32-1")]
+BuildTimeS = Annotated[float, msgspec.Meta(gt=0.0, le=86_400.0, description="seconds, > 0 and at most a day")]
 TileId = Annotated[int, msgspec.Meta(ge=0, le=2**31 - 1, description="a tile id >= 0")]
 
 Vector2 = tuple[Finite, Finite]

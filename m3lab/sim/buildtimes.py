@@ -26,13 +26,23 @@ class BuildTimeDistribution:
 
     @classmethod
     def parse(cls, spec: str) -> "BuildTimeDistribution":
-        """`tnormal:MEAN,SD` or `fixed:S`."""
+        """`tnormal:MEAN,SD` or `fixed:S`, every time within MAX_BUILD_TIME_S.
+
+        A mean far below 0 is refused too: the draws below 0 are drawn again, and with a mean
+        more than MAX_SDS_BELOW_ZERO standard deviations below 0 that would hardly ever end.
+        """
         kind, _, args = spec.partition(":")
         try:
             values = [float(x) for x in args.split(",")] if args else []
         except ValueError:
             raise ConfigError(f"--build-time {spec!r}: parameters must be numbers") from None
+        if not all(math.isfinite(v) and abs(v) <= MAX_BUILD_TIME_S for v in values):
+            raise ConfigError(f"--build-time {spec!r}: every parameter must be a finite number of seconds, "
+                              f"at most {MAX_BUILD_TIME_S:g}")
         if kind == "tnormal" and len(values) == 2 and values[1] > 0:
+            if values[0] < -MAX_SDS_BELOW_ZERO * values[1]:
+                raise ConfigError(f"--build-time {spec!r}: the mean is more than {MAX_SDS_BELOW_ZERO} standard "
+                                  "deviations below 0: almost every draw would be below 0")
             return cls("tnormal", values[0], values[1])
         if kind == "fixed" and len(values) == 1 and values[0] > 0:
             return cls("fixed", values[0])
@@ -62,6 +72,9 @@ class BuildTimeDistribution:
 
 
 PAPER_DISTRIBUTION = BuildTimeDistribution("tnormal", 4.0, 8.0)
+#: the longest build time a distribution may give, s (a day): beyond it a run's clock means nothing
+MAX_BUILD_TIME_S = 86_400.0
+MAX_SDS_BELOW_ZERO = 3.0
 
 
 def expected_times(structure: Structure, dist: BuildTimeDistribution) -> dict[int, float]:

@@ -13,6 +13,7 @@ import os
 import sys
 from pathlib import Path
 
+from m3lab.cli.argtypes import finite_float, positive_float, positive_int, servo_id
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.crustcrawler import control_table as ct
 from m3lab.drivers.crustcrawler.arm import Arm
@@ -37,19 +38,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = _add(cmds, "move", "set the goal positions and wait until the servos stop moving", cmd_move, motion=True)
     p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5",
                    help="joint angles in degrees: base yaw, shoulder, elbow, wrist pitch, wrist roll")
-    p.add_argument("--gripper-deg", type=float, help="gripper angle in degrees")
-    p.add_argument("--speed-deg-s", type=float, help="servo moving speed in deg/s (default: the config's)")
-    p.add_argument("--timeout-s", type=float, default=15.0, help="give up waiting after this long (default 15)")
+    p.add_argument("--gripper-deg", type=finite_float, help="gripper angle in degrees")
+    p.add_argument("--speed-deg-s", type=positive_float, help="servo moving speed in deg/s (default: the config's)")
+    p.add_argument("--timeout-s", type=positive_float, default=15.0, help="give up waiting after this long (default 15)")
 
     p = _add(cmds, "torque", "switch the torque of every servo on or off", cmd_torque, motion=True)
     p.add_argument("state", choices=["on", "off"])
 
     p = _add(cmds, "set-id", "give one servo a new id (only that servo need be on the bus)", cmd_set_id)
-    p.add_argument("--id", dest="old_id", type=int, required=True, help="the servo's present id")
-    p.add_argument("--new-id", type=int, required=True, help="the id to give it (0..253, must be free)")
+    p.add_argument("--id", dest="old_id", type=servo_id, required=True, help="the servo's present id")
+    p.add_argument("--new-id", type=servo_id, required=True, help="the id to give it (0..253, must be free)")
 
     p = _add(cmds, "set-baud", "set one servo's baud rate (EEPROM)", cmd_set_baud)
-    p.add_argument("--id", dest="servo_id", type=int, required=True, help="the servo's id")
+    p.add_argument("--id", dest="servo_id", type=servo_id, required=True, help="the servo's id")
     p.add_argument("--new-baud", type=int, required=True, choices=sorted(ct.STANDARD_BAUDS),
                    help="the new rate in bit/s")
 
@@ -60,8 +61,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = cmds.add_parser("ik", help="joint angles for a grasp point and tool pitch (no port needed)")
     p.add_argument("--xyz-m", type=_float_list, required=True, metavar="X,Y,Z", help="grasp point in the arm frame, metres")
-    p.add_argument("--pitch-deg", type=float, default=90.0, help="tool pitch below horizontal (90 = from above)")
-    p.add_argument("--roll-deg", type=float, default=0.0, help="tool roll about its axis")
+    p.add_argument("--pitch-deg", type=finite_float, default=90.0, help="tool pitch below horizontal (90 = from above)")
+    p.add_argument("--roll-deg", type=finite_float, default=0.0, help="tool roll about its axis")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=cmd_ik)
@@ -82,7 +83,7 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func, motion: b
     p.add_argument("--port", default=os.environ.get("M3LAB_PORT_ARM"),
                    help="pyserial URL or device of the servo bus (default: $M3LAB_PORT_ARM)")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in ids 1-6, sign +1, offset 0)")
-    p.add_argument("--baud", type=int, help="bus baud rate (default: the config's, 1000000)")
+    p.add_argument("--baud", type=positive_int, help="bus baud rate (default: the config's, 1000000)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=func, moves=motion)
     return p

@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 
+from m3lab.cli.argtypes import finite_float, nonnegative_float, positive_float, positive_int
 from m3lab.behaviours.align import AlignSettings, LrfAlign
 from m3lab.behaviours.base import transition_log
 from m3lab.behaviours.cycle import FetchAndPlace, Layout
@@ -34,9 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     text = "square up to the face ahead with the laser and stop at a set distance from it (drives the Create)"
     p = cmds.add_parser("align", help=text, description=text)
     _ports(p)
-    p.add_argument("--target-m", type=float, default=AlignSettings.target_m,
+    p.add_argument("--target-m", type=positive_float, default=AlignSettings.target_m,
                    help=f"laser-to-face distance to stop at, m (default {AlignSettings.target_m})")
-    p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s,
+    p.add_argument("--timeout-s", type=positive_float, default=AlignSettings.timeout_s,
                    help=f"give up after this long, s (default {AlignSettings.timeout_s:g})")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -46,9 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "(drives the Create and moves the arm)")
     p = cmds.add_parser("pickup", help=text, description=text)
     _ports(p, arm=True)
-    p.add_argument("--target-m", type=float, default=PICKUP_DISTANCE_M,
+    p.add_argument("--target-m", type=positive_float, default=PICKUP_DISTANCE_M,
                    help=f"laser-to-cache distance to align to, m (default {PICKUP_DISTANCE_M}, in the arm's reach)")
-    p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s, help="alignment time limit, s")
+    p.add_argument("--timeout-s", type=positive_float, default=AlignSettings.timeout_s, help="alignment time limit, s")
     _add_arm_geometry(p)
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -87,9 +88,9 @@ def _add_patrol_plan(p: argparse.ArgumentParser, centre_required: bool = True) -
     p.add_argument("--centre", required=centre_required, metavar="X,Y",
                    help="the structure's centre on the floor, world frame, m" + ("" if centre_required else
                                                                                  " (default: the middle of its tiles)"))
-    p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
-    p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
-    p.add_argument("--keep-out-m", type=float, default=0.5,
+    p.add_argument("--radius-m", type=positive_float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
+    p.add_argument("--views", type=positive_int, default=6, help="how many viewpoints (default 6)")
+    p.add_argument("--keep-out-m", type=nonnegative_float, default=0.5,
                    help="refuse a plan whose legs pass closer than this to the centre (default 0.5)")
 
 
@@ -121,10 +122,10 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--structure", required=True, help="a structure file or built-in; its frame's origin is the "
                                                       "middle of the base's face, x into the structure")
     _add_start(p)
-    p.add_argument("--base-top-z-m", type=float, default=0.05, help="height of the base's top in base_link (default 0.05)")
+    p.add_argument("--base-top-z-m", type=finite_float, default=0.05, help="height of the base's top in base_link (default 0.05)")
     _add_layout(p)
     _add_arm_geometry(p)
-    p.add_argument("--timeout-s", type=float, default=900.0, help="give up after this long (default 900)")
+    p.add_argument("--timeout-s", type=positive_float, default=900.0, help="give up after this long (default 900)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_build))

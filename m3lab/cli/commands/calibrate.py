@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from m3lab.cli.argtypes import positive_float, positive_int, probability
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.overhead_cams.calibration_file import keep_existing, load_calibration, save_calibration
 from m3lab.errors import ConfigError
@@ -29,8 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     i.add_argument("--board", required=True, help="charuco:COLSxROWS:SQUARE:MARKER[:DICT] (squares, m) or chessboard:COLSxROWS:SQUARE (inner corners, m)")
     i.add_argument("--out", required=True, type=Path, help="the calibration file to write (an existing one is kept as FILE.1, …)")
     i.add_argument("--draw", type=Path, help="the picture of corners and error vectors (default: OUT with .png)")
-    i.add_argument("--min-views", type=int, default=10, help="fewest views with the board found (default 10)")
-    i.add_argument("--min-coverage", type=float, default=0.5, help="least fraction of the image the corners must cover (default 0.5)")
+    i.add_argument("--min-views", type=positive_int, default=10, help="fewest views with the board found (default 10)")
+    i.add_argument("--min-coverage", type=probability, default=0.5, help="least fraction of the image the corners must cover (default 0.5)")
     i.add_argument("--json", action="store_true", help="print the result as JSON")
     i.set_defaults(func=run_intrinsics)
 
@@ -42,10 +43,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--image", required=True, help="one image from the camera showing the surveyed tags")
     e.add_argument("--intrinsics", required=True, type=Path, help="the camera's calibration file (its intrinsics are used)")
     e.add_argument("--survey", required=True, type=Path, help="YAML list of {id, x, y, yaw[, z][, size]} in the floor frame (m, rad)")
-    e.add_argument("--tag-size", type=float, help="edge of the tags' black square (m) for entries without size")
+    e.add_argument("--tag-size", type=positive_float, help="edge of the tags' black square (m) for entries without size")
     e.add_argument("--out", type=Path, help="the calibration file to write (default: the --intrinsics file; the old one is kept as FILE.1, …)")
     e.add_argument("--draw", type=Path, help="the picture of tags and residuals (default: OUT with .png)")
-    e.add_argument("--min-tags", type=int, default=3, help="fewest surveyed tags that must be seen (default 3)")
+    e.add_argument("--min-tags", type=positive_int, default=3, help="fewest surveyed tags that must be seen (default 3)")
     e.add_argument("--json", action="store_true", help="print the result as JSON")
     e.set_defaults(func=run_extrinsics)
 

@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from m3lab.cli.argtypes import positive_float, positive_int, wheel_velocity
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.create_oi import codec
 from m3lab.drivers.create_oi.device import OI_MODES, Create
@@ -31,10 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     text = "safe mode, drive at a velocity and radius for a duration, then stop"
     p = _add(cmds, "drive", text, cmd_drive)
-    p.add_argument("--velocity", type=int, required=True, metavar="MM_S", help="mean wheel velocity, -500..500 mm/s")
+    p.add_argument("--velocity", type=wheel_velocity, required=True, metavar="MM_S", help="mean wheel velocity, -500..500 mm/s")
     p.add_argument("--radius", type=_radius, required=True, metavar="MM",
                    help="turn radius -2000..2000 mm (positive turns left), or straight, cw, ccw (spin in place)")
-    p.add_argument("--duration", type=float, required=True, metavar="S", help="how long to drive, in seconds")
+    p.add_argument("--duration", type=positive_float, required=True, metavar="S", help="how long to drive, in seconds")
 
 
 def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argparse.ArgumentParser:  # type: ignore[no-untyped-def]
@@ -42,8 +43,8 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argpar
     p.add_argument("--port", default=os.environ.get("M3LAB_PORT_CREATE"),
                    help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create (sets the baud rate)")
-    p.add_argument("--baud", type=int, help="baud rate (default: 57600 for the Create 1, 115200 for the Create 2)")
-    p.add_argument("--timeout", type=float, default=0.5, metavar="S", help="how long to wait for an answer")
+    p.add_argument("--baud", type=positive_int, help="baud rate (default: 57600 for the Create 1, 115200 for the Create 2)")
+    p.add_argument("--timeout", type=positive_float, default=0.5, metavar="S", help="how long to wait for an answer")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=func)
     return p

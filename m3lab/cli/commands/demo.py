@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import argparse
 
+from m3lab.cli.argtypes import positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the main demo: the paper's Table 5 beside ours",
                        description=__doc__.strip().splitlines()[2])
-    p.add_argument("--seeds", type=int, default=5, metavar="K", help="seeds per case (default 5)")
+    p.add_argument("--seeds", type=positive_int, default=5, metavar="K", help="seeds per case (default 5)")
     p.add_argument("--plot", metavar="DIR", help="also write Fig. 5 and a Gantt chart into DIR")
     p.set_defaults(func=run)
 

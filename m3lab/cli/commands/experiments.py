@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from m3lab.cli.argtypes import positive_int, probability, seed
 from m3lab.cli.output import print_json, print_table
 from m3lab.errors import ConfigError
 from m3lab.sim.experiments import METHOD_LABEL, CaseResult, run_table, summarize_case
@@ -32,10 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "for the ideal central list schedule and each method. Progress goes to stderr.",
     )
     p.add_argument("--table", type=int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
-    p.add_argument("--seeds", type=int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
-    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
+    p.add_argument("--seeds", type=positive_int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
+    p.add_argument("--first-seed", type=seed, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--case", action="append", metavar="EX", help="run only this case, e.g. 'Ex. 6' (repeatable)")
-    p.add_argument("--loss", type=float, default=0.0, metavar="P",
+    p.add_argument("--loss", type=probability, default=0.0, metavar="P",
                    help="drop this fraction of all transmissions, acks included (default 0)")
     p.add_argument("--build-time", default=str(PAPER_DISTRIBUTION), metavar="SPEC",
                    help=f"build-time distribution: tnormal:MEAN,SD or fixed:S (default {PAPER_DISTRIBUTION}, the paper's)")

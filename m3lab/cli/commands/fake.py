@@ -14,6 +14,7 @@ import signal
 import sys
 import threading
 
+from m3lab.cli.argtypes import nonnegative_float, probability, seed
 from m3lab.mocks.pty_device import Faults, PtyDevice
 
 DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm",
@@ -31,12 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                 raise
             continue  # that simulator is not part of this build
         p = devices.add_parser(name, help=f"simulated {title}")
-        p.add_argument("--drop-byte-rate", type=float, default=0.0, help="probability of dropping each byte sent")
-        p.add_argument("--corrupt-byte-rate", type=float, default=0.0, help="probability of flipping a bit in each byte sent")
-        p.add_argument("--delay", type=float, default=0.0, help="delay before each reply, in seconds")
+        p.add_argument("--drop-byte-rate", type=probability, default=0.0, help="probability of dropping each byte sent")
+        p.add_argument("--corrupt-byte-rate", type=probability, default=0.0, help="probability of flipping a bit in each byte sent")
+        p.add_argument("--delay", type=nonnegative_float, default=0.0, help="delay before each reply, in seconds")
         p.add_argument("--no-reply", action="store_true", help="read commands but never answer")
         p.add_argument("--unplugged", action="store_true", help="behave as an unplugged cable")
-        p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+        p.add_argument("--seed", type=seed, default=0, help="seed of the fault generator")
         module.add_arguments(p)
         p.set_defaults(func=run, fake_module=module)
 

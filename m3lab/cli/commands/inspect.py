@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from m3lab.cli.argtypes import nonnegative_float, positive_float, positive_int, seed
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json, print_table
 from m3lab.errors import ConfigError
@@ -33,12 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--structure", required=True, metavar="S", help="structure file or built-in name")
     sim.add_argument("--out", required=True, metavar="DIR", help="empty directory to write the views into")
     sim.add_argument("--missing", default="", metavar="IDS", help="tiles left out of the real structure, like 9,11")
-    sim.add_argument("--views", type=int, default=6, metavar="N", help="viewpoints around the structure (default: %(default)s)")
-    sim.add_argument("--radius-m", type=float, default=0.8, help="viewpoints' distance from the centre (default: %(default)s)")
+    sim.add_argument("--views", type=positive_int, default=6, metavar="N", help="viewpoints around the structure (default: %(default)s)")
+    sim.add_argument("--radius-m", type=positive_float, default=0.8, help="viewpoints' distance from the centre (default: %(default)s)")
     sim.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG", help="as for `inspect views`")
-    sim.add_argument("--position-error-m", type=float, default=0.02, help="RMS error of the believed positions (default: %(default)s)")
-    sim.add_argument("--yaw-error-deg", type=float, default=3.0, help="sigma of the believed yaw (default: %(default)s)")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--position-error-m", type=nonnegative_float, default=0.02, help="RMS error of the believed positions (default: %(default)s)")
+    sim.add_argument("--yaw-error-deg", type=nonnegative_float, default=3.0, help="sigma of the believed yaw (default: %(default)s)")
+    sim.add_argument("--seed", type=seed, default=0)
     sim.add_argument("--json", action="store_true", help="print what was written as JSON")
     sim.set_defaults(func=run_simulate)
 

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from m3lab.cli.argtypes import finite_float, nonnegative_int, positive_float, positive_int, seed
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError, M3labError
 
@@ -30,9 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     grab = actions.add_parser("grab", help="record frames from a Kinect into a fakenect directory")
     grab.add_argument("--out", required=True, metavar="DIR", help="directory to record into (must be empty unless --force)")
-    grab.add_argument("--frames", type=int, default=1, metavar="N", help="number of frames (default: %(default)s)")
-    grab.add_argument("--index", type=int, default=0, help="which Kinect (default: %(default)s)")
-    grab.add_argument("--tilt", type=float, metavar="DEG", help="move the tilt motor to this angle first (up is positive)")
+    grab.add_argument("--frames", type=positive_int, default=1, metavar="N", help="number of frames (default: %(default)s)")
+    grab.add_argument("--index", type=nonnegative_int, default=0, help="which Kinect (default: %(default)s)")
+    grab.add_argument("--tilt", type=finite_float, metavar="DEG", help="move the tilt motor to this angle first (up is positive)")
     grab.add_argument("--no-rgb", action="store_true", help="record depth (and tilt) only")
     grab.add_argument("--force", action="store_true", help="add to a non-empty directory (existing files are never overwritten)")
     grab.add_argument("--json", action="store_true", help="print a summary as JSON")
@@ -41,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     show = actions.add_parser("show", help="draw a recorded frame: the depth image and its point cloud")
     show.add_argument("dir", metavar="DIR", help="a fakenect recording")
     show.add_argument("--out", required=True, metavar="FILE.png", help="image to write")
-    show.add_argument("--frame", type=int, default=0, metavar="K", help="which depth frame (default: the first)")
+    show.add_argument("--frame", type=nonnegative_int, default=0, metavar="K", help="which depth frame (default: the first)")
     show.add_argument("--calibration", metavar="KINECT.yaml", help="Kinect intrinsics and depth model (default: Burrus's values)")
     show.add_argument("--floor", metavar="FLOOR.yaml", help="a floor calibration: draw the cloud in the floor frame (z up)")
     show.add_argument("--force", action="store_true", help="replace FILE.png if it exists")
@@ -54,14 +55,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     render = actions.add_parser("render", help="render a synthetic recording with the virtual Kinect (floor and boxes)")
     render.add_argument("--out", required=True, metavar="DIR", help="directory to write (must be empty unless --force)")
-    render.add_argument("--frames", type=int, default=3, metavar="N", help="number of frames (default: %(default)s)")
-    render.add_argument("--height", type=float, default=0.6, help="optical centre above the floor, m (default: %(default)s)")
-    render.add_argument("--pitch", type=float, default=25.0, help="pitch down of the mount at tilt 0, degrees (default: %(default)s)")
-    render.add_argument("--roll", type=float, default=0.0, help="roll, degrees (default: %(default)s)")
-    render.add_argument("--tilt", type=float, default=0.0, help="tilt motor angle, degrees, up positive: the view pitches down by pitch - tilt (default: %(default)s)")
+    render.add_argument("--frames", type=positive_int, default=3, metavar="N", help="number of frames (default: %(default)s)")
+    render.add_argument("--height", type=positive_float, default=0.6, help="optical centre above the floor, m (default: %(default)s)")
+    render.add_argument("--pitch", type=finite_float, default=25.0, help="pitch down of the mount at tilt 0, degrees (default: %(default)s)")
+    render.add_argument("--roll", type=finite_float, default=0.0, help="roll, degrees (default: %(default)s)")
+    render.add_argument("--tilt", type=finite_float, default=0.0, help="tilt motor angle, degrees, up positive: the view pitches down by pitch - tilt (default: %(default)s)")
     render.add_argument("--box", action="append", default=[], metavar="X,Y,Z,SX,SY,SZ", help="a box (centre and size, m, floor frame; repeatable)")
     render.add_argument("--no-noise", action="store_true", help="the ideal sensor: quantized, no noise or dropouts")
-    render.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
+    render.add_argument("--seed", type=seed, default=0, help="noise seed (default: %(default)s)")
     render.add_argument("--force", action="store_true", help="add to a non-empty directory (existing files are never overwritten)")
     render.add_argument("--json", action="store_true", help="print the true pose and floor plane as JSON")
     render.set_defaults(func=run_render)

@@ -11,6 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from m3lab.cli.argtypes import finite_float, positive_float, positive_int
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration, load_calibration
 from m3lab.drivers.overhead_cams.capture import Camera, EndOfStream, grab_all
@@ -39,12 +40,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--image", action="append", default=[], metavar="IMG", help="an image; repeat for more cameras")
     p.add_argument("--calibration", action="append", default=[], metavar="CAM.yaml", help="its camera's calibration, in the same order")
-    p.add_argument("--tag-size", type=float, metavar="M", help="edge of the tags' black square, metres")
-    p.add_argument("--tag-height", type=float, default=0.0, metavar="M", help="height of the tags' plane above the floor (default 0)")
+    p.add_argument("--tag-size", type=positive_float, metavar="M", help="edge of the tags' black square, metres")
+    p.add_argument("--tag-height", type=finite_float, default=0.0, metavar="M", help="height of the tags' plane above the floor (default 0)")
     p.add_argument("--method", choices=METHODS, default="plane", help="plane: intersect rays with the tag plane (default); pnp: free solvePnP")
     p.add_argument("--live", action="store_true", help="run the cameras of --lab and print one JSON line per robot and frame")
     p.add_argument("--lab", type=Path, metavar="LAB.yaml", help="the lab config (cameras, robots)")
-    p.add_argument("--frames", type=int, metavar="N", help="live: stop after N frames (default: run until interrupted)")
+    p.add_argument("--frames", type=positive_int, metavar="N", help="live: stop after N frames (default: run until interrupted)")
     p.add_argument("--record", type=Path, metavar="DIR", help="live: also save every frame, lossless, as DIR/<camera>/%%06d.png "
                    "with DIR/<camera>/stamps.csv; replay with device: DIR/<camera>/%%06d.png")
     p.add_argument("--zenoh", action="store_true", help=f"live: also publish each pose with eclipse-zenoh on {ZENOH_KEY}")

@@ -7,6 +7,7 @@ import time
 from itertools import zip_longest
 from pathlib import Path
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
 from m3lab.planning.context import PlanningContext
@@ -31,16 +32,6 @@ def add_structure_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robots", type=positive_int, required=True, metavar="N", help="number of assembly robots")
     p.add_argument("--build-time", default=str(PAPER_DISTRIBUTION), metavar="SPEC",
                    help="build-time distribution: tnormal:MEAN,SD or fixed:S (default %(default)s)")
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

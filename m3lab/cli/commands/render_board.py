@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from m3lab.cli.argtypes import positive_float, positive_int
 from m3lab.calibration.boards import parse_board
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json
@@ -32,9 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--board", help="charuco:COLSxROWS:SQUARE:MARKER[:DICT] or chessboard:COLSxROWS:SQUARE (m)")
     what.add_argument("--tags", help="tag36h11 ids, e.g. 0-3,7")
-    p.add_argument("--tag-size", type=float, help="edge of each tag's black square, m (with --tags)")
-    p.add_argument("--columns", type=int, default=3, help="tags per row (default 3)")
-    p.add_argument("--dpi", type=int, default=300, help="printer resolution, dots per inch (default 300)")
+    p.add_argument("--tag-size", type=positive_float, help="edge of each tag's black square, m (with --tags)")
+    p.add_argument("--columns", type=positive_int, default=3, help="tags per row (default 3)")
+    p.add_argument("--dpi", type=positive_int, default=300, help="printer resolution, dots per inch (default 300)")
     p.add_argument("--out", required=True, type=Path, help="FILE.png or FILE.pdf (an existing file is kept as FILE.1, …)")
     p.add_argument("--json", action="store_true", help="print the printed sizes as JSON")
     p.set_defaults(func=run)

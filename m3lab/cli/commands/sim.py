@@ -6,6 +6,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from m3lab.cli.argtypes import nonnegative_float, positive_float, seed
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
@@ -53,19 +54,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Runs one agent per robot over an in-memory network in simulated time "
                                    "and prints the quantities of the paper's Appendix A.")
     add_structure_arguments(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the build-time draws and the network (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the build-time draws and the network (default 0)")
     p.add_argument("--loss", type=probability, default=0.0, help="probability that a message is lost")
     p.add_argument("--duplication", type=probability, default=0.0, help="probability that a message arrives twice")
-    p.add_argument("--latency", type=float, default=NetworkSettings.latency_s, help="network latency, s")
-    p.add_argument("--jitter", type=float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
+    p.add_argument("--latency", type=nonnegative_float, default=NetworkSettings.latency_s, help="network latency, s")
+    p.add_argument("--jitter", type=nonnegative_float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_method_arguments(p)
     p.add_argument("--trigger", choices=("average", "max"), default="average",
                    help="trade when below the N1 average (the paper, default) or below the busiest N1 neighbour")
-    p.add_argument("--trigger-factor", type=float, default=2.0, metavar="K",
+    p.add_argument("--trigger-factor", type=nonnegative_float, default=2.0, metavar="K",
                    help="... by at least K mean build times (default 2, the paper's)")
-    p.add_argument("--rto", type=float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
-    p.add_argument("--rto-max", type=float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
+    p.add_argument("--rto", type=positive_float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
+    p.add_argument("--rto-max", type=positive_float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
     add_fault_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
@@ -139,7 +140,7 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
                         "scanning robot finds it and auctions it (needs --no-trading)")
     p.add_argument("--remove", default="", metavar="IDS",
                    help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
-    p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
+    p.add_argument("--scan-s", type=positive_float, default=PlacementFaults.scan_s, metavar="S",
                    help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
 
 

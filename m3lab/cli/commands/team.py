@@ -6,6 +6,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from m3lab.cli.argtypes import positive_float, seed, tcp_port
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
@@ -23,10 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "no multicast) and its own thread; placements take the drawn build time "
                                    "divided by --speedup. This is the network path of the real testbed.")
     add_structure_arguments(p)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--speedup", type=float, default=100.0, help="divide every build time by this (default 100)")
-    p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
-    p.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--speedup", type=positive_float, default=100.0, help="divide every build time by this (default 100)")
+    p.add_argument("--port", type=tcp_port, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
+    p.add_argument("--timeout", type=positive_float, default=300.0, help="give up after this many seconds")
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_fault_arguments(p)
@@ -48,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
+    nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
+    if args.port is not None and args.port + nodes - 1 > 65535:
+        raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
+                          "beyond 65535")
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.urg_lrf import Urg
 from m3lab.drivers.urg_lrf.device import DEFAULT_BAUD
@@ -19,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     scan = commands.add_parser("scan", help="one scan (GD) from AMIN to AMAX, ranges in mm, angles in radians")
     for p in (info, scan):
         p.add_argument("--port", required=True, help="pyserial URL: /dev/ttyACM0, a simulator's pty, replay://FILE.jsonl, …")
-        p.add_argument("--baud", type=int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
+        p.add_argument("--baud", type=positive_int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
         p.add_argument("--probe-bauds", action="store_true", help="also try 19200, 57600 and 115200 baud")
         p.add_argument("--json", action="store_true", help="print JSON on stdout")
     info.set_defaults(func=run_info)
