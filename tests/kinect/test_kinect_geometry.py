@@ -21,9 +21,34 @@ def test_burrus_model_values() -> None:
     assert np.isnan(model.raw_to_metres(np.array([RAW_NO_DATA, 1090]))).all()  # no data; beyond the model's asymptote
 
 
+def test_raw_values_beyond_the_models_range_give_no_reading() -> None:
+    """Raw 1070-1084 used to read 22-533 m (the fit's asymptote is raw 1084.6); the range ends at 10 m."""
+    model = DepthModel()
+    assert model.max_valid_raw == 1052
+    z = model.raw_to_metres(np.arange(0, RAW_NO_DATA + 1))
+    assert np.nanmax(z) == pytest.approx(9.985, abs=0.001) and np.nanmin(z) == pytest.approx(0.300, abs=0.001)
+    assert np.isfinite(z[:1053]).all() and np.isnan(z[1053:]).all()
+    assert np.isnan(model.raw_to_metres(np.arange(1070, 1085))).all()
+    assert model.metres_to_raw(np.array([9.9, 10.5, 50.0])).tolist() == [1052, RAW_NO_DATA, RAW_NO_DATA]
+    nearer = DepthModel(max_depth_m=5.0)
+    assert np.nanmax(nearer.raw_to_metres(np.arange(0, 2048))) <= 5.0
+
+
+def test_calibration_file_max_depth(tmp_path) -> None:
+    path = tmp_path / "k.yaml"
+    path.write_text("depth_model: {a: -0.0030711016, b: 3.3309495161, max_depth_m: 4.0}\n")
+    assert KinectCalibration.load(path).depth_model.max_depth_m == 4.0
+    path.write_text("depth_model: {a: -0.0030711016, b: 3.3309495161, max_depth_m: 0.1}\n")
+    with pytest.raises(ConfigError, match="max_depth_m"):
+        KinectCalibration.load(path)
+    path.write_text("depth_model: {a: -0.0030711016, b: 3.3309495161, max_depth_m: far}\n")
+    with pytest.raises(ConfigError, match="max_depth_m"):
+        KinectCalibration.load(path)
+
+
 def test_raw_metres_round_trip_is_exact_on_the_raw_grid() -> None:
     model = DepthModel()
-    raw = np.arange(0, int(model.max_raw), dtype=np.uint16)
+    raw = np.arange(0, model.max_valid_raw + 1, dtype=np.uint16)
     assert np.array_equal(model.metres_to_raw(model.raw_to_metres(raw)), raw)
     assert model.metres_to_raw(np.array([np.nan, np.inf, -1.0])).tolist() == [RAW_NO_DATA] * 3
 

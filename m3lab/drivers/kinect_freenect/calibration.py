@@ -13,7 +13,7 @@ sensible point clouds:
 
 The YAML layout (every key optional; missing ones keep the defaults)::
 
-    depth_model: {a: -0.0030711016, b: 3.3309495161}   # z = 1 / (a * raw + b)
+    depth_model: {a: -0.0030711016, b: 3.3309495161, max_depth_m: 10.0}   # z = 1 / (a * raw + b); raw beyond max_depth_m reads nothing
     intrinsics:
       depth:      {image_size: [640, 480], fx: ..., fy: ..., cx: ..., cy: ...}
       rgb:        {...}
@@ -67,31 +67,45 @@ class Intrinsics:
 
 @dataclass(frozen=True)
 class DepthModel:
-    """Raw 11-bit disparity <-> metres: z = 1 / (a * raw + b) (Burrus's inverse-linear fit)."""
+    """Raw 11-bit disparity <-> metres: z = 1 / (a * raw + b) (Burrus's inverse-linear fit).
+
+    The model's valid range is raw 0 up to the last value whose depth is within `max_depth_m`
+    (with the defaults raw 0..1052, 0.30 m to 9.99 m). Beyond it the fit heads for its
+    asymptote (raw 1084.6): raw 1070 would read 22 m and 1084 533 m, where a step of one raw
+    unit is metres. So a raw value outside the range gives no reading, as libfreenect's own
+    DEPTH_MM conversion gives none beyond 10 m (DEPTH_MAX_METRIC_VALUE).
+    """
 
     a: float = -0.0030711016
     b: float = 3.3309495161
+    max_depth_m: float = 10.0
 
     @property
     def max_raw(self) -> float:
         """The raw value at which the model's depth goes to infinity."""
         return -self.b / self.a
 
+    @property
+    def max_valid_raw(self) -> int:
+        """The largest raw value that gives a reading (its depth is within max_depth_m)."""
+        raw = int(np.floor((1.0 / self.max_depth_m - self.b) / self.a))
+        return min(raw, RAW_NO_DATA - 1)
+
     def raw_to_metres(self, raw: np.ndarray) -> np.ndarray:
-        """Depth in metres, NaN where the Kinect gave no reading or the model is out of range."""
+        """Depth in metres, NaN where the Kinect gave no reading or the raw value is outside the model's range."""
         raw = np.asarray(raw)
         inv = self.a * raw.astype(np.float64) + self.b
-        valid = (raw < RAW_NO_DATA) & (inv > 0)
+        valid = (raw >= 0) & (raw <= self.max_valid_raw) & (inv > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(valid, 1.0 / inv, np.nan)
 
     def metres_to_raw(self, z: np.ndarray) -> np.ndarray:
-        """The nearest integer raw disparity for each depth; RAW_NO_DATA where z is not finite."""
+        """The nearest integer raw disparity for each depth; RAW_NO_DATA where z is not finite or out of range."""
         z = np.asarray(z, dtype=np.float64)
         ok = np.isfinite(z) & (z > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             raw = np.rint((1.0 / np.where(ok, z, 1.0) - self.b) / self.a)
-        raw = np.where(ok & (raw >= 0) & (raw < RAW_NO_DATA), raw, RAW_NO_DATA)
+        raw = np.where(ok & (raw >= 0) & (raw <= self.max_valid_raw), raw, RAW_NO_DATA)
         return raw.astype(np.uint16)
 
 
@@ -133,12 +147,17 @@ class KinectCalibration:
         model = DepthModel()
         if "depth_model" in data:
             m = data["depth_model"]
+            max_depth = m.get("max_depth_m", DepthModel.max_depth_m) if isinstance(m, dict) else None
             model = DepthModel(
                 a=float(require(m, "a", (int, float), f"{where}.depth_model")),
                 b=float(require(m, "b", (int, float), f"{where}.depth_model")),
+                max_depth_m=float(max_depth) if isinstance(max_depth, (int, float)) and not isinstance(max_depth, bool) else -1.0,
             )
             if model.a >= 0 or model.b <= 0:
                 raise ConfigError(f"{where}.depth_model: expected a < 0 and b > 0 (z = 1/(a*raw+b)), got {m}")
+            if not (np.isfinite(model.max_depth_m) and 1.0 / model.b < model.max_depth_m):
+                raise ConfigError(f"{where}.depth_model.max_depth_m: expected a number of metres beyond the model's "
+                                  f"nearest depth {1.0 / model.b:.3f} m, got {m.get('max_depth_m')!r}")
         modes: dict[str, Intrinsics] = {}
         given = data.get("intrinsics", {}) or {}
         if not isinstance(given, dict):
