@@ -105,9 +105,12 @@ def test_drive_stops_the_wheels_when_the_robot_goes_silent(capsys: pytest.Captur
 
 
 def test_drive_refuses_out_of_range_velocity_before_opening(capsys: pytest.CaptureFixture[str]) -> None:
-    line = _one_line_error(capsys, ["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600",
-                                    "--radius", "0", "--duration", "1"])
-    assert "velocity_mm_s 600" in line
+    with pytest.raises(SystemExit) as stop:  # argparse refuses it before any port is opened
+        main(["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600", "--radius", "0",
+              "--duration", "1"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--velocity" in err and "600 must be <= 500" in err
 
 
 def test_dead_port_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
