@@ -203,7 +203,7 @@ def test_bad_view_directories_are_named(tmp_path, capsys) -> None:
     assert main(["inspect", "views", str(tmp_path), "--structure", "testbed", "--kinect-mount", "1,2"]) == 2
     assert "X,Y,Z,PITCH_DEG" in capsys.readouterr().err
     for bad, named in ((["--position-error-m", "-1"], "--position-error-m"), (["--yaw-error-deg", "nan"], "--yaw-error-deg"),
-                       (["--radius-m", "-1"], "patrol radius")):
+                       (["--radius-m", "-1"], "--radius-m")):
         out = tmp_path / f"sim{named}"
         assert main(["inspect", "simulate", "--structure", "testbed", "--out", str(out), *bad]) == 2
         err = capsys.readouterr().err

@@ -85,10 +85,10 @@ def test_cli_refuses_to_overwrite_plots(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, message", [
     (["--table", "4"], "tables are 5, 6 and 1"),
-    (["--table", "5", "--seeds", "0"], "at least one seed"),
-    (["--table", "5", "--first-seed", "-1"], "non-negative"),
+    (["--table", "5", "--seeds", "0"], "--seeds: 0 must be >= 1"),
+    (["--table", "5", "--first-seed", "-1"], "--first-seed: -1 must be >= 0"),
     (["--table", "6", "--case", "Ex. 99"], "Ex. 99"),
-    (["--table", "5", "--loss", "1.5"], "--loss 1.5"),
+    (["--table", "5", "--loss", "1.5"], "--loss: 1.5 must be <= 1"),
     (["--table", "5", "--build-time", "normal:4"], "--build-time"),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
