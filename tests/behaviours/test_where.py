@@ -8,28 +8,38 @@ import threading
 
 import pytest
 
-from m3lab.behaviours.where import POSE_KEY, pose_from_localizer
+from m3lab.behaviours.where import PoseIntake, pose_from_localizer, pose_key, pose_signer
+from m3lab.coordinator.auth import Signer
 from m3lab.coordinator.runtime import zenoh_config
 from m3lab.coordinator.team import free_tcp_ports
-from m3lab.errors import DeviceError
+from m3lab.errors import ConfigError, DeviceError
+
+KEY = bytes(range(32))
 
 
 @pytest.fixture
-def localizer(tmp_path):
-    """A stand-in for `m3lab localize --live --zenoh`: publishes records until stopped, and a
-    config file that connects to it."""
+def localizer(tmp_path, monkeypatch):
+    """A stand-in for `m3lab localize --live --zenoh`: publishes records, sealed under the lab's
+    key, each round with a later stamp, until stopped; and a config file that connects to it.
+    A record with `"forge": True` is signed under another key, one with `"raw": True` not at all."""
     import zenoh
 
+    monkeypatch.setenv("M3LAB_LAB_KEY", KEY.hex())
     port = free_tcp_ports(1)[0]
     session = zenoh.open(zenoh_config([f"tcp/127.0.0.1:{port}"], []))
     stop = threading.Event()
     records: list[dict] = []
+    signer, forger = pose_signer(KEY), pose_signer(bytes(32))
 
     def publish() -> None:
-        pub = session.declare_publisher(POSE_KEY.format(robot="m3-1"))
+        pub = session.declare_publisher(pose_key("m3-1"))
+        step = 0
         while not stop.wait(0.05):
+            step += 1
             for record in list(records):
-                pub.put(json.dumps(record))
+                record = {**record, "stamp": record["stamp"] + step * 0.05}
+                body = json.dumps({k: v for k, v in record.items() if k not in ("forge", "raw")}).encode()
+                pub.put(body if record.get("raw") else (forger if record.get("forge") else signer).seal(body))
         pub.undeclare()
 
     thread = threading.Thread(target=publish, daemon=True)
@@ -55,3 +65,50 @@ def test_a_robot_never_seen_is_a_clear_error(localizer):
     records.append({"robot": "m3-1", "stamp": 1.0, "seen": False})
     with pytest.raises(DeviceError, match="no pose of robot 'm3-1' seen by the overhead cameras"):
         pose_from_localizer("m3-1", config, timeout_s=1.0)
+
+
+def test_forged_unsigned_and_impossible_poses_are_never_a_start(localizer):
+    """Issue 14: a pose with x = NaN or 1e9 was taken as a start pose."""
+    records, config = localizer
+    records += [{"robot": "m3-1", "stamp": 1.0, "seen": True, "x": 0.5, "y": 0.5, "yaw": 0.0, "forge": True},
+                {"robot": "m3-1", "stamp": 1.0, "seen": True, "x": 0.5, "y": 0.5, "yaw": 0.0, "raw": True}]
+    with pytest.raises(DeviceError, match="poses rejected"):
+        pose_from_localizer("m3-1", config, timeout_s=1.0)
+
+
+def _sealed(signer: Signer, **record) -> bytes:  # type: ignore[no-untyped-def]
+    return signer.seal(json.dumps({"robot": "m3-1", "seen": True, **record}).encode())
+
+
+@pytest.mark.parametrize("record, kind", [
+    ({"stamp": 2.0, "x": float("nan"), "y": 0.0, "yaw": 0.0}, "not_finite"),
+    ({"stamp": 2.0, "x": 1e9, "y": 0.0, "yaw": 0.0}, "off_floor"),
+    ({"stamp": 2.0, "x": 0.0, "y": 0.0, "yaw": float("inf")}, "not_finite"),
+    ({"stamp": 2.0, "x": "0.3", "y": 0.0, "yaw": 0.0}, "not_finite"),
+    ({"stamp": 1.1, "x": 1.5, "y": 0.5, "yaw": 0.0}, "jump"),       # 1 m in 0.1 s
+    ({"stamp": 1.1, "x": 0.5, "y": 0.5, "yaw": 3.0}, "jump"),       # half a turn in 0.1 s
+    ({"stamp": 0.5, "x": 0.5, "y": 0.5, "yaw": 0.0}, "stale"),
+    ({"robot": "m3-2", "stamp": 2.0, "x": 0.5, "y": 0.5, "yaw": 0.0}, "other_robot"),
+])
+def test_the_pose_intake_checks_every_pose(record, kind):
+    signer = pose_signer(KEY)
+    intake = PoseIntake(KEY, "m3-1")
+    assert intake.offer(_sealed(signer, stamp=1.0, x=0.5, y=0.5, yaw=0.0)) == (0.5, 0.5, 0.0)
+    payload = signer.seal(json.dumps({"robot": "m3-1", "seen": True, **record}).encode())
+    assert intake.offer(payload) is None and intake.rejected[kind] == 1, intake.rejected
+    assert intake.offer(_sealed(signer, stamp=3.0, x=0.6, y=0.5, yaw=0.1)) == (0.6, 0.5, 0.1)  # the run goes on
+
+
+def test_a_replayed_pose_is_rejected():
+    signer = pose_signer(KEY)
+    intake = PoseIntake(KEY, "m3-1")
+    payload = _sealed(signer, stamp=1.0, x=0.5, y=0.5, yaw=0.0)
+    assert intake.offer(payload) is not None
+    assert intake.offer(payload) is None and intake.rejected["replayed"] == 1
+
+
+def test_a_pose_needs_the_lab_key(monkeypatch, tmp_path):
+    monkeypatch.delenv("M3LAB_LAB_KEY", raising=False)
+    monkeypatch.delenv("M3LAB_LAB_KEY_FILE", raising=False)
+    with pytest.raises(ConfigError, match="needs the lab's key"):
+        pose_from_localizer("m3-1", tmp_path / "none.json5", timeout_s=0.1)

@@ -104,10 +104,16 @@ def test_live_publishes_base_link_and_reports_unseen(tmp_path, official_tags, ca
     assert all(r == {"robot": "m3-2", "stamp": r["stamp"], "seen": False} for r in unseen)
 
 
-def test_live_publishes_on_zenoh(tmp_path, official_tags, capsys):
+def test_live_publishes_on_zenoh(tmp_path, official_tags, capsys, monkeypatch):
     zenoh = pytest.importorskip("zenoh")
     import socket
     import time
+
+    from m3lab.behaviours.where import LOCALIZER_SENDER, POSE_CONTEXT
+    from m3lab.coordinator.auth import Verifier
+
+    key = bytes(range(32))
+    monkeypatch.setenv("M3LAB_LAB_KEY", key.hex())
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -133,7 +139,7 @@ def test_live_publishes_on_zenoh(tmp_path, official_tags, capsys):
     received: list[tuple[str, str]] = []
     session = zenoh.open(listen)
     try:
-        subscriber = session.declare_subscriber("m3lab/pose/**", lambda s: received.append((str(s.key_expr), s.payload.to_string())))
+        subscriber = session.declare_subscriber("m3lab/pose/**", lambda s: received.append((str(s.key_expr), bytes(s.payload.to_bytes()))))
         argv = ["localize", "--live", "--lab", str(tmp_path / "lab.yaml"), "--zenoh-config", str(tmp_path / "zenoh.json5")]
         assert main(argv) == 0
         deadline = time.monotonic() + 10
@@ -146,7 +152,9 @@ def test_live_publishes_on_zenoh(tmp_path, official_tags, capsys):
     assert len(printed) == 4
     assert received, "no pose arrived over zenoh"
     assert all(key == "m3lab/pose/m3-1" for key, _ in received)
-    assert {payload for _, payload in received} <= set(printed)  # the same records as stdout
+    verifier = Verifier(key, POSE_CONTEXT)  # each pose sealed under the lab's key
+    bodies = {verifier.open(payload, sender=LOCALIZER_SENDER).body.decode() for _, payload in received}
+    assert bodies <= set(printed)  # the same records as stdout
 
 
 def test_live_refuses_frames_of_another_size(tmp_path, capsys):

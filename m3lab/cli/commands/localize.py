@@ -27,7 +27,7 @@ from m3lab.drivers.overhead_cams.tags import TagDetector
 from m3lab.errors import ConfigError, DeviceError
 from m3lab.labconfig import LabConfig, load_lab_config
 
-ZENOH_KEY = "m3lab/pose/{robot}"
+ZENOH_KEY = "m3lab/pose/{robot}"  # m3lab.behaviours.where.pose_key with the default prefix
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -205,10 +205,15 @@ class Recorder:
 
 
 class _ZenohPublisher:
-    """Publishes JSON poses on `m3lab/pose/<robot id>`, one publisher per robot."""
+    """Publishes JSON poses on `m3lab/pose/<robot id>`, one publisher per robot, each sealed under
+    the lab's key (`m3lab.behaviours.where.pose_signer`): robots take no unsigned pose."""
 
     def __init__(self, config: Path | None = None) -> None:
         import zenoh
+
+        from m3lab.behaviours.where import pose_signer, require_lab_key
+
+        self._signer = pose_signer(require_lab_key("publishing poses (--zenoh)"))
 
         if config is None:
             settings = zenoh.Config()
@@ -223,7 +228,7 @@ class _ZenohPublisher:
     def __call__(self, robot: str, payload: str) -> None:
         if robot not in self._publishers:
             self._publishers[robot] = self._session.declare_publisher(ZENOH_KEY.format(robot=robot))
-        self._publishers[robot].put(payload)
+        self._publishers[robot].put(self._signer.seal(payload.encode()))
 
     def close(self) -> None:
         for publisher in self._publishers.values():
