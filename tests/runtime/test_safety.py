@@ -63,7 +63,8 @@ def _cycle(robot: FakeRobot) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow),
+                                 pytest.param(signal.SIGHUP, marks=pytest.mark.slow)])
 def test_a_signal_mid_drive_leaves_the_create_stopped_and_passive(sig: signal.Signals) -> None:
     with FakeRobot.build(start=START) as robot:
         proc = _cycle(robot)
@@ -83,6 +84,7 @@ def test_a_signal_mid_drive_leaves_the_create_stopped_and_passive(sig: signal.Si
         assert not _driving(robot.create)
 
 
+@pytest.mark.slow
 def test_a_device_lost_mid_drive_leaves_the_create_stopped_and_passive() -> None:
     """The laser's port dies mid-cycle: one line, exit 2, and the Create is left safe."""
     with FakeRobot.build(start=START) as robot:
@@ -198,3 +200,53 @@ def test_motion_needs_permission(monkeypatch: pytest.MonkeyPatch, capsys: pytest
         from m3lab.runtime.motion import require_motion
         require_motion("a test")
     assert motion_settings(environ={"M3LAB_ALLOW_MOTION": "1"}).allowed
+
+
+def test_the_arm_is_held_to_its_speed_limit_and_refuses_motion_once_made_safe() -> None:
+    import math
+
+    from m3lab.drivers.crustcrawler import control_table as ct
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.mocks.fake_arm import AxBus, AxServo
+
+    bus = AxBus([AxServo(i) for i in range(1, 7)])
+    limit = 1.0
+    with PtyDevice(bus) as device, Safeguard() as guard:
+        arm = guard.watch(Arm(device.path, max_speed_rad_s=limit).open())
+        arm.move([0.1, 0.0, 0.0, 0.0, 0.0], speed_rad_s=6.0, timeout_s=15.0)  # asks for 6 rad/s
+        allowed = ct.AX["moving_speed"].from_si(limit)
+        assert all(s.get("moving_speed") == allowed for s in bus.servos)
+        assert guard.make_safe("test") == []
+        assert all(s.get("torque_enable") == 1 for s in bus.servos)  # holding
+        with pytest.raises(Exception, match="motion refused"):
+            arm.move([0.0] * 5)
+        with pytest.raises(Exception, match="motion refused"):
+            arm.grip(math.radians(10))
+        arm.close()
+
+
+def test_allow_motion_and_the_limits_come_from_the_lab_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import yaml
+
+    from m3lab.errors import ConfigError
+
+    def lab(**extra) -> str:  # type: ignore[no-untyped-def]
+        path = tmp_path / f"lab{len(list(tmp_path.iterdir()))}.yaml"
+        path.write_text(yaml.safe_dump({
+            "cameras": [{"name": "c", "device": 0, "calibration": "c.yaml"}],
+            "robots": [{"id": "m3-1", "tag_id": 0, "tag_size": 0.1, "tag_height": 0.4,
+                        "T_base_tag": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.4], [0, 0, 0, 1]]}],
+            "floor": {}, **extra}))
+        return str(path)
+
+    assert not motion_settings(lab(), environ={}).allowed
+    settings = motion_settings(lab(allow_motion=True, motion_limits={"wheel_speed_mps": 0.2, "wheel_accel_mps2": 0.5,
+                                                                     "arm_speed_radps": 1.5}), environ={})
+    assert settings.allowed and settings.limits.create_kwargs() == {"max_speed_m_s": 0.2, "max_accel_m_s2": 0.5}
+    assert motion_settings(lab(allow_motion=False), environ={"M3LAB_ALLOW_MOTION": "1"}).allowed
+    for bad in ({"allow_motion": "yes"}, {"motion_limits": {"wheel_speed_mps": 2.0}},
+                {"motion_limits": {"wheel_speed_mps": float("nan")}}, {"motion_limits": {"top_speed": 1}}):
+        with pytest.raises(ConfigError):
+            motion_settings(lab(**bad), environ={})
+    with pytest.raises(ConfigError, match="M3LAB_ALLOW_MOTION"):
+        motion_settings(environ={"M3LAB_ALLOW_MOTION": "yes"})
