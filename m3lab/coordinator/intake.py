@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.auth import REJECTION_KINDS, Rejected, Verifier, check_key_chunk
@@ -240,12 +239,3 @@ class Intake:
         self.stats.accept()
         return msg
 
-
-def finite_pose(values: Iterable[object]) -> tuple[float, ...] | None:
-    """The numbers if every one is a finite int or float (not a bool), else None."""
-    out = []
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            return None
-        out.append(float(v))
-    return tuple(out)

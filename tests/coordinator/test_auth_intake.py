@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from m3lab.coordinator.auth import (
     MAX_ENVELOPE_BYTES,
-    Rejected,
     ReplayWindow,
     Signer,
     Verifier,
