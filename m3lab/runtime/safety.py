@@ -32,6 +32,11 @@ class SafeDevice(Protocol):
     def make_safe(self) -> None: ...
 
 
+#: a device class whose `make_safe_first` is true is made safe before the others: the wheels,
+#: which keep going, before the arm, which only has to hold
+FIRST = "make_safe_first"
+
+
 D = TypeVar("D", bound=SafeDevice)
 
 
@@ -45,7 +50,7 @@ class Safeguard:
     """
 
     def __init__(self) -> None:
-        self._actions: dict[int, tuple[str, Callable[[], None]]] = {}
+        self._actions: dict[int, tuple[str, Callable[[], None], bool]] = {}
         self._next = 0
         self._lock = threading.RLock()
         self.trips: list[tuple[float, str]] = []  # (time.monotonic(), reason) of each make_safe
@@ -55,12 +60,13 @@ class Safeguard:
         self._installed = False
 
     # -- the registry --------------------------------------------------------------------------
-    def add(self, name: str, action: Callable[[], None]) -> int:
-        """Run `action` whenever the process makes its devices safe; returns a token for forget()."""
+    def add(self, name: str, action: Callable[[], None], first: bool = False) -> int:
+        """Run `action` whenever the process makes its devices safe (`first`: before the others);
+        returns a token for forget()."""
         with self._lock:
             token = self._next
             self._next += 1
-            self._actions[token] = (name, action)
+            self._actions[token] = (name, action, first)
             return token
 
     def forget(self, token: int) -> None:
@@ -69,16 +75,17 @@ class Safeguard:
 
     def watch(self, device: D, name: str | None = None) -> D:
         """Register `device.make_safe` and return the device, for `x = guard.watch(Open(...))`."""
-        self.add(name or type(device).__name__, device.make_safe)
+        self.add(name or type(device).__name__, device.make_safe, bool(getattr(device, FIRST, False)))
         return device
 
     def make_safe(self, reason: str) -> list[str]:
-        """Run every action, the newest first, each whatever the others do; the failures, one line each."""
+        """Run every action, those marked first and then the newest first, each whatever the others
+        do; the failures, one line each."""
         with self._lock:
-            actions = list(self._actions.values())[::-1]
+            newest_first = list(self._actions.values())[::-1]
             self.trips.append((time.monotonic(), reason))
         failures = []
-        for name, action in actions:
+        for name, action, _ in sorted(newest_first, key=lambda a: not a[2]):
             try:
                 action()
             except BaseException as exc:  # noqa: BLE001 (one device failing must not stop the others)

@@ -250,3 +250,28 @@ def test_allow_motion_and_the_limits_come_from_the_lab_file(tmp_path) -> None:  
             motion_settings(lab(**bad), environ={})
     with pytest.raises(ConfigError, match="M3LAB_ALLOW_MOTION"):
         motion_settings(environ={"M3LAB_ALLOW_MOTION": "yes"})
+
+
+def test_the_wheels_are_stopped_before_anything_else() -> None:
+    guard = Safeguard()
+    order: list[str] = []
+
+    class Wheels:
+        make_safe_first = True
+
+        def make_safe(self) -> None:
+            order.append("wheels")
+
+    class Holder:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+        def make_safe(self) -> None:
+            order.append(self.name)
+            raise RuntimeError("a servo did not answer")
+
+    guard.watch(Holder("urg"))
+    guard.watch(Wheels())
+    guard.watch(Holder("arm"))
+    failures = guard.make_safe("test")
+    assert order == ["wheels", "arm", "urg"] and len(failures) == 2  # one failing does not stop the others

@@ -82,6 +82,8 @@ def _mm(value_m: float) -> int:
 class Create:
     """An iRobot Create 1 or 2. Use as a context manager so that the wheels stop on any exit."""
 
+    make_safe_first = True  # m3lab.runtime.safety stops the wheels before it holds the arm
+
     def __init__(self, url: str, model: str = "create1", *, baudrate: int | None = None, timeout_s: float = 0.5,
                  watchdog_s: float | None = 0.5, max_speed_m_s: float = MAX_WHEEL_SPEED_M_S,
                  max_accel_m_s2: float | None = None) -> None:
