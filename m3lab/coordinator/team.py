@@ -64,11 +64,13 @@ def free_tcp_ports(n: int) -> list[int]:
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
              base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
              faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0,
-             key: bytes | None = None, prefix: str = "m3lab", run_id: str | None = None) -> TeamRecord:
+             key: bytes | None = None, prefix: str = "m3lab", run_id: str | None = None,
+             join: list[str] | None = None) -> TeamRecord:
     """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
     in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
     Messages are signed under `key` (None: a random key for this run, which only this process
-    holds) on keys under `prefix` and `run_id` (None: a new random id).
+    holds) on keys under `prefix` and `run_id` (None: a new random id). `join`: Zenoh endpoints of
+    another network for the first robot to connect to (two runs on one network, in the tests).
 
     With error correction (`settings.error_correction`), the scanning robot's coordinator runs as
     one more node over Zenoh; `faults` (m3lab.sim.engine.PlacementFaults) makes placements leave
@@ -115,7 +117,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     ports = free_tcp_ports(nodes) if base_port is None else [base_port + r for r in range(nodes)]
     endpoints = [f"tcp/127.0.0.1:{port}" for port in ports]
     for r in range(nodes):
-        sessions.append(zenoh.open(zenoh_config([endpoints[r]], endpoints[:r])))
+        sessions.append(zenoh.open(zenoh_config([endpoints[r]], endpoints[:r] or list(join or []))))
     caches = cache_positions(ctx, plan)
     for r in range(plan.robots):
         agent = AssemblyAgent(r, ctx, plan, n1[r], settings)

@@ -50,3 +50,40 @@ def test_missed_placements_are_found_and_placed_again_over_zenoh():
     assert sorted(record.placements) == sorted(ctx.to_build)
     assert all(len(p) == (2 if t in (7, 13) else 1) for t, p in record.placements.items())
     assert record.violations == 0
+
+
+def test_two_runs_on_one_network_never_mix():
+    """Two teams with the same lab key, building at once on one Zenoh network (the second's first
+    robot connects to the first's): each hears only its own run, builds every tile once, and
+    rejects nothing, because the other run's messages never even reach it."""
+    import threading
+
+    from m3lab.coordinator.team import free_tcp_ports
+
+    s = cube(3)
+    dist = BuildTimeDistribution.parse("fixed:0.05")
+    ctx = PlanningContext.of(s, expected_times(s, dist))
+    plan = make_plan(ctx, 3).plan
+    settings = replace(AgentSettings(), grace_s=0.5, end_repeat_s=0.1, stuck_after_s=1.0, refused_cooldown_s=0.5)
+    durations = {t: 0.05 for t in ctx.to_build}
+    key = bytes(range(32))
+    records = {}
+
+    def team(name: str, **kw) -> None:  # type: ignore[no-untyped-def]
+        records[name] = run_team(ctx, plan, durations, settings, timeout_s=60, key=key, **kw)
+
+    def both(**kw) -> None:  # type: ignore[no-untyped-def]
+        base = free_tcp_ports(1)[0]
+        first = threading.Thread(target=team, args=("a",), kwargs={"base_port": base, **kw})
+        first.start()
+        team("b", join=[f"tcp/127.0.0.1:{base}"], **kw)
+        first.join(90)
+
+    both()
+    for record in records.values():
+        assert sorted(record.placements) == sorted(ctx.to_build)
+        assert all(len(p) == 1 for p in record.placements.values())
+        assert record.intake.rejected_total == 0 and record.intake.accepted > 0
+    assert records["a"].run_id != records["b"].run_id
+    both(run_id="same")  # the control: one run id, and the two teams do hear each other
+    assert records["a"].intake.rejected_total + records["b"].intake.rejected_total > 0
