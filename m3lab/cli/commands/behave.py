@@ -140,7 +140,9 @@ def _add_start(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
     where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
-                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras)")
+                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras): "
+                            "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
+                            "$M3LAB_LAB_KEY) and checked")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
