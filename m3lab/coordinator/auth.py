@@ -41,8 +41,9 @@ HEADER = struct.Struct(">4sHQQI")
 TAG_BYTES = 32
 KEY_MIN_BYTES = 32
 DOMAIN = b"m3lab envelope v1\0"
-#: the largest envelope accepted: the biggest message (a type 4 of every tile of a 1000-tile
-#: structure, as JSON) is about 12 kB
+#: the largest envelope accepted, up to 2000 tiles: the biggest message (a type 4 or a split
+#: offer naming every tile and its parent, as JSON) is under 14 bytes a tile; envelope_limit()
+#: allows 32 bytes a tile above that
 MAX_ENVELOPE_BYTES = 64 * 1024
 WINDOW = 1024  # counters accepted behind the newest seen, each once
 KEY_ENV = "M3LAB_LAB_KEY"
@@ -65,6 +66,11 @@ def check_key_chunk(value: str, what: str) -> str:
     if not _CHUNK.match(value):
         raise ConfigError(f"{what} {value!r}: use letters, digits, '_', '-' and '.' only (one key-expression chunk)")
     return value
+
+
+def envelope_limit(tiles: int) -> int:
+    """The size limit for a structure of `tiles` tiles: MAX_ENVELOPE_BYTES, or more for a large one."""
+    return max(MAX_ENVELOPE_BYTES, 32 * tiles + 1024)
 
 
 def new_run_id() -> str:

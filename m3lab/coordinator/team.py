@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
-from m3lab.coordinator.auth import Signer, Verifier, new_run_id
+from m3lab.coordinator.auth import Signer, Verifier, envelope_limit, new_run_id
 from m3lab.coordinator.intake import (
     ASSEMBLY_ACCEPTS,
     INSPECTOR_ACCEPTS,
@@ -101,7 +101,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
     def link(runner: WallClockRunner, r: int, accepts) -> ZenohTransport:  # type: ignore[no-untyped-def]
         check = MessageCheck(tiles, nodes, accepts)
-        intake = Intake(r, keys, Verifier(key, record.run_id), check, record.intake)
+        intake = Intake(r, keys, Verifier(key, record.run_id, envelope_limit(len(tiles))), check, record.intake)
         return ZenohTransport(r, sessions[r], runner.deliver, keys, Signer(key, record.run_id, r), intake)
 
     placed: set[int] = set(ctx.structure.prebuilt)
