@@ -17,13 +17,11 @@ motion_limits:
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
 from m3lab.errors import ConfigError
+from m3lab.schema.lab import MotionLimitsSpec
 
 ALLOW_ENV = "M3LAB_ALLOW_MOTION"
 LIMIT_KEYS = ("wheel_speed_mps", "wheel_accel_mps2", "arm_speed_radps")
@@ -56,17 +54,14 @@ class MotionSettings:
 def motion_settings(lab: str | Path | None = None, environ: dict[str, str] | None = None) -> MotionSettings:
     """Permission and limits from the lab file (if any) and the environment."""
     environ = os.environ if environ is None else environ
-    section: dict[str, Any] = {}
     allowed_by_lab = False
+    limits = MotionLimits()
     if lab is not None:
         from m3lab.labconfig import load_lab_config
 
-        config = load_lab_config(lab)
-        allowed_by_lab = _flag(config.extra.get("allow_motion", False), f"{lab}.allow_motion")
-        section = config.extra.get("motion_limits") or {}
-        if not isinstance(section, dict):
-            raise ConfigError(f"{lab}.motion_limits: expected a mapping of {', '.join(LIMIT_KEYS)}")
-    limits = _limits(section, f"{lab}.motion_limits")
+        config = load_lab_config(lab)  # the schema checks allow_motion and motion_limits
+        allowed_by_lab = config.allow_motion
+        limits = _limits(config.motion_limits)
     env = environ.get(ALLOW_ENV, "")
     if env not in ("", "0", "1"):
         raise ConfigError(f"{ALLOW_ENV}={env!r}: expected 1 (allow motion) or 0")
@@ -86,23 +81,7 @@ def require_motion(what: str, lab: str | Path | None = None) -> MotionLimits:
     return settings.limits
 
 
-def _flag(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{where}: expected true or false, got {value!r}")
-    return value
-
-
-def _limits(section: dict[str, Any], where: str) -> MotionLimits:
-    unknown = sorted(set(section) - set(LIMIT_KEYS))
-    if unknown:
-        raise ConfigError(f"{where}: unknown keys {unknown}; known: {', '.join(LIMIT_KEYS)}")
-    values: dict[str, float] = {}
-    for key in LIMIT_KEYS:
-        if key in section:
-            v = section[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"{where}.{key}: expected a positive finite number, got {v!r}")
-            values[key] = float(v)
-    if values.get("wheel_speed_mps", 0.0) > 0.5:
-        raise ConfigError(f"{where}.wheel_speed_mps: {values['wheel_speed_mps']} m/s is above the Create's 0.5 m/s")
-    return MotionLimits(**values)
+def _limits(spec: MotionLimitsSpec) -> MotionLimits:
+    """The lab file's limits; a limit it leaves out is the device's own (MotionLimits' default)."""
+    given = {key: getattr(spec, key) for key in LIMIT_KEYS if getattr(spec, key) is not None}
+    return MotionLimits(**given)
