@@ -16,10 +16,10 @@ the process exits (`m3lab.runtime.safety`).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from m3lab.cli.argtypes import finite_float, nonnegative_float, positive_float, positive_int
+from m3lab.cli.lab_defaults import fill_from_lab
 from m3lab.behaviours.align import AlignSettings, LrfAlign
 from m3lab.behaviours.base import transition_log
 from m3lab.behaviours.cycle import FetchAndPlace, Layout
@@ -83,7 +83,8 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     _ports(p, urg=False)
     _add_start(p)
     _add_patrol_plan(p)
-    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
+    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory (default: the lab file's, else "
+                                   "$M3LAB_PORT_KINECT); without one, no views are taken")
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -111,10 +112,11 @@ def _add_scan(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--tiles", required=True, metavar="IDS", help="the tiles reported placed, like 3-14 or 3,5,7")
     p.add_argument("--seen", default="", metavar="IDS", help="tiles already seen in place (believed built too)")
     _add_patrol_plan(p, centre_required=False)
-    p.add_argument("--kinect", required=True, help="kinect://N, or a fakenect recording directory")
+    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory (default: the lab file's, else "
+                                   "$M3LAB_PORT_KINECT)")
     p.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG",
-                   help="the Kinect's optical centre on base_link, m, and its pitch down, deg (default: the "
-                        "simulated mount)")
+                   help="the Kinect's optical centre on base_link, m, and its pitch down, deg (default: the lab "
+                        "file's mounts.kinect, else the simulated mount)")
     p.add_argument("--json", action="store_true", help="print q^s and the patrol as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_scan))
@@ -140,8 +142,8 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
 def _add_start(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
-    where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
-                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras): "
+    where.add_argument("--start-from-localizer", action="store_true",
+                       help="take the world pose of --robot from `m3lab localize --live --zenoh` (the overhead cameras): "
                             "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
                             "$M3LAB_LAB_KEY) and checked")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
@@ -154,8 +156,10 @@ def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
 
     from m3lab.behaviours.where import pose_from_localizer
 
-    pose = pose_from_localizer(args.start_from_localizer, Path(args.zenoh_config) if args.zenoh_config else None)
-    print(f"start: robot {args.start_from_localizer} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
+    if not args.robot:
+        raise ConfigError("--start-from-localizer needs --robot ID, the robot's id in the lab file")
+    pose = pose_from_localizer(args.robot, Path(args.zenoh_config) if args.zenoh_config else None)
+    print(f"start: robot {args.robot} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
           "from the overhead cameras", file=sys.stderr)
     return pose
 
@@ -170,6 +174,7 @@ def _logged(command):  # type: ignore[no-untyped-def]
     """Run `command` with motion allowed (or refused before anything opens), the process's
     safeguard installed and the transition log of --log open."""
     def run(args: argparse.Namespace) -> int:
+        fill_from_lab(args, _builtin_defaults())
         args.motion_limits = require_motion(f"m3lab behave {args.behaviour}", args.lab)
         with Safeguard() as guard, transition_log(args.log):
             args.safeguard = guard
@@ -192,8 +197,9 @@ def _arm(args: argparse.Namespace, config):  # type: ignore[no-untyped-def]
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
     scene = Layout.default_scene()
-    p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
-                   help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
+    p.add_argument("--cache-approach", metavar="X,Y,YAW",
+                   help="world pose in front of the parts cache (default: the approach of the lab file's first cache, "
+                        f"else {_pose_text(scene.cache_approach)}, the simulated scene's)")
     p.add_argument("--structure-approach", default=_pose_text(scene.structure_approach), metavar="X,Y,YAW",
                    help="world pose in front of the structure's base (default %(default)s: the simulated scene's)")
 
@@ -204,9 +210,11 @@ def _layout(args: argparse.Namespace) -> Layout:
 
 
 def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
-    p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
-                   help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
+    p.add_argument("--arm-config", help="arm config YAML (default: the lab file's devices.arm.config, else the "
+                                        "public Smart Arm geometry)")
+    p.add_argument("--laser-mount", metavar="X,Y,YAW",
+                   help="where the URG sits on base_link, m and rad (default: the lab file's mounts.laser, else "
+                        f"{_pose_text(DEFAULT_LASER_MOUNT)}: measure it on the robot)")
 
 
 def _arm_geometry(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -228,22 +236,30 @@ def _pose_text(pose: tuple[float, float, float]) -> str:
 
 
 def _ports(p: argparse.ArgumentParser, urg: bool = True, arm: bool = False) -> None:
-    p.add_argument("--create", default=os.environ.get("M3LAB_PORT_CREATE"),
-                   help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
+    """The device flags; each one left out comes from --lab's --robot, then $M3LAB_PORT_<DEVICE> (m3lab.cli.lab_defaults)."""
+    p.add_argument("--create", help="pyserial URL or device of the Create (default: the lab file's, else $M3LAB_PORT_CREATE)")
     if urg:
-        p.add_argument("--urg", default=os.environ.get("M3LAB_PORT_URG"),
-                       help="pyserial URL or device of the URG (default: $M3LAB_PORT_URG)")
+        p.add_argument("--urg", help="pyserial URL or device of the URG (default: the lab file's, else $M3LAB_PORT_URG)")
     if arm:
-        p.add_argument("--arm", default=os.environ.get("M3LAB_PORT_ARM"),
-                       help="pyserial URL or device of the arm's Dynamixel bus (default: $M3LAB_PORT_ARM)")
-    p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
-    p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
+        p.add_argument("--arm", help="pyserial URL or device of the arm's Dynamixel bus (default: the lab file's, "
+                                     "else $M3LAB_PORT_ARM)")
+    p.add_argument("--model", choices=("create1", "create2"), help="which Create (default: the lab file's, else create1)")
+    p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits, and with --robot "
+                                                  "the defaults of the device, mount and cache flags")
+    p.add_argument("--robot", metavar="ID", help="this robot's id in the lab file (and the one --start-from-localizer "
+                                                  "asks the cameras for)")
+
+
+def _builtin_defaults() -> dict[str, str]:
+    """What a flag is when neither the command line, the lab file nor the environment says."""
+    return {"model": "create1", "laser_mount": _pose_text(DEFAULT_LASER_MOUNT),
+            "cache_approach": _pose_text(Layout.default_scene().cache_approach)}
 
 
 def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
     for name in names:
         if not getattr(args, name):
-            raise ConfigError(f"no {name} port: give --{name} URL or set M3LAB_PORT_{name.upper()}")
+            raise ConfigError(f"no {name} port: give --{name} URL, --lab LAB --robot ID, or set M3LAB_PORT_{name.upper()}")
 
 
 def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[no-untyped-def]
@@ -340,7 +356,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     _require_ports(args, ("create",))
     out = Path(args.out) if args.out else None
     if args.kinect and out is None:
-        raise ConfigError("--kinect needs --out DIR for the views")
+        raise ConfigError(f"a Kinect ({args.kinect}) needs --out DIR for the views")
     if out is not None:
         if out.exists() and any(out.iterdir()):
             raise ConfigError(f"--out {out}: the directory is not empty; m3lab does not overwrite views")
@@ -414,6 +430,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
         raise ConfigError(f"--tiles/--seen {unknown}: not tiles of {structure.name!r}")
     if not tiles:
         raise ConfigError("--tiles: give at least one tile reported placed")
+    if not args.kinect:
+        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, --lab LAB --robot ID, or set M3LAB_PORT_KINECT")
     mount = KinectMount() if args.kinect_mount is None else KinectMount.parse(args.kinect_mount)
     plan = _patrol_plan(args, structure)
     start = _start_pose(args)
