@@ -147,7 +147,9 @@ class NetworkSpec(Schema):
     """The lab network: Zenoh endpoints to connect to, the prefix of every key, the lab key's file.
 
     No endpoints: Zenoh's own discovery (multicast scouting on the local network). The key file
-    holds the lab's HMAC key (never in the repository); M3LAB_LAB_KEY_FILE / M3LAB_LAB_KEY win.
+    holds the lab's HMAC key in hex (never in the repository; m3lab.coordinator.auth.load_lab_key
+    reads it). Declared for the robot and run commands; today's commands (team, localize, behave)
+    still take the key from M3LAB_LAB_KEY_FILE / M3LAB_LAB_KEY and the prefix `m3lab`.
     """
 
     endpoints: list[Endpoint] = []
