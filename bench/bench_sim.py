@@ -190,6 +190,15 @@ def plan_times(sizes: list[int], timeout_s: float, repeats: int = 3) -> list[dic
 WINDOW = 10  # the bar is judged on means over 10 seeds
 
 
+WIDE_CASES = ((5, ("Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6")), (6, TABLE6))
+
+
+def wide_runs(seeds: int, sweep: dict) -> list:
+    """The wide sweep's runs: m3lab's method on every barred case, seeds 0..seeds-1, one map_runs call."""
+    wide_cases = [c for table, only in WIDE_CASES for c in chosen(table, only)]
+    return run_cases(wide_cases, range(seeds), ("m3lab",), label=f"wait after, {seeds} seeds", **sweep)
+
+
 def wait_after_wide(seeds: int, bar: float, sweep: dict) -> list[dict]:
     """m3lab's mean wait after on seeds 0..seeds-1 of every barred case, beside the ideal central
     list schedule's from the same draws, how many of the 10-seed windows meet the bar, and the
@@ -197,9 +206,8 @@ def wait_after_wide(seeds: int, bar: float, sweep: dict) -> list[dict]:
     a 10-run mean at that floor meets the bar."""
     out = []
     floors: dict[int, np.ndarray] = {}
-    wide_cases = chosen(5, ("Ex. 3", "Ex. 4", "Ex. 5", "Ex. 6")) + chosen(6, TABLE6)
-    results = run_cases(wide_cases, range(seeds), ("m3lab",), label=f"wait after, {seeds} seeds", **sweep)
-    for case, result in zip(wide_cases, results):
+    for result in wide_runs(seeds, sweep):
+        case = result.case
         ours = [r["wait_after_mean"] for r in result.runs["m3lab"]]
         central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
         windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]

@@ -126,8 +126,10 @@ def map_runs(func: Callable[[T], R], items: Iterable[T], *, workers: int | None 
 
 def _run_on_processes(func: Callable, items: Sequence, workers: int,
                       settle: Callable[[int, _Outcome], None]) -> None:
-    """A process pool; "spawn" so that no lock or thread of this process is copied into a worker."""
-    context = multiprocessing.get_context("spawn")
+    """A process pool whose workers are forked from a fork server, not from this process, so that
+    no lock or thread of this process is copied into them; the server imports `func`'s module
+    once, so a worker starts without importing it again (spawn where there is no fork server)."""
+    context = _context(func)
     with cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context) as pool:
         futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
         try:
@@ -139,6 +141,16 @@ def _run_on_processes(func: Callable, items: Sequence, workers: int,
             for future in futures:
                 future.cancel()
             raise
+
+
+def _context(func: Callable) -> multiprocessing.context.BaseContext:
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    module = getattr(func, "__module__", None)
+    if module and module != "__main__":
+        context.set_forkserver_preload([module])  # only the first pool's module: the server starts once
+    return context
 
 
 def _run_on_ray(func: Callable, items: Sequence, workers: int | None, address: str,
