@@ -18,6 +18,7 @@ import concurrent.futures as cf
 import logging
 import multiprocessing
 import os
+import signal
 import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -130,17 +131,34 @@ def _run_on_processes(func: Callable, items: Sequence, workers: int,
     no lock or thread of this process is copied into them; the server imports `func`'s module
     once, so a worker starts without importing it again (spawn where there is no fork server)."""
     context = _context(func)
-    with cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context) as pool:
-        futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
-        try:
-            for future in cf.as_completed(futures):
-                settle(futures[future], future.result())
-        except cf.process.BrokenProcessPool as exc:
-            raise WorkerDied(f"a worker process died ({exc}); its runs and those queued are lost") from None
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context,
+                                  initializer=_ignore_interrupts)
+    futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
+    try:
+        for future in cf.as_completed(futures):
+            settle(futures[future], future.result())
+    except cf.process.BrokenProcessPool as exc:
+        _stop(pool)
+        raise WorkerDied(f"a worker process died ({exc}); its runs and those queued are lost") from None
+    except BaseException:  # Ctrl-C, or the caller's error: stop the runs now, not after them
+        _stop(pool)
+        raise
+    pool.shutdown()
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: Ctrl-C is the caller's to handle (it stops the pool), not one traceback per worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool: cf.ProcessPoolExecutor) -> None:
+    """Cancel the queued runs and end the running ones."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public way before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
 
 
 def _context(func: Callable) -> multiprocessing.context.BaseContext:

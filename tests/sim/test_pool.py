@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from m3lab.errors import ConfigError
 from m3lab.extras import MissingExtra
 from m3lab.progress import Progress
-from m3lab.sim.pool import RunFailure, failures, map_runs
+from m3lab.sim.pool import RunFailure, WorkerDied, failures, map_runs
 
 
 def square_after(item: tuple[int, float]) -> int:
@@ -95,3 +100,58 @@ def test_local_ray_gives_the_same_results_and_failures():
     assert [r[0] for r in results if not isinstance(r, RunFailure)] == [1, 2, 4]
     assert failures(results)[0].error == "ValueError: run 3 refused"
     assert map_runs(square_after, ITEMS, ray_address="local", workers=2) == [i * i for i, _ in ITEMS]
+
+
+def die_on_two(value: int) -> int:
+    if value == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.2)
+    return value
+
+
+def test_a_worker_that_dies_ends_the_sweep_with_one_error():
+    t0 = time.monotonic()
+    with pytest.raises(WorkerDied, match="a worker process died"):
+        map_runs(die_on_two, [1, 2, 3, 4, 5, 6], workers=2)
+    assert time.monotonic() - t0 < 60
+
+
+SWEEP_THEN_CTRL_C = """
+import sys, time
+sys.path.insert(0, {tests!r})
+from test_pool import square_after
+from m3lab.sim.pool import map_runs
+print("started", flush=True)
+map_runs(square_after, [(i, 60.0) for i in range(4)], workers=2)
+"""
+
+
+def test_ctrl_c_stops_the_workers_at_once(tmp_path):
+    tests = str(Path(__file__).parent)
+    proc = subprocess.Popen([sys.executable, "-c", SWEEP_THEN_CTRL_C.format(tests=tests)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout.readline().strip() == "started"
+    time.sleep(8)  # the fork server and both workers are up, each run sleeping its 60 s
+    children = _group(proc.pid)
+    assert len(children) >= 3  # at least the fork server and the two workers
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C does: the whole process group
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode != 0
+    assert err.count("Traceback") == 1 and err.rstrip().endswith("KeyboardInterrupt"), err
+    time.sleep(1)
+    assert not [c for c in children if _alive(c)]
+
+
+def _group(pgid: int) -> list[int]:
+    """Every process of the sweep's process group but its leader."""
+    out = subprocess.run(["ps", "-eo", "pid=,pgid="], capture_output=True, text=True).stdout
+    pairs = [line.split() for line in out.splitlines()]
+    return [int(pid) for pid, group in pairs if int(group) == pgid and int(pid) != pgid]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
