@@ -240,6 +240,9 @@ class SeedRun:
     base: SimConfig
     keep_gantt: bool = False
 
+    def __str__(self) -> str:
+        return f"{self.case.example} seed {self.seed}"
+
 
 _PREPARED: dict[tuple, Prepared | str] = {}  # per process: each case planned once (or refused once), not per seed
 

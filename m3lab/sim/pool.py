@@ -82,6 +82,12 @@ def _call(func: Callable[[Any], Any], item: Any) -> _Outcome:
                         details=traceback.format_exc())
 
 
+def _describe(item: Any, width: int = 80) -> str:
+    """An item as the log line names it: its str (give an item class a short __str__), cut to width."""
+    text = str(item)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def default_workers() -> int:
     return os.cpu_count() or 1
 
@@ -110,7 +116,8 @@ def map_runs(func: Callable[[T], R], items: Iterable[T], *, workers: int | None 
         else:
             results[index] = RunFailure(index, items[index], outcome.error, outcome.details)
             bar.step(failed=1)
-            log.warning("%s: run %d of %d (%r) failed: %s", label, index + 1, len(items), items[index], outcome.error)
+            log.warning("%s: run %d of %d (%s) failed: %s", label, index + 1, len(items),
+                        _describe(items[index]), outcome.error)
 
     try:
         if ray_address is not None:
