@@ -18,6 +18,7 @@ import concurrent.futures as cf
 import logging
 import multiprocessing
 import os
+import signal
 import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -81,6 +82,12 @@ def _call(func: Callable[[Any], Any], item: Any) -> _Outcome:
                         details=traceback.format_exc())
 
 
+def _describe(item: Any, width: int = 80) -> str:
+    """An item as the log line names it: its str (give an item class a short __str__), cut to width."""
+    text = str(item)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def default_workers() -> int:
     return os.cpu_count() or 1
 
@@ -109,7 +116,8 @@ def map_runs(func: Callable[[T], R], items: Iterable[T], *, workers: int | None 
         else:
             results[index] = RunFailure(index, items[index], outcome.error, outcome.details)
             bar.step(failed=1)
-            log.warning("%s: run %d of %d (%r) failed: %s", label, index + 1, len(items), items[index], outcome.error)
+            log.warning("%s: run %d of %d (%s) failed: %s", label, index + 1, len(items),
+                        _describe(items[index]), outcome.error)
 
     try:
         if ray_address is not None:
@@ -126,19 +134,48 @@ def map_runs(func: Callable[[T], R], items: Iterable[T], *, workers: int | None 
 
 def _run_on_processes(func: Callable, items: Sequence, workers: int,
                       settle: Callable[[int, _Outcome], None]) -> None:
-    """A process pool; "spawn" so that no lock or thread of this process is copied into a worker."""
-    context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context) as pool:
-        futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
-        try:
-            for future in cf.as_completed(futures):
-                settle(futures[future], future.result())
-        except cf.process.BrokenProcessPool as exc:
-            raise WorkerDied(f"a worker process died ({exc}); its runs and those queued are lost") from None
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+    """A process pool whose workers are forked from a fork server, not from this process, so that
+    no lock or thread of this process is copied into them; the server imports `func`'s module
+    once, so a worker starts without importing it again (spawn where there is no fork server)."""
+    context = _context(func)
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context,
+                                  initializer=_ignore_interrupts)
+    futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
+    try:
+        for future in cf.as_completed(futures):
+            settle(futures[future], future.result())
+    except cf.process.BrokenProcessPool as exc:
+        _stop(pool)
+        raise WorkerDied(f"a worker process died ({exc}); its runs and those queued are lost") from None
+    except BaseException:  # Ctrl-C, or the caller's error: stop the runs now, not after them
+        _stop(pool)
+        raise
+    pool.shutdown()
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: Ctrl-C is the caller's to handle (it stops the pool), not one traceback per worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool: cf.ProcessPoolExecutor) -> None:
+    """Cancel the queued runs and end the running ones."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public way before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
+def _context(func: Callable) -> multiprocessing.context.BaseContext:
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    module = getattr(func, "__module__", None)
+    if module and module != "__main__":
+        context.set_forkserver_preload([module])  # only the first pool's module: the server starts once
+    return context
 
 
 def _run_on_ray(func: Callable, items: Sequence, workers: int | None, address: str,
