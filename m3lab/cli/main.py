@@ -15,21 +15,10 @@ from collections.abc import Sequence
 
 import m3lab
 from m3lab.cli import commands
+from m3lab.cli.parser import EXIT_USAGE, OneLineErrorParser
 from m3lab.errors import M3labError
 
-EXIT_USAGE = 2
-
-
-class OneLineErrorParser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line naming the fix, not the whole usage.
-
-    argparse prints the usage block before its error; at the testbed the line that says what
-    was wrong is what matters, and `--help` is one flag away. Subcommand parsers inherit this
-    class, because `add_subparsers` makes them of the parent's type.
-    """
-
-    def error(self, message: str):  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+__all__ = ["EXIT_USAGE", "OneLineErrorParser", "build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:

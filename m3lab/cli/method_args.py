@@ -5,12 +5,17 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from m3lab.coordinator.agent import AgentSettings
-from m3lab.coordinator.methods import DEFAULT_METHOD, METHODS, method_settings
+from typing import TYPE_CHECKING
+
 from m3lab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from m3lab.coordinator.agent import AgentSettings
 
 
 def add_method_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.coordinator.methods import DEFAULT_METHOD, METHODS
+
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
                    help="m3lab: the paper's trading with splits, asks for tiles that others wait on, and placements "
                         "told two at a time (default); "
@@ -24,6 +29,8 @@ def add_method_arguments(p: argparse.ArgumentParser) -> None:
 
 def agent_settings(args: argparse.Namespace, base: AgentSettings | None = None) -> AgentSettings:
     """The method's settings with --split / --built-batch applied on top, checked."""
+    from m3lab.coordinator.methods import method_settings
+
     settings = method_settings(args.method, base)
     if args.split is not None:
         settings = replace(settings, split=args.split)

@@ -12,20 +12,24 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.crustcrawler import control_table as ct
-from m3lab.drivers.crustcrawler.arm import Arm
-from m3lab.drivers.crustcrawler.kinematics import ToolPose, inverse, tool_pose
-from m3lab.drivers.crustcrawler.protocol1 import ErrorFlag
-from m3lab.drivers.crustcrawler.config import (
-    ArmConfig, config_to_dict, default_config, load_config, parse_config, save_config,
-)
 from m3lab.errors import ConfigError, DeviceError, M3labError
+
+if TYPE_CHECKING:
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.crustcrawler.config import ArmConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("arm", help="CrustCrawler arm (Dynamixel AX servos): ping, move, set-up")
+    parser.defer(_add_actions)
+
+
+def _add_actions(parser: argparse.ArgumentParser) -> None:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     cmds = parser.add_subparsers(dest="arm_command", metavar="ACTION", required=True)
 
     p = _add(cmds, "ping", "list the servos that answer, with their model numbers", cmd_ping)
@@ -106,10 +110,14 @@ def _float_list(text: str) -> list[float]:
 
 
 def _config(args: argparse.Namespace) -> ArmConfig:
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
     return load_config(args.config) if args.config else default_config()
 
 
 def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None) -> Arm:
+    from m3lab.drivers.crustcrawler.arm import Arm
+
     if not args.port:
         raise DeviceError("no port given: pass --port URL or set M3LAB_PORT_ARM")
     return Arm(args.port, cfg or _config(args), baudrate=args.baud)
@@ -118,6 +126,8 @@ def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None) -> Arm:
 # --- commands -------------------------------------------------------------------------
 
 def cmd_ping(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     with _arm(args) as arm:
         ids = range(0, 254) if args.scan else (args.ids or arm.config.servo_ids)
         found = arm.scan(ids)
@@ -137,6 +147,9 @@ def _span(ids) -> str:  # type: ignore[no-untyped-def]
 
 
 def cmd_state(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+    from m3lab.drivers.crustcrawler.protocol1 import ErrorFlag
+
     with _arm(args) as arm:
         arm.check_servos()
         rows = []
@@ -201,6 +214,8 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 
 def cmd_set_id(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     with _arm(args) as arm:
         model = arm.set_id(args.old_id, args.new_id)
     if args.json:
@@ -211,6 +226,8 @@ def cmd_set_id(args: argparse.Namespace) -> int:
 
 
 def cmd_set_baud(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.arm import Arm
+
     with _arm(args) as arm:
         arm.set_baud(args.servo_id, args.new_baud)
     with Arm(args.port, arm.config, baudrate=args.new_baud) as check:
@@ -225,6 +242,8 @@ def cmd_set_baud(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.config import config_to_dict, parse_config, save_config
+
     out = args.out or args.config
     if out is None:
         raise ConfigError("calibrate-offsets needs --out FILE or --config FILE to write the offsets to")
@@ -255,6 +274,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_ik(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.kinematics import ToolPose, inverse
+
     if len(args.xyz_m) != 3:
         raise ConfigError(f"--xyz-m needs 3 numbers, got {len(args.xyz_m)}")
     target = ToolPose(*args.xyz_m, math.radians(args.pitch_deg), math.radians(args.roll_deg))
@@ -268,6 +289,8 @@ def cmd_ik(args: argparse.Namespace) -> int:
 
 
 def cmd_fk(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.kinematics import tool_pose
+
     cfg = _config(args)
     if len(args.joints_deg) != len(cfg.joints):
         raise ConfigError(f"--joints-deg needs {len(cfg.joints)} angles (J1..J5), got {len(args.joints_deg)}")
@@ -282,6 +305,8 @@ def cmd_fk(args: argparse.Namespace) -> int:
 
 
 def cmd_write_config(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.config import default_config, save_config
+
     backup = save_config(default_config(), args.out)
     print(f"wrote the default arm config to {args.out}" + (f" (old file kept as {backup})" if backup else ""),
           file=sys.stderr)

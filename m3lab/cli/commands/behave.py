@@ -14,22 +14,25 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
-from m3lab.behaviours.align import AlignSettings, LrfAlign
-from m3lab.behaviours.base import transition_log
-from m3lab.behaviours.cycle import FetchAndPlace, Layout
-from m3lab.behaviours.lrf_face import Face
-from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
-from m3lab.behaviours.runner import run_alignment
 from m3lab.cli.output import print_json, print_table
-from m3lab.config import parse_pose2d
-from m3lab.drivers.create_oi.device import Create
-from m3lab.drivers.urg_lrf.device import Urg
 from m3lab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from m3lab.behaviours.align import AlignSettings
+    from m3lab.behaviours.cycle import Layout
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("behave", help="run a behaviour state machine (LRF alignment) on a robot's devices")
+    parser.defer(_add_behaviours)
+
+
+def _add_behaviours(parser: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.align import AlignSettings
+    from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
+
     cmds = parser.add_subparsers(dest="behaviour", metavar="BEHAVIOUR", required=True)
     text = "square up to the face ahead with the laser and stop at a set distance from it (drives the Create)"
     p = cmds.add_parser("align", help=text, description=text)
@@ -139,6 +142,8 @@ def _add_start(p: argparse.ArgumentParser) -> None:
 
 
 def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    from m3lab.config import parse_pose2d
+
     if args.start is not None:
         return parse_pose2d(args.start, "--start")
     from pathlib import Path
@@ -160,12 +165,16 @@ def _add_log(p: argparse.ArgumentParser) -> None:
 def _logged(command):  # type: ignore[no-untyped-def]
     """Run `command` with the transition log of --log open."""
     def run(args: argparse.Namespace) -> int:
+        from m3lab.behaviours.base import transition_log
+
         with transition_log(args.log):
             return command(args)
     return run
 
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.cycle import Layout
+
     scene = Layout.default_scene()
     p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
                    help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
@@ -174,11 +183,16 @@ def _add_layout(p: argparse.ArgumentParser) -> None:
 
 
 def _layout(args: argparse.Namespace) -> Layout:
+    from m3lab.behaviours.cycle import Layout
+    from m3lab.config import parse_pose2d
+
     return Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
                   parse_pose2d(args.structure_approach, "--structure-approach"))
 
 
 def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+
     p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
     p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
@@ -186,6 +200,7 @@ def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
 
 def _arm_geometry(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     """(arm config, laser mount) from --arm-config and --laser-mount, checked before anything moves."""
+    from m3lab.config import parse_pose2d
     from m3lab.drivers.crustcrawler.config import default_config, load_config
 
     mount = parse_pose2d(args.laser_mount, "--laser-mount")
@@ -221,9 +236,13 @@ def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
 
 
 def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[no-untyped-def]
+    from m3lab.behaviours.runner import run_alignment
+    from m3lab.drivers.create_oi.device import Create
+    from m3lab.drivers.urg_lrf.device import Urg
+
     shown = [""]
 
-    def progress(machine: LrfAlign, face: Face | None) -> None:
+    def progress(machine, face) -> None:  # type: ignore[no-untyped-def]
         if machine.state != shown[0]:
             shown[0] = machine.state
             seen = "no face" if face is None else f"face at {face.distance_m:.3f} m, {face.yaw_rad:+.3f} rad"
@@ -235,6 +254,8 @@ def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[n
 
 
 def cmd_align(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.align import AlignSettings
+
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)  # checked before anything moves
     _require_ports(args, ("create", "urg"))
     outcome = _align(args, settings)
@@ -250,6 +271,7 @@ def cmd_align(args: argparse.Namespace) -> int:
 
 
 def cmd_pickup(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.align import AlignSettings
     from m3lab.behaviours.runner import run_pickup
     from m3lab.drivers.crustcrawler.arm import Arm
 
@@ -278,14 +300,16 @@ def cmd_pickup(args: argparse.Namespace) -> int:
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
+    from m3lab.drivers.create_oi.device import Create
     from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.urg_lrf.device import Urg
 
     layout = _layout(args)
     config, mount = _arm_geometry(args)
     start = _start_pose(args)
     _require_ports(args, ("create", "urg", "arm"))
 
-    def progress(machine: FetchAndPlace) -> None:
+    def progress(machine) -> None:  # type: ignore[no-untyped-def]
         step, seconds = machine.steps[-1]
         print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
 
@@ -310,6 +334,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     import numpy as np
 
     from m3lab.behaviours.runner import run_patrol
+    from m3lab.drivers.create_oi.device import Create
 
     start = _start_pose(args)
     plan = _patrol_plan(args)
@@ -378,6 +403,7 @@ def _patrol_plan(args: argparse.Namespace, structure=None):  # type: ignore[no-u
 def cmd_scan(args: argparse.Namespace) -> int:
     from m3lab.behaviours.scanner import PatrolScanner, ScanFailed
     from m3lab.cli.ids import parse_id_ranges
+    from m3lab.drivers.create_oi.device import Create
     from m3lab.drivers.kinect_freenect.source import open_kinect
     from m3lab.perception.inspection.views import KinectMount
     from m3lab.structure.loader import load_structure
@@ -427,7 +453,9 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.coordinator.agent import AssemblyAgent
     from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
+    from m3lab.drivers.create_oi.device import Create
     from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.urg_lrf.device import Urg
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times

@@ -6,13 +6,13 @@ import argparse
 import glob
 import sys
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.overhead_cams.calibration_file import keep_existing, load_calibration, save_calibration
 from m3lab.errors import ConfigError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -49,18 +49,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--json", action="store_true", help="print the result as JSON")
     e.set_defaults(func=run_extrinsics)
 
-    try:
-        from m3lab.calibration.floor import add_floor_arguments, run_floor
-    except ModuleNotFoundError as exc:
-        if exc.name != "m3lab.calibration.floor":
-            raise
-    else:
-        f = sub.add_parser("floor", help="the Kinect's floor plane (height, pitch, roll)")
-        add_floor_arguments(f)
-        f.set_defaults(func=run_floor)
+    f = sub.add_parser("floor", help="the Kinect's floor plane (height, pitch, roll)")
+    f.defer(_add_floor_arguments)
+    f.set_defaults(func=_run_floor)
+
+
+def _add_floor_arguments(parser: argparse.ArgumentParser) -> None:
+    from m3lab.calibration.floor import add_floor_arguments
+
+    add_floor_arguments(parser)
+
+
+def _run_floor(args: argparse.Namespace) -> int:
+    from m3lab.calibration.floor import run_floor
+
+    return run_floor(args)
 
 
 def _read_gray(path: str) -> np.ndarray:
+    import cv2
+
     image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise ConfigError(f"cannot read image {path} (missing, or not an image)")
@@ -68,6 +76,10 @@ def _read_gray(path: str) -> np.ndarray:
 
 
 def _write_drawing(path: Path, picture: np.ndarray) -> Path | None:
+    import cv2
+
+    from m3lab.drivers.overhead_cams.calibration_file import keep_existing
+
     if not path.parent.is_dir():
         raise ConfigError(f"cannot draw {path}: the folder {path.parent} does not exist")
     kept = keep_existing(path)
@@ -84,6 +96,7 @@ def _report_written(out: Path, kept: Path | None, draw: Path, kept_draw: Path | 
 def run_intrinsics(args: argparse.Namespace) -> int:
     from m3lab.calibration.boards import parse_board
     from m3lab.calibration.intrinsics import calibrate_intrinsics, draw_intrinsics
+    from m3lab.drivers.overhead_cams.calibration_file import save_calibration
 
     board = parse_board(args.board)
     paths = sorted(glob.glob(args.images))
@@ -111,7 +124,10 @@ def run_intrinsics(args: argparse.Namespace) -> int:
 
 
 def run_extrinsics(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from m3lab.calibration.extrinsics import calibrate_extrinsics, draw_extrinsics, load_survey
+    from m3lab.drivers.overhead_cams.calibration_file import load_calibration, save_calibration
 
     intrinsics = load_calibration(args.intrinsics)
     survey = load_survey(args.survey, args.tag_size)

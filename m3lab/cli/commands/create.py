@@ -12,13 +12,15 @@ import math
 import os
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.create_oi import codec
-from m3lab.drivers.create_oi.device import OI_MODES, Create
 from m3lab.errors import ConfigError
 
-SPECIAL_RADII = {"straight": codec.RADIUS_STRAIGHT, "cw": codec.RADIUS_SPIN_CW, "ccw": codec.RADIUS_SPIN_CCW}
+if TYPE_CHECKING:
+    from m3lab.drivers.create_oi.device import Create
+
+SPECIAL_RADII = ("straight", "cw", "ccw")  # the OI's special radius values, by name
 KEEPALIVE_S = 0.1  # resend the drive command this often, well inside the driver's 0.5 s watchdog
 
 
@@ -50,8 +52,11 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argpar
 
 
 def _radius(text: str) -> int:
-    if text.lower() in SPECIAL_RADII:
-        return SPECIAL_RADII[text.lower()]
+    from m3lab.drivers.create_oi import codec
+
+    special = {"straight": codec.RADIUS_STRAIGHT, "cw": codec.RADIUS_SPIN_CW, "ccw": codec.RADIUS_SPIN_CCW}
+    if text.lower() in special:
+        return special[text.lower()]
     try:
         return int(text)
     except ValueError:
@@ -59,12 +64,16 @@ def _radius(text: str) -> int:
 
 
 def _open(args: argparse.Namespace) -> Create:
+    from m3lab.drivers.create_oi.device import Create
+
     if not args.port:
         raise ConfigError("no port: give --port URL or set M3LAB_PORT_CREATE")
     return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout)
 
 
 def cmd_sensors(args: argparse.Namespace) -> int:
+    from m3lab.drivers.create_oi.device import OI_MODES
+
     with _open(args) as create:
         values = dict(create.read_all())
     values["oi_mode_name"] = OI_MODES.get(values["oi_mode"], "unknown")
@@ -82,6 +91,8 @@ def _follow_stream(create: Create, until: float, timeout_s: float) -> None:
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
+    from m3lab.drivers.create_oi import codec
+
     codec.drive(args.velocity, args.radius)  # checks the ranges before anything moves
     if args.duration < 0 or not math.isfinite(args.duration):
         raise ConfigError(f"--duration {args.duration} must be a finite number of seconds >= 0")

@@ -5,15 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
 from m3lab.errors import ConfigError
-from m3lab.sim.experiments import METHOD_LABEL, CaseResult, run_table, summarize_case
 from m3lab.sim.paper import EX12_LOPSIDED_ROBOT_BUILT, EX13_NODES_BUILT, FIGURES, LABEL, RESULT_KEY
-from m3lab.sim import plots
-from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution
-from m3lab.sim.network import NetworkSettings
-from m3lab.sim.run import SimConfig
+
+if TYPE_CHECKING:
+    from m3lab.sim.experiments import CaseResult
 
 TABLE_TITLE = {5: "Table 5: variable size cubes built with seven robots",
                6: "Table 6: variable numbers of robots on a structure with 512 nodes",
@@ -31,6 +30,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
         "for the ideal central list schedule and each method. Progress goes to stderr.",
     )
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
+
     p.add_argument("--table", type=int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
     p.add_argument("--seeds", type=int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
@@ -42,10 +48,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, metavar="DIR", help="write Fig. 5/6 and per-case Gantt charts (PNG) into DIR")
     p.add_argument("--overwrite", action="store_true", help="allow --plot to replace existing PNGs")
     p.add_argument("--json", action="store_true", help="print every figure, per seed too, as JSON")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution
+    from m3lab.sim.experiments import run_table, summarize_case
+    from m3lab.sim.network import NetworkSettings
+    from m3lab.sim.run import SimConfig
+
     if args.table not in TABLE_TITLE:
         raise ConfigError(f"--table {args.table}: the paper's simulation tables are 5, 6 and 1")
     if args.seeds < 1:
@@ -101,6 +111,8 @@ def plot_targets(args: argparse.Namespace) -> dict[str, Path]:
 
 
 def write_plots(table: int, results: list[CaseResult], summaries: list[dict], targets: dict[str, Path]) -> list[Path]:
+    from m3lab.sim import plots
+
     next(iter(targets.values())).parent.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     if table in (5, 6) and any(not s["error"] for s in summaries):
@@ -135,6 +147,8 @@ def left_aligned(rows: list[list]) -> list[list]:
 
 def print_node_spread(s: dict) -> None:
     """Table 1's cases are about how the work spreads: show it as section 5 describes it."""
+    from m3lab.sim.experiments import METHOD_LABEL
+
     for m, counts in s["nodes_built_sorted"].items():
         print(f"nodes built per robot, {METHOD_LABEL[m]}, seed {s['seeds'][0]} (sorted): {counts[0]}")
     if "lopsided_robot_built" in s:
@@ -147,6 +161,8 @@ def print_node_spread(s: dict) -> None:
 
 
 def print_report(table: int, summaries: list[dict]) -> None:
+    from m3lab.sim.experiments import METHOD_LABEL
+
     print(TABLE_TITLE[table])
     for s in summaries:
         print()

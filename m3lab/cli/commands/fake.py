@@ -8,13 +8,13 @@ Each simulator module `m3lab.mocks.fake_<device>` provides `add_arguments(parser
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import json
 import signal
 import sys
 import threading
 
-from m3lab.mocks.pty_device import Faults, PtyDevice
 
 DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm",
            "robot": "assembly robot: a Create with its URG mounted on it and the arm's bus, three ptys"}
@@ -24,24 +24,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("fake", help="run a simulated serial device on a pseudo-terminal")
     devices = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
     for name, title in DEVICES.items():
-        try:
-            module = importlib.import_module(f"m3lab.mocks.fake_{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"m3lab.mocks.fake_{name}":
-                raise
-            continue  # that simulator is not part of this build
         p = devices.add_parser(name, help=f"simulated {title}")
-        p.add_argument("--drop-byte-rate", type=float, default=0.0, help="probability of dropping each byte sent")
-        p.add_argument("--corrupt-byte-rate", type=float, default=0.0, help="probability of flipping a bit in each byte sent")
-        p.add_argument("--delay", type=float, default=0.0, help="delay before each reply, in seconds")
-        p.add_argument("--no-reply", action="store_true", help="read commands but never answer")
-        p.add_argument("--unplugged", action="store_true", help="behave as an unplugged cable")
-        p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
-        module.add_arguments(p)
-        p.set_defaults(func=run, fake_module=module)
+        p.defer(functools.partial(_add_device_arguments, module_name=f"m3lab.mocks.fake_{name}"))
+
+
+def _add_device_arguments(p: argparse.ArgumentParser, module_name: str) -> None:
+    """The fault switches and the simulator's own options (its module is imported only now)."""
+    module = importlib.import_module(module_name)
+    p.add_argument("--drop-byte-rate", type=float, default=0.0, help="probability of dropping each byte sent")
+    p.add_argument("--corrupt-byte-rate", type=float, default=0.0, help="probability of flipping a bit in each byte sent")
+    p.add_argument("--delay", type=float, default=0.0, help="delay before each reply, in seconds")
+    p.add_argument("--no-reply", action="store_true", help="read commands but never answer")
+    p.add_argument("--unplugged", action="store_true", help="behave as an unplugged cable")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+    module.add_arguments(p)
+    p.set_defaults(func=run, fake_module=module)
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.mocks.pty_device import Faults, PtyDevice
+
     faults = Faults(args.drop_byte_rate, args.corrupt_byte_rate, args.delay, args.no_reply, args.unplugged, args.seed)
     if hasattr(args.fake_module, "build_robot"):  # several ptys: their paths as one JSON line
         device = args.fake_module.build_robot(args, faults)

@@ -14,12 +14,12 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError, M3labError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from m3lab.calibration.floor import FloorCalibration
     from m3lab.drivers.kinect_freenect.frame import KinectFrame
 
@@ -96,6 +96,8 @@ def run_grab(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from m3lab.calibration.floor import FloorCalibration
     from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
     from m3lab.drivers.kinect_freenect.fakenect import FakenectReader

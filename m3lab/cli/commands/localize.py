@@ -6,26 +6,16 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration, load_calibration
-from m3lab.drivers.overhead_cams.capture import Camera, EndOfStream, grab_all
-from m3lab.drivers.overhead_cams.pose import METHODS
-from m3lab.drivers.overhead_cams.robots import (
-    TagSpec,
-    base_pose_from_tag,
-    disagreements,
-    fuse_observations,
-    observe,
-    scale_warnings,
-)
-from m3lab.drivers.overhead_cams.tags import TagDetector
 from m3lab.errors import ConfigError, DeviceError
-from m3lab.labconfig import LabConfig, load_lab_config
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration
+    from m3lab.labconfig import LabConfig
 
 ZENOH_KEY = "m3lab/pose/{robot}"
 
@@ -37,6 +27,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Localize tag36h11 tags in still images (--image/--calibration), or run the lab's "
         "overhead cameras and publish every robot's base_link pose (--live --lab).",
     )
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.drivers.overhead_cams.pose import METHODS
+
     p.add_argument("--image", action="append", default=[], metavar="IMG", help="an image; repeat for more cameras")
     p.add_argument("--calibration", action="append", default=[], metavar="CAM.yaml", help="its camera's calibration, in the same order")
     p.add_argument("--tag-size", type=float, metavar="M", help="edge of the tags' black square, metres")
@@ -50,10 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--zenoh", action="store_true", help=f"live: also publish each pose with eclipse-zenoh on {ZENOH_KEY}")
     p.add_argument("--zenoh-config", type=Path, metavar="FILE.json5", help="live: the zenoh session's config (default: zenoh's, peer with scouting)")
     p.add_argument("--json", action="store_true", help="print JSON (still images)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.labconfig import load_lab_config
+
     if args.live:
         if args.lab is None:
             raise ConfigError("--live needs --lab LAB.yaml")
@@ -62,6 +60,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_images(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from m3lab.drivers.overhead_cams.calibration_file import load_calibration
+    from m3lab.drivers.overhead_cams.robots import TagSpec, disagreements, fuse_observations, observe, scale_warnings
+    from m3lab.drivers.overhead_cams.tags import TagDetector
+
     if not args.image:
         raise ConfigError("give --image IMG with --calibration CAM.yaml (or --live --lab LAB.yaml)")
     if len(args.image) != len(args.calibration):
@@ -96,6 +100,8 @@ def run_images(args: argparse.Namespace) -> int:
 
 
 def read_image(path: str, camera: CameraCalibration) -> np.ndarray:
+    import cv2
+
     image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise ConfigError(f"cannot read image {path} (missing, or not an image)")
@@ -114,6 +120,14 @@ def run_live(
     record: Path | None = None,
 ) -> int:
     """Grab from every camera, localize every robot, print one JSON line per robot and step."""
+    import cv2
+    import numpy as np
+
+    from m3lab.drivers.overhead_cams.calibration_file import load_calibration
+    from m3lab.drivers.overhead_cams.capture import Camera, EndOfStream, grab_all
+    from m3lab.drivers.overhead_cams.robots import TagSpec, disagreements, fuse_observations, observe, scale_warnings
+    from m3lab.drivers.overhead_cams.tags import TagDetector
+
     calibrations = [load_calibration(c.calibration) for c in lab.cameras]
     for calibration in calibrations:
         calibration.require_pose()
@@ -167,6 +181,8 @@ def run_live(
 
 def robot_records(lab: LabConfig, tags: dict, step_stamp: float, camera_names: list[str]) -> list[dict[str, Any]]:
     """One record per robot: its base_link pose when its tag was seen, else `seen: false` and no pose."""
+    from m3lab.drivers.overhead_cams.robots import base_pose_from_tag
+
     records = []
     for robot in lab.robots:
         estimate = tags.get(robot.tag_id)
@@ -196,6 +212,8 @@ class Recorder:
             (path / "stamps.csv").write_text("frame,stamp\n")
 
     def write(self, step: int, shot: list) -> None:
+        import cv2
+
         for frame in shot:
             path = self.folders[frame.camera]
             if not cv2.imwrite(str(path / f"{step:06d}.png"), frame.image):

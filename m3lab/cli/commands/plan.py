@@ -9,24 +9,26 @@ from pathlib import Path
 
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
-from m3lab.planning.context import PlanningContext
-from m3lab.planning.planner import PlannerSettings, make_plan
-from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution, expected_times
-from m3lab.structure.loader import load_structure
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="partition a structure into one task tree per robot (section 3.1)",
                        description="Phase I multi-root Dijkstra, Phase II balancing trades, then sequencing. "
                                    "Prints each robot's tiles in build order, as the paper's Table 2.")
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
     p.add_argument("--no-balance", action="store_true", help="skip Phase II (show the Phase I partition)")
     p.add_argument("--plot", metavar="FILE.png", help="draw each robot's tiles in its own colour")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=run)
 
 
 def add_structure_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
+
     p.add_argument("--structure", required=True, metavar="S", help="cube:N, testbed, example11, or a structure YAML file")
     p.add_argument("--robots", type=positive_int, required=True, metavar="N", help="number of assembly robots")
     p.add_argument("--build-time", default=str(PAPER_DISTRIBUTION), metavar="SPEC",
@@ -44,6 +46,11 @@ def positive_int(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import PlannerSettings, make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.structure.loader import load_structure
+
     t0 = time.perf_counter()
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)

@@ -10,16 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
-
-from m3lab.calibration.boards import parse_board
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json
-from m3lab.drivers.overhead_cams.calibration_file import keep_existing
-from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, official_tag_image
 from m3lab.errors import ConfigError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 MM_PER_INCH = 25.4
 #: Largest accepted difference between the asked and the printable (whole-pixel) size.
@@ -69,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--tags needs --tag-size M (the edge of the black square, metres)")
         page, info = tags_page(parse_ids(args.tags), args.tag_size, max(1, args.columns), args.dpi)
     page = add_scale_bar(page, args.dpi)
+    from m3lab.drivers.overhead_cams.calibration_file import keep_existing
+
     kept = keep_existing(args.out)
     save_page(args.out, page, args.dpi)
     height_px, width_px = page.shape
@@ -89,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def board_page(spec: str, dpi: int) -> tuple[np.ndarray, dict]:
+    from m3lab.calibration.boards import parse_board
+
     board = parse_board(spec)
     square_px = px_for(board.square * 1000, dpi, "a square")
     page = board.image(square_px, margin_squares=0.5)
@@ -100,6 +102,11 @@ def board_page(spec: str, dpi: int) -> tuple[np.ndarray, dict]:
 
 
 def tags_page(ids: list[int], size: float, columns: int, dpi: int) -> tuple[np.ndarray, dict]:
+    import cv2
+    import numpy as np
+
+    from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, official_tag_image
+
     cell = px_for(size * 1000 / BLACK_CELLS, dpi, "a tag cell")
     tag_px = TAG_CELLS * cell
     gap = 2 * cell
@@ -124,6 +131,9 @@ def tags_page(ids: list[int], size: float, columns: int, dpi: int) -> tuple[np.n
 
 def add_scale_bar(page: np.ndarray, dpi: int) -> np.ndarray:
     """A 100 mm black bar with end ticks below the content, to check the printed scale."""
+    import cv2
+    import numpy as np
+
     length = px_for(SCALE_BAR_MM, dpi, "the scale bar")
     thick = max(2, dpi // 100)
     pad = dpi // 4

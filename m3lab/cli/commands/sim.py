@@ -5,19 +5,18 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
-from m3lab.coordinator.agent import AgentSettings
 from m3lab.errors import ConfigError
-from m3lab.sim.buildtimes import BuildTimeDistribution
-from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING, PlacementFaults, RunTrace
-from m3lab.sim.network import NetworkSettings
-from m3lab.sim.run import SimConfig, no_trading, run
-from m3lab.sim.runlog import RunLog
-from m3lab.structure.loader import load_structure
+
+if TYPE_CHECKING:
+    from m3lab.coordinator.agent import AgentSettings
+    from m3lab.sim.engine import PlacementFaults, RunTrace
+    from m3lab.sim.run import SimConfig
 
 ROWS = [
     ("structure_size", "Structure size", "{:.0f}"),
@@ -52,6 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="simulate the online node trading (sections 3.2 and 4)",
                        description="Runs one agent per robot over an in-memory network in simulated time "
                                    "and prints the quantities of the paper's Appendix A.")
+    p.set_defaults(func=run_sim)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.network import NetworkSettings
+
     add_structure_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the build-time draws and the network (default 0)")
     p.add_argument("--loss", type=probability, default=0.0, help="probability that a message is lost")
@@ -71,7 +77,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=run_sim)
 
 
 def probability(text: str) -> float:
@@ -99,6 +104,8 @@ def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS)
 
 
 def run_sim(args: argparse.Namespace) -> int:
+    from m3lab.sim.runlog import RunLog
+
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
     cfg, result, trace = simulate_from(args, record_log=bool(args.log))
@@ -128,12 +135,16 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
 
 def correcting(settings: AgentSettings) -> AgentSettings:
     """The agents' settings with error correction on; refused with the reason when they trade."""
+    from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING
+
     if settings.trading:
         raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
     return replace(settings, error_correction=True)
 
 
 def add_fault_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.engine import PlacementFaults
+
     p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
                    help="error correction (section 3.5): each placement leaves no tile with probability P; the "
                         "scanning robot finds it and auctions it (needs --no-trading)")
@@ -145,6 +156,8 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
 
 def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     """The missed placements that --missed-placements, --remove and --scan-s ask for, checked."""
+    from m3lab.sim.engine import PlacementFaults
+
     probability_ = getattr(args, "missed_placements", 0.0) or 0.0
     remove = parse_id_ranges(getattr(args, "remove", "") or "", "--remove")
     unknown = sorted(set(remove) - set(structure.tiles))
@@ -161,6 +174,11 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
     """One run from `m3lab sim`'s options (also what `m3lab replay` runs again)."""
+    from m3lab.sim.buildtimes import BuildTimeDistribution
+    from m3lab.sim.network import NetworkSettings
+    from m3lab.sim.run import SimConfig, no_trading, run
+    from m3lab.structure.loader import load_structure
+
     structure = load_structure(args.structure)
     cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
                     network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))

@@ -11,10 +11,6 @@ from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
-from m3lab.planning.context import PlanningContext
-from m3lab.planning.planner import make_plan
-from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
-from m3lab.structure.loader import load_structure
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,6 +18,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Each robot gets its own Zenoh session (peer mode, explicit endpoints, "
                                    "no multicast) and its own thread; placements take the drawn build time "
                                    "divided by --speedup. This is the network path of the real testbed.")
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speedup", type=float, default=100.0, help="divide every build time by this (default 100)")
@@ -34,7 +35,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
     p.add_argument("--json", action="store_true")
-    p.set_defaults(func=run)
 
 
 #: the options of `m3lab team` that a run log records
@@ -45,6 +45,10 @@ TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split",
 def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
+    from m3lab.structure.loader import load_structure
 
     if args.log and Path(args.log).exists():
         raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")

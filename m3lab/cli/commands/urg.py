@@ -4,16 +4,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.urg_lrf import Urg
-from m3lab.drivers.urg_lrf.device import DEFAULT_BAUD
+
+if TYPE_CHECKING:
+    from m3lab.drivers.urg_lrf import Urg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("urg", help="Hokuyo URG laser range finder diagnostics (SCIP 2.0)")
+    parser.defer(_add_actions)
+
+
+def _add_actions(parser: argparse.ArgumentParser) -> None:
+    from m3lab.drivers.urg_lrf.device import DEFAULT_BAUD
+
     commands = parser.add_subparsers(dest="urg_command", metavar="COMMAND", required=True)
     info = commands.add_parser("info", help="the VV and PP values: vendor, product, firmware, range and step limits")
     scan = commands.add_parser("scan", help="one scan (GD) from AMIN to AMAX, ranges in mm, angles in radians")
@@ -27,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _open(args: argparse.Namespace) -> Urg:
+    from m3lab.drivers.urg_lrf import Urg
+
     return Urg(args.port, args.baud, probe_bauds=args.probe_bauds, sync_clock=False)
 
 
@@ -42,6 +50,8 @@ def run_info(args: argparse.Namespace) -> int:
 
 
 def run_scan(args: argparse.Namespace) -> int:
+    import numpy as np
+
     with _open(args) as urg:
         scan = urg.scan()
     data = {
