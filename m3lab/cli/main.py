@@ -3,12 +3,16 @@
 Subcommands are discovered from `m3lab.cli.commands`: each module there has a
 `register(subparsers)` that adds its parser and sets `func(args) -> int`. A user's mistake
 raises an M3labError; it is printed as one line and the process exits with code 2.
+Diagnostics go through the standard `logging`, configured here once: WARNING and above by
+default, `-v` for INFO, `-vv` for DEBUG, `-q` for errors only, or M3LAB_LOG_LEVEL.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -27,6 +31,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Lab controller for the M3 multi-robot assembly testbed.",
     )
     parser.add_argument("--version", action="version", version=f"m3lab {m3lab.__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more diagnostics on stderr: -v for INFO, -vv for DEBUG (default: $M3LAB_LOG_LEVEL or WARNING)")
+    parser.add_argument("-q", "--quiet", action="count", default=0,
+                        help="fewer diagnostics: errors only")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
@@ -36,9 +44,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
+LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+
+
+def log_level(verbose: int, quiet: int, environ: dict[str, str] | os._Environ = os.environ) -> int:
+    """The level -v/-q ask for, counted from M3LAB_LOG_LEVEL (default WARNING); a bad name is one line."""
+    name = environ.get("M3LAB_LOG_LEVEL", "WARNING").strip().upper() or "WARNING"
+    if name not in LEVELS:
+        raise M3labError(f"M3LAB_LOG_LEVEL={name!r}: expected one of {', '.join(LEVELS)}")
+    index = LEVELS.index(name) - verbose + quiet
+    return getattr(logging, LEVELS[min(max(index, 0), len(LEVELS) - 1)])
+
+
+def configure_logging(level: int) -> None:
+    """One handler on stderr, one line per diagnostic; called once, by main."""
+    logging.basicConfig(level=level, format=LOG_FORMAT, stream=sys.stderr, force=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        configure_logging(log_level(args.verbose, args.quiet))
+    except M3labError as exc:
+        print(f"m3lab: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -18,6 +19,7 @@ if TYPE_CHECKING:
     from m3lab.labconfig import LabConfig
 
 ZENOH_KEY = "m3lab/pose/{robot}"
+log = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -78,7 +80,7 @@ def run_images(args: argparse.Namespace) -> int:
     frames = [read_image(path, camera) for path, camera in zip(args.image, cameras)]
     observations = observe(frames, cameras, TagSpec(args.tag_size, args.tag_height), TagDetector(), args.method)
     for message in [*scale_warnings(observations).values(), *disagreements(observations).values()]:
-        print(f"m3lab localize: warning: {message}", file=sys.stderr)
+        log.warning("%s", message)
     tags = fuse_observations(observations)
     result = {
         "tags": {
@@ -163,7 +165,7 @@ def run_live(
             for key, message in warnings:
                 if key not in reported:  # once per tag and camera, and once per camera pair
                     reported.add(key)
-                    print(f"m3lab localize: warning: {message}", file=sys.stderr)
+                    log.warning("%s", message)
             tags = fuse_observations(observations)
             for record in robot_records(lab, tags, float(np.mean(stamps)), [c.name for c in lab.cameras]):
                 line = json.dumps(record)

@@ -12,7 +12,7 @@ host clock (`time.time()`) right after its `grab()` returned.
 
 from __future__ import annotations
 
-import sys
+import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +21,8 @@ import cv2
 import numpy as np
 
 from m3lab.errors import DeviceError
+
+log = logging.getLogger(__name__)
 
 #: V4L2's V4L2_EXPOSURE_MANUAL, which OpenCV's V4L2 backend passes straight through.
 V4L2_EXPOSURE_MANUAL = 1
@@ -79,7 +81,7 @@ class Camera:
             ]
         for label, prop, value in wanted:
             if not self._cap.set(prop, value):
-                print(f"m3lab: camera {self.name!r}: the device refused {label} = {value}", file=sys.stderr)
+                log.warning("camera %r: the device refused %s = %s", self.name, label, value)
 
     def grab(self) -> float:
         """Take a frame into the driver's buffer; returns its capture stamp."""
