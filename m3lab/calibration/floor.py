@@ -19,8 +19,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import sys
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -264,20 +262,6 @@ def fit_floor_frames(
 # --- output files -----------------------------------------------------------------------
 
 
-def keep_old(path: Path) -> Path | None:
-    """Move an existing file aside (FILE -> FILE.<UTC time>.old) so that nothing is lost."""
-    if not path.exists():
-        return None
-    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-    kept = path.with_name(f"{path.name}.{stamp}.old")
-    n = 1
-    while kept.exists():
-        kept = path.with_name(f"{path.name}.{stamp}-{n}.old")
-        n += 1
-    path.rename(kept)
-    return kept
-
-
 def draw_inliers(depth_m: np.ndarray, mask: np.ndarray, calibration: FloorCalibration) -> np.ndarray:
     """The depth image in grey, floor inliers tinted green, no-data black, with the pose as text."""
     import cv2
@@ -303,9 +287,10 @@ def draw_inliers(depth_m: np.ndarray, mask: np.ndarray, calibration: FloorCalibr
 
 
 def add_floor_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--frames", required=True, metavar="DIR", help="a fakenect recording (INDEX.txt, d-*.pgm, a-*.dump), or kinect://N for a live Kinect")
-    parser.add_argument("--out", default="kinect-floor.yaml", metavar="FILE", help="calibration to write (default: %(default)s); an old one is kept beside it")
-    parser.add_argument("--image", metavar="FILE", help="image of the floor inliers (default: FILE with .png)")
+    parser.add_argument("--kinect", required=True, metavar="DIR|kinect://N", help="a fakenect recording (INDEX.txt, d-*.pgm, a-*.dump), or kinect://N for a live Kinect")
+    parser.add_argument("--out", default="kinect-floor.yaml", metavar="FILE", help="calibration to write (default: %(default)s)")
+    parser.add_argument("--plot", metavar="FILE.png", help="picture of the floor inliers (default: FILE with .png)")
+    parser.add_argument("--overwrite", action="store_true", help="replace FILE and its picture if they exist")
     parser.add_argument("--calibration", metavar="KINECT.yaml", help="Kinect intrinsics and depth model (default: Burrus's values)")
     parser.add_argument("--max-frames", type=int, default=10, metavar="N", help="use at most N depth frames (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
@@ -317,29 +302,27 @@ def run_floor(args: argparse.Namespace) -> int:
     calibration = KinectCalibration.load(args.calibration)
     if args.max_frames < 1:
         raise ConfigError(f"--max-frames must be at least 1, got {args.max_frames}")
+    from m3lab.cli.paths import prepare_output
+
+    out = prepare_output(args.out, overwrite=args.overwrite)
+    image_path = prepare_output(args.plot or out.with_suffix(".png"), overwrite=args.overwrite, flag="--plot")
     frames: list[KinectFrame] = []
-    with contextlib.closing(open_kinect(args.frames, rgb=False)) as source:
+    with contextlib.closing(open_kinect(args.kinect, rgb=False)) as source:
         try:
             while len(frames) < args.max_frames:
                 frames.append(source.grab())
         except EndOfRecording:
             pass
     if not frames:
-        raise CalibrationError(f"{args.frames} holds no depth frames")
-    fit = fit_floor_frames(frames, calibration, source=str(args.frames))
-    out = Path(args.out)
-    image_path = Path(args.image) if args.image else out.with_suffix(".png")
-    kept = [k for k in (keep_old(out), keep_old(image_path)) if k]
-    out.parent.mkdir(parents=True, exist_ok=True)
+        raise CalibrationError(f"{args.kinect} holds no depth frames")
+    fit = fit_floor_frames(frames, calibration, source=str(args.kinect))
     out.write_text(yaml.safe_dump(fit.calibration.to_dict(), sort_keys=False))
     import cv2
 
     cv2.imwrite(str(image_path), draw_inliers(frames[0].depth_metres(calibration), fit.inlier_mask, fit.calibration))
-    for k in kept:
-        print(f"kept the previous file as {k}", file=sys.stderr)
     c = fit.calibration
     if args.json:
-        print_json({**c.to_dict()["kinect_floor"], "out": str(out), "image": str(image_path), "kept": [str(k) for k in kept]})
+        print_json({**c.to_dict()["kinect_floor"], "out": str(out), "plot": str(image_path)})
     else:
         print(
             f"floor: height {c.height:.4f} m, pitch {math.degrees(c.pitch):.2f} deg, roll {math.degrees(c.roll):.2f} deg, "

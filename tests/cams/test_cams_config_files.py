@@ -81,20 +81,18 @@ def test_duplicate_tag_ids_are_refused(tmp_path):
         load_lab_config(write(tmp_path, data))
 
 
-def test_calibration_round_trip_keeps_the_old_file(tmp_path):
+def test_calibration_round_trip(tmp_path):
     K = np.array([[1000.0, 0, 640], [0, 1001, 360], [0, 0, 1]])
     first = CameraCalibration((1280, 720), K, np.array([-0.1, 0.01, 0, 0, 0]))
     second = first.with_pose(np.diag([1.0, -1, -1, 1]))
     path = tmp_path / "cam.yaml"
-    assert save_calibration(path, first) is None
-    assert save_calibration(path, second) == tmp_path / "cam.yaml.1"
-    assert save_calibration(path, second) == tmp_path / "cam.yaml.2"
-    assert load_calibration(tmp_path / "cam.yaml.1").T_world_camera is None
+    save_calibration(path, first)
+    with pytest.raises(ConfigError, match=r"cam.yaml: missing key 'T_world_camera'"):
+        load_calibration(path).require_pose()
+    save_calibration(path, second)
     loaded = load_calibration(path)
     np.testing.assert_array_equal(loaded.camera_matrix, K)
     np.testing.assert_array_equal(loaded.T_world_camera, second.T_world_camera)
-    with pytest.raises(ConfigError, match=r"cam.yaml.1: missing key 'T_world_camera'"):
-        load_calibration(tmp_path / "cam.yaml.1").require_pose()
 
 
 @pytest.mark.parametrize(

@@ -81,7 +81,7 @@ def test_survey_file_errors(tmp_path):
         load_survey(path)
 
 
-def test_cli_writes_pose_into_calibration_and_keeps_old(tmp_path, scene, capsys):
+def test_cli_writes_pose_into_calibration_with_overwrite(tmp_path, scene, capsys):
     truth, intrinsics, image = scene
     cam = tmp_path / "north.yaml"
     save_calibration(cam, intrinsics)
@@ -90,10 +90,11 @@ def test_cli_writes_pose_into_calibration_and_keeps_old(tmp_path, scene, capsys)
     survey = [{"id": t.tag_id, "x": t.x, "y": t.y, "yaw": t.yaw} for t in SURVEY]
     (tmp_path / "survey.yaml").write_text(yaml.safe_dump(survey))
     argv = ["calibrate", "extrinsics", "--image", str(tmp_path / "north.png"), "--intrinsics", str(cam),
-            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15", "--draw", str(tmp_path / "seen.png"), "--json"]
-    assert main(argv) == 0
+            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15", "--plot", str(tmp_path / "seen.png"), "--json"]
+    assert main(argv) == 2  # the pose goes into the intrinsics file: that is overwriting it
+    assert "use --overwrite" in capsys.readouterr().err and cam.read_text() == before
+    assert main([*argv, "--overwrite"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert (tmp_path / "north.yaml.1").read_text() == before
     assert sorted(report["tags"]) == ["0", "1", "2", "3", "4"]
     assert max(t["floor_error_m"] for t in report["tags"].values()) <= POSITION_BOUND_M
     written = load_calibration(cam)

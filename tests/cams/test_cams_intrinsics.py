@@ -89,17 +89,19 @@ def test_bad_board_specs(spec, message):
         parse_board(spec)
 
 
-def test_cli_writes_calibration_keeps_old_and_draws(tmp_path: Path, charuco_views, capsys):
+def test_cli_writes_calibration_refuses_to_overwrite_and_draws(tmp_path: Path, charuco_views, capsys):
     for name, image in charuco_views:
         cv2.imwrite(str(tmp_path / f"{name}.png"), image)
     out = tmp_path / "north.yaml"
     out.write_text("# the user's previous calibration\n")
     argv = ["calibrate", "intrinsics", "--images", str(tmp_path / "view*.png"), "--board", "charuco:7x5:0.04:0.03",
             "--out", str(out), "--json"]
-    assert main(argv) == 0
+    assert main(argv) == 2  # refused before any image is read
+    assert "north.yaml: the file exists (use --overwrite" in capsys.readouterr().err
+    assert out.read_text() == "# the user's previous calibration\n"
+    assert main([*argv, "--overwrite"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert (tmp_path / "north.yaml.1").read_text() == "# the user's previous calibration\n"
-    assert report["kept"] == str(tmp_path / "north.yaml.1") and report["views"] == 20
+    assert report["plot"] == str(tmp_path / "north.png") and report["views"] == 20
     assert_intrinsics_close(load_calibration(out).camera_matrix)
     assert yaml.safe_load(out.read_text())["image_size"] == list(SIZE_FIGURES)
     drawing = cv2.imread(str(tmp_path / "north.png"))

@@ -55,17 +55,20 @@ def test_pdf_page_has_the_physical_size(tmp_path, capsys):
     assert height_pt / 72 * MM_PER_INCH == pytest.approx(info["page_mm"][1], abs=0.5)
 
 
-def test_existing_file_is_kept_and_bad_input_is_one_line(tmp_path, capsys):
+def test_existing_file_is_refused_unless_overwrite_and_bad_input_is_one_line(tmp_path, capsys):
     out = tmp_path / "tags.png"
     out.write_bytes(b"the user's old page")
-    run_json(capsys, "--tags", "3", "--tag-size", "0.05", "--out", str(out))
-    assert (tmp_path / "tags.png.1").read_bytes() == b"the user's old page"
+    assert main(["render-board", "--tags", "3", "--tag-size", "0.05", "--out", str(out)]) == 2
+    assert out.read_bytes() == b"the user's old page"
+    run_json(capsys, "--tags", "3", "--tag-size", "0.05", "--out", str(out), "--overwrite")
+    assert out.read_bytes() != b"the user's old page"
     for argv, message in [
-        (["--tags", "3", "--out", str(out)], "--tag-size"),
-        (["--tags", "600", "--tag-size", "0.1", "--out", str(out)], "0 to 586"),
+        (["--tags", "3", "--out", str(tmp_path / "new.png")], "--tag-size"),
+        (["--tags", "600", "--tag-size", "0.1", "--out", str(tmp_path / "new.png")], "0 to 586"),
         (["--board", "charuco:7x5:0.04:0.03", "--out", str(tmp_path / "x.svg")], ".png or .pdf"),
         (["--board", "charuco:7x5:0.04:0.03", "--out", str(tmp_path / "no" / "x.png")], "does not exist"),
-        (["--tags", "1", "--tag-size", "0.001", "--dpi", "100", "--out", str(out)], "raise --dpi"),
+        (["--tags", "1", "--tag-size", "0.001", "--dpi", "100", "--out", str(out), "--overwrite"], "raise --dpi"),
+        (["--tags", "1", "--tag-size", "0.05", "--out", str(out)], "use --overwrite"),
     ]:
         assert main(["render-board", *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()

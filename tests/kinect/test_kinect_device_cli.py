@@ -62,18 +62,24 @@ def test_render_then_show(tmp_path, capsys) -> None:
     frames = list(FakenectReader(rec).frames())
     assert len(frames) == 2 and {f.tilt_deg for f in frames} == {-7.0}
     png = tmp_path / "show.png"
-    assert main(["kinect", "show", str(rec), "--out", str(png), "--frame", "1", "--json"]) == 0
+    assert main(["kinect", "show", str(rec), "--plot", str(png), "--frame", "1", "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats["tilt_deg"] == -7.0 and 0.5 < stats["valid_fraction"] < 1.0
     assert 0.5 < stats["depth_min"] < stats["depth_median"] < stats["depth_max"] < 5.0
     assert png.stat().st_size > 10_000
     # never overwrite: neither the recording nor the image
     assert main(["kinect", "render", "--out", str(rec)]) == 2
-    assert main(["kinect", "show", str(rec), "--out", str(png)]) == 2
+    assert main(["kinect", "show", str(rec), "--plot", str(png)]) == 2
     assert len(FakenectReader(rec)) == 2
-    assert main(["kinect", "show", str(rec), "--out", str(png), "--frame", "5", "--force"]) == 2
+    assert main(["kinect", "show", str(rec), "--plot", str(png), "--frame", "5", "--overwrite"]) == 2
     err = capsys.readouterr().err
-    assert "not empty" in err and "refusing to overwrite" in err and "there is no frame 5" in err
+    assert "not empty" in err and "the file exists" in err and "there is no frame 5" in err
+    # --overwrite replaces the recording, and only a recording
+    assert main(["kinect", "render", "--out", str(rec), "--frames", "1", "--overwrite"]) == 0
+    assert len(FakenectReader(rec)) == 1
+    (rec / "notes.txt").write_text("mine")
+    assert main(["kinect", "render", "--out", str(rec), "--overwrite"]) == 2
+    assert "not a recording (notes.txt)" in capsys.readouterr().err and len(FakenectReader(rec)) == 1
 
 
 def test_bad_box_argument(capsys) -> None:
@@ -92,7 +98,7 @@ def test_render_with_tilt_then_calibrate_floor(tmp_path, capsys) -> None:
     parser = argparse.ArgumentParser()
     add_floor_arguments(parser)
     out = tmp_path / "floor.yaml"
-    assert run_floor(parser.parse_args(["--frames", str(rec), "--out", str(out), "--json"])) == 0
+    assert run_floor(parser.parse_args(["--kinect", str(rec), "--out", str(out), "--json"])) == 0
     found = json.loads(capsys.readouterr().out)
     assert found["tilt_deg"] == truth["tilt_deg"] == 10.0
     assert found["height"] == pytest.approx(0.8, abs=0.005)
@@ -110,4 +116,5 @@ def test_calibration_template_round_trips_and_is_never_overwritten(tmp_path, cap
     loaded = KinectCalibration.load(out)
     assert loaded.to_dict() == KinectCalibration().to_dict()
     assert main(["kinect", "calibration-template", "--out", str(out)]) == 2
-    assert "refusing to overwrite" in capsys.readouterr().err
+    assert "use --overwrite" in capsys.readouterr().err
+    assert main(["kinect", "calibration-template", "--out", str(out), "--overwrite"]) == 0

@@ -22,6 +22,7 @@ from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.fakenect import FakenectReader, FakenectWriter
 from m3lab.drivers.kinect_freenect.frame import KinectFrame, TiltState
 from m3lab.drivers.kinect_freenect.pose import floor_plane_in_optical, kinect_pose
+from m3lab.errors import ConfigError
 from m3lab.perception.kinect_render import KinectNoise, KinectScene, render_depth
 
 CAL = KinectCalibration()
@@ -122,7 +123,7 @@ def test_calibrate_floor_command_writes_keeps_old_and_draws(tmp_path, capsys) ->
     T = kinect_pose(0.7, math.radians(22), math.radians(-1))
     render_recording(tmp_path / "rec", T, tilt_deg=4.5, frames=2)
     out = tmp_path / "floor.yaml"
-    assert run_floor(parse(["--frames", str(tmp_path / "rec"), "--out", str(out), "--json"])) == 0
+    assert run_floor(parse(["--kinect", str(tmp_path / "rec"), "--out", str(out), "--json"])) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["tilt_deg"] == 4.5 and report["frames"] == 2
     assert report["height"] == pytest.approx(0.7, abs=0.005)
@@ -138,10 +139,11 @@ def test_calibrate_floor_command_writes_keeps_old_and_draws(tmp_path, capsys) ->
     bottom = drawn[400:470, 100:540].reshape(-1, 3).astype(int)  # the near floor: tinted green
     assert (bottom[:, 1] > bottom[:, 2] + 40).mean() > 0.9
     first = out.read_text()
-    assert run_floor(parse(["--frames", str(tmp_path / "rec"), "--out", str(out)])) == 0
-    kept = sorted(p.name for p in tmp_path.glob("floor.yaml.*.old"))
-    assert len(kept) == 1 and (tmp_path / kept[0]).read_text() == first
-    assert len(list(tmp_path.glob("floor.png.*.old"))) == 1
+    with pytest.raises(ConfigError, match="use --overwrite"):  # refused before any frame is read
+        run_floor(parse(["--kinect", str(tmp_path / "no-such-recording"), "--out", str(out)]))
+    assert out.read_text() == first
+    assert run_floor(parse(["--kinect", str(tmp_path / "rec"), "--out", str(out), "--overwrite"])) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["floor.png", "floor.yaml", "rec"]
 
 
 @pytest.mark.slow

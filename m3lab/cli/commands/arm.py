@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError, DeviceError, M3labError
 
 if TYPE_CHECKING:
@@ -46,7 +47,7 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout-s", type=float, default=15.0, help="give up waiting after this long (default 15)")
 
     p = _add(cmds, "torque", "switch the torque of every servo on or off", cmd_torque, motion=True)
-    p.add_argument("state", choices=["on", "off"])
+    p.add_argument("state", choices=["on", "off"], help="on: hold where each servo stands; off: limp")
 
     p = _add(cmds, "set-id", "give one servo a new id (only that servo need be on the bus)", cmd_set_id)
     p.add_argument("--id", dest="old_id", type=int, required=True, help="the servo's present id")
@@ -59,7 +60,8 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
 
     p = _add(cmds, "calibrate-offsets", "record the joint offsets with the arm held in its zero pose",
              cmd_calibrate, motion=True)
-    p.add_argument("--out", type=Path, help="config file to write (default: --config; an old file is kept as .bak)")
+    p.add_argument("--out", type=Path, help="config file to write (default: --config, which needs --overwrite)")
+    p.add_argument("--overwrite", action="store_true", help="replace the config file if it exists")
     p.add_argument("--yes", action="store_true", help="do not wait for Enter: the arm is already in its zero pose")
 
     p = cmds.add_parser("ik", help="joint angles for a grasp point and tool pitch (no port needed)")
@@ -71,13 +73,15 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
     p.set_defaults(func=cmd_ik)
 
     p = cmds.add_parser("fk", help="grasp point and tool pitch for joint angles (no port needed)")
-    p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5")
+    p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5",
+                   help="joint angles in degrees: base yaw, shoulder, elbow, wrist pitch, wrist roll")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=cmd_fk)
 
     p = cmds.add_parser("write-config", help="write the default arm config (to edit with the lab's measurements)")
-    p.add_argument("--out", type=Path, required=True, help="file to write (an existing one is kept as .bak)")
+    p.add_argument("--out", type=Path, required=True, help="file to write")
+    p.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     p.set_defaults(func=cmd_write_config)
 
 
@@ -247,6 +251,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     out = args.out or args.config
     if out is None:
         raise ConfigError("calibrate-offsets needs --out FILE or --config FILE to write the offsets to")
+    prepare_output(out, overwrite=args.overwrite)  # before the torque goes off
     cfg = _config(args)
     with _arm(args, cfg) as arm:
         arm.check_servos()
@@ -262,13 +267,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         arm.hold()
     # each joint reads 0 in the zero pose: offset = servo angle there (the sign does not enter at q = 0)
     new = parse_config(config_to_dict(cfg.with_offsets(offsets)), "calibrated config")
-    backup = save_config(new, out)
-    result = {"config": str(out), "backup": str(backup) if backup else None,
+    save_config(new, out)
+    result = {"config": str(out),
               "offsets_deg": {k: round(math.degrees(v), 2) for k, v in offsets.items()}}
     if args.json:
         print_json(result)
     else:
-        print(f"wrote offsets to {out}" + (f" (old file kept as {backup})" if backup else ""))
+        print(f"wrote offsets to {out}")
         print_table(["joint", "offset_deg"], list(result["offsets_deg"].items()))
     return 0
 
@@ -307,7 +312,6 @@ def cmd_fk(args: argparse.Namespace) -> int:
 def cmd_write_config(args: argparse.Namespace) -> int:
     from m3lab.drivers.crustcrawler.config import default_config, save_config
 
-    backup = save_config(default_config(), args.out)
-    print(f"wrote the default arm config to {args.out}" + (f" (old file kept as {backup})" if backup else ""),
-          file=sys.stderr)
+    save_config(default_config(), prepare_output(args.out, overwrite=args.overwrite))
+    print(f"wrote the default arm config to {args.out}", file=sys.stderr)
     return 0

@@ -17,6 +17,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -24,8 +25,18 @@ if TYPE_CHECKING:
     from m3lab.behaviours.cycle import Layout
 
 
+DESCRIPTION = (
+    "Run one behaviour state machine on a robot's devices: align (square up to the face ahead with the laser), "
+    "pickup (align to the parts cache and take its tile with the arm), cycle (fetch one tile and place it), "
+    "patrol (viewpoints round the structure, a Kinect view at each), scan (the scanning robot's inspection of "
+    "the tiles reported placed) and build (one robot builds a whole structure). Exit 0 when done, 1 when the "
+    "behaviour failed, 2 for bad input or a device that does not answer; Ctrl-C or any error stops the wheels "
+    "and holds the arm.")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("behave", help="run a behaviour state machine (LRF alignment) on a robot's devices")
+    parser = sub.add_parser("behave", help="run a behaviour on a robot's devices: align, pickup, cycle, patrol, scan, build",
+                            description=DESCRIPTION)
     parser.defer(_add_behaviours)
 
 
@@ -79,7 +90,9 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     _ports(p, urg=False)
     _add_start(p)
     _add_patrol_plan(p)
-    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
+    p.add_argument("--kinect", default=os.environ.get("M3LAB_PORT_KINECT"),
+                   help="kinect://N, or a fakenect recording directory (default: $M3LAB_PORT_KINECT); without it, "
+                        "no views are taken")
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -107,7 +120,8 @@ def _add_scan(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--tiles", required=True, metavar="IDS", help="the tiles reported placed, like 3-14 or 3,5,7")
     p.add_argument("--seen", default="", metavar="IDS", help="tiles already seen in place (believed built too)")
     _add_patrol_plan(p, centre_required=False)
-    p.add_argument("--kinect", required=True, help="kinect://N, or a fakenect recording directory")
+    p.add_argument("--kinect", default=os.environ.get("M3LAB_PORT_KINECT"),
+                   help="kinect://N, or a fakenect recording directory (default: $M3LAB_PORT_KINECT)")
     p.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG",
                    help="the Kinect's optical centre on base_link, m, and its pitch down, deg (default: the "
                         "simulated mount)")
@@ -136,8 +150,9 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
 def _add_start(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
-    where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
-                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras)")
+    where.add_argument("--start-from-localizer", action="store_true",
+                       help="take the world pose of --robot from `m3lab localize --live --zenoh` (the overhead cameras)")
+    p.add_argument("--robot", metavar="ID", help="with --start-from-localizer: this robot's id in the lab file")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
@@ -150,8 +165,10 @@ def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
 
     from m3lab.behaviours.where import pose_from_localizer
 
-    pose = pose_from_localizer(args.start_from_localizer, Path(args.zenoh_config) if args.zenoh_config else None)
-    print(f"start: robot {args.start_from_localizer} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
+    if not args.robot:
+        raise ConfigError("--start-from-localizer needs --robot ID, the robot's id in the lab file")
+    pose = pose_from_localizer(args.robot, Path(args.zenoh_config) if args.zenoh_config else None)
+    print(f"start: robot {args.robot} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
           "from the overhead cameras", file=sys.stderr)
     return pose
 
@@ -159,7 +176,8 @@ def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
 def _add_log(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write every state transition of every behaviour machine, one JSON object a line "
-                        "(t, machine, event, from, to, reason); never overwrites")
+                        "(t, machine, event, from, to, reason)")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log file (and --out views) if they exist")
 
 
 def _logged(command):  # type: ignore[no-untyped-def]
@@ -167,6 +185,8 @@ def _logged(command):  # type: ignore[no-untyped-def]
     def run(args: argparse.Namespace) -> int:
         from m3lab.behaviours.base import transition_log
 
+        if args.log:
+            prepare_output(args.log, overwrite=args.overwrite, flag="--log").unlink(missing_ok=True)
         with transition_log(args.log):
             return command(args)
     return run
@@ -343,8 +363,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     if args.kinect and out is None:
         raise ConfigError("--kinect needs --out DIR for the views")
     if out is not None:
-        if out.exists() and any(out.iterdir()):
-            raise ConfigError(f"--out {out}: the directory is not empty; m3lab does not overwrite views")
+        prepare_output(out, overwrite=args.overwrite, directory=True)
         out.mkdir(parents=True, exist_ok=True)
     kinect = None
     if args.kinect:
@@ -408,6 +427,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
     from m3lab.perception.inspection.views import KinectMount
     from m3lab.structure.loader import load_structure
 
+    if not args.kinect:
+        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, or set M3LAB_PORT_KINECT")
     structure = load_structure(args.structure)
     tiles = parse_id_ranges(args.tiles, "--tiles", "3-14")
     seen = parse_id_ranges(args.seen, "--seen", "3,4")

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -27,8 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     i.add_argument("--images", required=True, help="a glob of the board views, quoted: 'DIR/*.png'")
     i.add_argument("--board", required=True, help="charuco:COLSxROWS:SQUARE:MARKER[:DICT] (squares, m) or chessboard:COLSxROWS:SQUARE (inner corners, m)")
-    i.add_argument("--out", required=True, type=Path, help="the calibration file to write (an existing one is kept as FILE.1, …)")
-    i.add_argument("--draw", type=Path, help="the picture of corners and error vectors (default: OUT with .png)")
+    i.add_argument("--out", required=True, type=Path, help="the calibration file to write")
+    i.add_argument("--plot", type=Path, metavar="FILE.png", help="the picture of corners and error vectors (default: OUT with .png)")
+    i.add_argument("--overwrite", action="store_true", help="replace OUT and its picture if they exist")
     i.add_argument("--min-views", type=int, default=10, help="fewest views with the board found (default 10)")
     i.add_argument("--min-coverage", type=float, default=0.5, help="least fraction of the image the corners must cover (default 0.5)")
     i.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -43,8 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--intrinsics", required=True, type=Path, help="the camera's calibration file (its intrinsics are used)")
     e.add_argument("--survey", required=True, type=Path, help="YAML list of {id, x, y, yaw[, z][, size]} in the floor frame (m, rad)")
     e.add_argument("--tag-size", type=float, help="edge of the tags' black square (m) for entries without size")
-    e.add_argument("--out", type=Path, help="the calibration file to write (default: the --intrinsics file; the old one is kept as FILE.1, …)")
-    e.add_argument("--draw", type=Path, help="the picture of tags and residuals (default: OUT with .png)")
+    e.add_argument("--out", type=Path, help="the calibration file to write (default: the --intrinsics file, which needs --overwrite)")
+    e.add_argument("--plot", type=Path, metavar="FILE.png", help="the picture of tags and residuals (default: OUT with .png)")
+    e.add_argument("--overwrite", action="store_true", help="replace OUT and its picture if they exist")
     e.add_argument("--min-tags", type=int, default=3, help="fewest surveyed tags that must be seen (default 3)")
     e.add_argument("--json", action="store_true", help="print the result as JSON")
     e.set_defaults(func=run_extrinsics)
@@ -75,22 +78,22 @@ def _read_gray(path: str) -> np.ndarray:
     return image
 
 
-def _write_drawing(path: Path, picture: np.ndarray) -> Path | None:
+def _outputs(args: argparse.Namespace, out: Path) -> tuple[Path, Path]:
+    """The calibration file and its picture, both checked before any work (refused if they exist)."""
+    out = prepare_output(out, overwrite=args.overwrite)
+    return out, prepare_output(args.plot or out.with_suffix(".png"), overwrite=args.overwrite, flag="--plot")
+
+
+def _write_drawing(path: Path, picture: np.ndarray) -> None:
     import cv2
 
-    from m3lab.drivers.overhead_cams.calibration_file import keep_existing
-
-    if not path.parent.is_dir():
-        raise ConfigError(f"cannot draw {path}: the folder {path.parent} does not exist")
-    kept = keep_existing(path)
     if not cv2.imwrite(str(path), picture):
-        raise ConfigError(f"cannot write the picture {path}")
-    return kept
+        raise ConfigError(f"--plot {path}: cannot write the picture")
 
 
-def _report_written(out: Path, kept: Path | None, draw: Path, kept_draw: Path | None) -> None:
-    print(f"wrote {out}" + (f" (the previous file is kept as {kept})" if kept else ""), file=sys.stderr)
-    print(f"drew {draw}" + (f" (the previous picture is kept as {kept_draw})" if kept_draw else ""), file=sys.stderr)
+def _report_written(out: Path, plot: Path) -> None:
+    print(f"wrote {out}", file=sys.stderr)
+    print(f"drew {plot}", file=sys.stderr)
 
 
 def run_intrinsics(args: argparse.Namespace) -> int:
@@ -99,16 +102,16 @@ def run_intrinsics(args: argparse.Namespace) -> int:
     from m3lab.drivers.overhead_cams.calibration_file import save_calibration
 
     board = parse_board(args.board)
+    out, plot = _outputs(args, args.out)
     paths = sorted(glob.glob(args.images))
     if not paths:
         raise ConfigError(f"--images {args.images!r} matches no file")
     images = [(p, _read_gray(p)) for p in paths]
     result = calibrate_intrinsics(images, board, args.min_views, args.min_coverage)
     comment = f"m3lab calibrate intrinsics: {board.describe()}; RMS {result.rms_px:.4f} px over {len(result.views)} views"
-    kept = save_calibration(args.out, result.calibration, comment)
-    draw = args.draw or args.out.with_suffix(".png")
-    kept_draw = _write_drawing(draw, draw_intrinsics(result, images[0][1]))
-    summary = result.summary() | {"out": str(args.out), "kept": str(kept) if kept else None, "drawing": str(draw)}
+    save_calibration(out, result.calibration, comment)
+    _write_drawing(plot, draw_intrinsics(result, images[0][1]))
+    summary = result.summary() | {"out": str(out), "plot": str(plot)}
     if args.json:
         print_json(summary)
     else:
@@ -119,7 +122,7 @@ def run_intrinsics(args: argparse.Namespace) -> int:
         )
         if result.skipped:
             print(f"board not found in {len(result.skipped)} image(s): {', '.join(result.skipped)}", file=sys.stderr)
-    _report_written(args.out, kept, draw, kept_draw)
+    _report_written(out, plot)
     return 0
 
 
@@ -129,16 +132,15 @@ def run_extrinsics(args: argparse.Namespace) -> int:
     from m3lab.calibration.extrinsics import calibrate_extrinsics, draw_extrinsics, load_survey
     from m3lab.drivers.overhead_cams.calibration_file import load_calibration, save_calibration
 
+    out, plot = _outputs(args, args.out or args.intrinsics)
     intrinsics = load_calibration(args.intrinsics)
     survey = load_survey(args.survey, args.tag_size)
     image = _read_gray(args.image)
     result = calibrate_extrinsics(image, intrinsics, survey, args.min_tags)
-    out = args.out or args.intrinsics
     comment = f"m3lab calibrate extrinsics: {len(result.residuals)} surveyed tags, RMS {result.rms_px:.4f} px"
-    kept = save_calibration(out, result.calibration, comment)
-    draw = args.draw or out.with_suffix(".png")
-    kept_draw = _write_drawing(draw, draw_extrinsics(result, image, survey))
-    summary = result.summary() | {"out": str(out), "kept": str(kept) if kept else None, "drawing": str(draw)}
+    save_calibration(out, result.calibration, comment)
+    _write_drawing(plot, draw_extrinsics(result, image, survey))
+    summary = result.summary() | {"out": str(out), "plot": str(plot)}
     if args.json:
         print_json(summary)
     else:
@@ -148,5 +150,5 @@ def run_extrinsics(args: argparse.Namespace) -> int:
         )
         if result.missing:
             print(f"surveyed but not seen: {result.missing}", file=sys.stderr)
-    _report_written(out, kept, draw, kept_draw)
+    _report_written(out, plot)
     return 0

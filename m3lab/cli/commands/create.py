@@ -45,7 +45,7 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argpar
                    help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create (sets the baud rate)")
     p.add_argument("--baud", type=int, help="baud rate (default: 57600 for the Create 1, 115200 for the Create 2)")
-    p.add_argument("--timeout", type=float, default=0.5, metavar="S", help="how long to wait for an answer")
+    p.add_argument("--timeout-s", type=float, default=0.5, metavar="S", help="how long to wait for an answer, s (default 0.5)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=func)
     return p
@@ -68,7 +68,7 @@ def _open(args: argparse.Namespace) -> Create:
 
     if not args.port:
         raise ConfigError("no port: give --port URL or set M3LAB_PORT_CREATE")
-    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout)
+    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout_s)
 
 
 def cmd_sensors(args: argparse.Namespace) -> int:
@@ -103,9 +103,9 @@ def cmd_drive(args: argparse.Namespace) -> int:
         print(f"driving {args.velocity} mm/s, radius {args.radius} mm, for {args.duration} s", file=sys.stderr)
         while time.monotonic() < end:
             create.drive_oi(args.velocity, args.radius)
-            _follow_stream(create, min(end, time.monotonic() + KEEPALIVE_S), args.timeout)
+            _follow_stream(create, min(end, time.monotonic() + KEEPALIVE_S), args.timeout_s)
         create.stop()
-        _follow_stream(create, time.monotonic() + 0.1, args.timeout)
+        _follow_stream(create, time.monotonic() + 0.1, args.timeout_s)
         pose, stats = create.pose, create.stream_stats
     result = {
         "velocity_mm_s": args.velocity,

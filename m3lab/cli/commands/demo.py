@@ -12,10 +12,12 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the main demo: the paper's Table 5 beside ours",
-                       description=__doc__.strip().splitlines()[2])
+    paragraph = " ".join(__doc__.strip().split("\n\n", 1)[1].split())
+    p = sub.add_parser("demo", help="run the main demo: the paper's Table 5, its printed figures beside m3lab's runs",
+                       description=paragraph)
     p.add_argument("--seeds", type=int, default=5, metavar="K", help="seeds per case (default 5)")
-    p.add_argument("--plot", metavar="DIR", help="also write Fig. 5 and a Gantt chart into DIR")
+    p.add_argument("--plot", metavar="DIR", help="also draw Fig. 5 and the Gantt charts into DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace the pictures already in DIR")
     p.set_defaults(func=run)
 
 
@@ -24,6 +26,6 @@ def run(args: argparse.Namespace) -> int:
 
     argv = ["experiments", "--table", "5", "--seeds", str(args.seeds)]
     if args.plot:
-        argv += ["--plot", args.plot, "--overwrite"]
-    print("m3lab demo: the paper's Table 5 (section 4, Appendix A), ours beside the paper's.\n")
+        argv += ["--plot", args.plot] + (["--overwrite"] if args.overwrite else [])
+    print("m3lab demo: the paper's Table 5 (section 4, Appendix A): its printed figures beside m3lab's runs.\n")
     return main(argv)

@@ -11,6 +11,7 @@ import sys
 
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 
@@ -26,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     views.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG",
                        help="the Kinect on base_link at tilt 0: forward, left, height (m), pitch down (deg); default 0.10,0,0.55,30")
     views.add_argument("--plot", metavar="FILE.png", help="draw each view with its tiles coloured by state")
+    views.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
     views.add_argument("--json", action="store_true", help="print the result as JSON")
     views.set_defaults(func=run_views)
 
@@ -38,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG", help="as for `inspect views`")
     sim.add_argument("--position-error-m", type=float, default=0.02, help="RMS error of the believed positions (default: %(default)s)")
     sim.add_argument("--yaw-error-deg", type=float, default=3.0, help="sigma of the believed yaw (default: %(default)s)")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=int, default=0, help="seed of the pose errors and the sensor noise (default 0)")
     sim.add_argument("--json", action="store_true", help="print what was written as JSON")
     sim.set_defaults(func=run_simulate)
 
@@ -59,6 +61,8 @@ def run_views(args: argparse.Namespace) -> int:
     from m3lab.perception.inspection.views import load_views
     from m3lab.structure.loader import load_structure
 
+    if args.plot:
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     structure = load_structure(args.structure)
     mount = _mount(args.kinect_mount)
     calibration = KinectCalibration.load(args.calibration)

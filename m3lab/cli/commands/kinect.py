@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError, M3labError
 
 if TYPE_CHECKING:
@@ -29,31 +31,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
 
     grab = actions.add_parser("grab", help="record frames from a Kinect into a fakenect directory")
-    grab.add_argument("--out", required=True, metavar="DIR", help="directory to record into (must be empty unless --force)")
+    grab.add_argument("--out", required=True, metavar="DIR", help="directory to record into (must be empty unless --overwrite)")
     grab.add_argument("--frames", type=int, default=1, metavar="N", help="number of frames (default: %(default)s)")
-    grab.add_argument("--index", type=int, default=0, help="which Kinect (default: %(default)s)")
+    grab.add_argument("--port", default=os.environ.get("M3LAB_PORT_KINECT", "kinect://0"), metavar="kinect://N",
+                      help="which Kinect on USB (default: $M3LAB_PORT_KINECT, else kinect://0)")
     grab.add_argument("--tilt", type=float, metavar="DEG", help="move the tilt motor to this angle first (up is positive)")
     grab.add_argument("--no-rgb", action="store_true", help="record depth (and tilt) only")
-    grab.add_argument("--force", action="store_true", help="add to a non-empty directory (existing files are never overwritten)")
+    grab.add_argument("--overwrite", action="store_true", help="replace the recording already in DIR")
     grab.add_argument("--json", action="store_true", help="print a summary as JSON")
     grab.set_defaults(func=run_grab)
 
     show = actions.add_parser("show", help="draw a recorded frame: the depth image and its point cloud")
     show.add_argument("dir", metavar="DIR", help="a fakenect recording")
-    show.add_argument("--out", required=True, metavar="FILE.png", help="image to write")
+    show.add_argument("--plot", required=True, metavar="FILE.png", help="the picture to draw")
     show.add_argument("--frame", type=int, default=0, metavar="K", help="which depth frame (default: the first)")
     show.add_argument("--calibration", metavar="KINECT.yaml", help="Kinect intrinsics and depth model (default: Burrus's values)")
     show.add_argument("--floor", metavar="FLOOR.yaml", help="a floor calibration: draw the cloud in the floor frame (z up)")
-    show.add_argument("--force", action="store_true", help="replace FILE.png if it exists")
+    show.add_argument("--overwrite", action="store_true", help="replace FILE.png if it exists")
     show.add_argument("--json", action="store_true", help="print frame statistics as JSON")
     show.set_defaults(func=run_show)
 
     template = actions.add_parser("calibration-template", help="write the default Kinect calibration file, to edit with your Kinect's values")
-    template.add_argument("--out", required=True, metavar="FILE", help="YAML file to write (never overwritten)")
+    template.add_argument("--out", required=True, metavar="FILE", help="YAML file to write")
+    template.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     template.set_defaults(func=run_template)
 
     render = actions.add_parser("render", help="render a synthetic recording with the virtual Kinect (floor and boxes)")
-    render.add_argument("--out", required=True, metavar="DIR", help="directory to write (must be empty unless --force)")
+    render.add_argument("--out", required=True, metavar="DIR", help="directory to write (must be empty unless --overwrite)")
     render.add_argument("--frames", type=int, default=3, metavar="N", help="number of frames (default: %(default)s)")
     render.add_argument("--height", type=float, default=0.6, help="optical centre above the floor, m (default: %(default)s)")
     render.add_argument("--pitch", type=float, default=25.0, help="pitch down of the mount at tilt 0, degrees (default: %(default)s)")
@@ -62,9 +66,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     render.add_argument("--box", action="append", default=[], metavar="X,Y,Z,SX,SY,SZ", help="a box (centre and size, m, floor frame; repeatable)")
     render.add_argument("--no-noise", action="store_true", help="the ideal sensor: quantized, no noise or dropouts")
     render.add_argument("--seed", type=int, default=0, help="noise seed (default: %(default)s)")
-    render.add_argument("--force", action="store_true", help="add to a non-empty directory (existing files are never overwritten)")
+    render.add_argument("--overwrite", action="store_true", help="replace the recording already in DIR")
     render.add_argument("--json", action="store_true", help="print the true pose and floor plane as JSON")
     render.set_defaults(func=run_render)
+
+
+#: the files of a fakenect recording (what `--overwrite` may replace; anything else in DIR is refused)
+RECORDING_FILES = ("INDEX.txt", "*.pgm", "*.ppm", "*.dump")
+
+
+def _recording_dir(out: str, overwrite: bool) -> Path:
+    """Check --out DIR before any device is touched; with --overwrite, clear the old recording in it."""
+    directory = prepare_output(out, overwrite=overwrite, directory=True)
+    if overwrite and directory.is_dir():
+        ours = {p for pattern in RECORDING_FILES for p in directory.glob(pattern)}
+        others = sorted(p.name for p in directory.iterdir() if p not in ours)
+        if others:
+            raise ConfigError(f"--out {directory}: holds files that are not a recording ({', '.join(others[:3])}); "
+                              "choose another DIR")
+        for path in ours:
+            path.unlink()
+    return directory
+
+
+def _usb_index(port: str) -> int:
+    """N of `kinect://N`, the one form of --port for a live Kinect."""
+    index = port.removeprefix("kinect://")
+    if index == port or not index.isdigit():
+        raise ConfigError(f"--port {port!r}: expected kinect://N, e.g. kinect://0")
+    return int(index)
 
 
 def _positive(value: int, name: str) -> int:
@@ -78,8 +108,9 @@ def run_grab(args: argparse.Namespace) -> int:
     from m3lab.drivers.kinect_freenect.fakenect import FakenectWriter
 
     count = _positive(args.frames, "--frames")
-    writer = FakenectWriter(args.out, append=args.force)  # refuse before touching the device
-    with FreenectKinect(args.index, "11bit", rgb=not args.no_rgb) as kinect:
+    index = _usb_index(args.port)
+    writer = FakenectWriter(_recording_dir(args.out, args.overwrite))  # refuse before touching the device
+    with FreenectKinect(index, "11bit", rgb=not args.no_rgb) as kinect:
         if args.tilt is not None:
             kinect.set_tilt(args.tilt)
             time.sleep(1.5)  # the motor needs about a second to settle
@@ -103,9 +134,7 @@ def run_show(args: argparse.Namespace) -> int:
     from m3lab.drivers.kinect_freenect.fakenect import FakenectReader
     from m3lab.drivers.kinect_freenect.pointcloud import depth_to_points
 
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        raise M3labError(f"{out} exists; refusing to overwrite it (use --force)")
+    out = prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     calibration = KinectCalibration.load(args.calibration)
     reader = FakenectReader(args.dir)
     frame = next((f for k, f in enumerate(reader.frames()) if k == args.frame), None)
@@ -128,7 +157,7 @@ def run_show(args: argparse.Namespace) -> int:
         "depth_median": float(np.nanmedian(depth)) if valid.any() else None,
         "depth_max": float(np.nanmax(depth)) if valid.any() else None,
         "points": int(len(points)),
-        "out": str(out),
+        "plot": str(out),
     }
     if args.json:
         print_json(stats)
@@ -186,9 +215,7 @@ def _draw(out: Path, frame: KinectFrame, depth: np.ndarray, points: np.ndarray, 
 def run_template(args: argparse.Namespace) -> int:
     from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 
-    out = Path(args.out)
-    if out.exists():
-        raise M3labError(f"{out} exists; refusing to overwrite it")
+    out = prepare_output(args.out, overwrite=args.overwrite)
     KinectCalibration().save(out)
     print(f"wrote the default calibration (Burrus depth/RGB, libfreenect registered) to {out}")
     return 0
@@ -213,7 +240,7 @@ def run_render(args: argparse.Namespace) -> int:
     if args.height <= 0:
         raise ConfigError(f"--height must be positive, got {args.height}")
     boxes = [_parse_box(b) for b in args.box]
-    writer = FakenectWriter(args.out, append=args.force)
+    writer = FakenectWriter(_recording_dir(args.out, args.overwrite))
     scene = KinectScene()
     scene.add_floor()
     for i, (centre, size) in enumerate(boxes):

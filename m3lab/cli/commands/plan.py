@@ -8,6 +8,7 @@ from itertools import zip_longest
 from pathlib import Path
 
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 
@@ -23,6 +24,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
     p.add_argument("--no-balance", action="store_true", help="skip Phase II (show the Phase I partition)")
     p.add_argument("--plot", metavar="FILE.png", help="draw each robot's tiles in its own colour")
+    p.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -51,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
     from m3lab.structure.loader import load_structure
 
+    if args.plot:
+        if Path(args.plot).suffix.lower() != ".png":
+            raise ConfigError(f"--plot {args.plot}: the plot is a PNG file, name it FILE.png")
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     t0 = time.perf_counter()
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
@@ -70,8 +76,6 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from m3lab.structure.plot import plot_allocation
 
-        if Path(args.plot).suffix.lower() != ".png":
-            raise ConfigError(f"--plot {args.plot}: the plot is a PNG file, name it FILE.png")
         plot_allocation(structure, {t: r + 1 for t, r in plan.owner.items()}, args.plot,
                         order={r + 1: o for r, o in plan.order.items()},
                         title=f"{structure.name}: {plan.robots} robots", overwrite=True)

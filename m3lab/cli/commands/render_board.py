@@ -8,12 +8,12 @@ each printed size is, and a 100 mm bar on the page lets the user check the print
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -33,7 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tag-size", type=float, help="edge of each tag's black square, m (with --tags)")
     p.add_argument("--columns", type=int, default=3, help="tags per row (default 3)")
     p.add_argument("--dpi", type=int, default=300, help="printer resolution, dots per inch (default 300)")
-    p.add_argument("--out", required=True, type=Path, help="FILE.png or FILE.pdf (an existing file is kept as FILE.1, …)")
+    p.add_argument("--out", required=True, type=Path, help="FILE.png or FILE.pdf, the page to print")
+    p.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     p.add_argument("--json", action="store_true", help="print the printed sizes as JSON")
     p.set_defaults(func=run)
 
@@ -58,8 +59,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--dpi {args.dpi}: too coarse to print a calibration target (use 150 or more)")
     if args.out.suffix.lower() not in (".png", ".pdf"):
         raise ConfigError(f"--out {args.out}: the file must end in .png or .pdf")
-    if not args.out.parent.is_dir():
-        raise ConfigError(f"--out {args.out}: the folder {args.out.parent} does not exist")
+    prepare_output(args.out, overwrite=args.overwrite)
     if args.board:
         page, info = board_page(args.board, args.dpi)
     else:
@@ -67,13 +67,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--tags needs --tag-size M (the edge of the black square, metres)")
         page, info = tags_page(parse_ids(args.tags), args.tag_size, max(1, args.columns), args.dpi)
     page = add_scale_bar(page, args.dpi)
-    from m3lab.drivers.overhead_cams.calibration_file import keep_existing
-
-    kept = keep_existing(args.out)
     save_page(args.out, page, args.dpi)
     height_px, width_px = page.shape
     info |= {
-        "out": str(args.out), "kept": str(kept) if kept else None, "dpi": args.dpi,
+        "out": str(args.out), "dpi": args.dpi,
         "page_mm": [width_px / args.dpi * MM_PER_INCH, height_px / args.dpi * MM_PER_INCH],
         "scale_bar_mm": SCALE_BAR_MM,
     }
@@ -83,8 +80,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.out}: {info['what']}")
         print(f"page {info['page_mm'][0]:.1f} x {info['page_mm'][1]:.1f} mm at {args.dpi} dpi; "
               f"print at 100 % (no fit to page) and check that the bar measures {SCALE_BAR_MM:g} mm")
-    if kept:
-        print(f"the previous {args.out.name} is kept as {kept}", file=sys.stderr)
     return 0
 
 

@@ -11,6 +11,7 @@ from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -76,6 +77,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -106,8 +108,8 @@ def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS)
 def run_sim(args: argparse.Namespace) -> int:
     from m3lab.sim.runlog import RunLog
 
-    if args.log and Path(args.log).exists():
-        raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
+    if args.log:
+        prepare_output(args.log, overwrite=args.overwrite, flag="--log")
     cfg, result, trace = simulate_from(args, record_log=bool(args.log))
     if args.log:
         RunLog.of(run_settings(args), result, trace).write(Path(args.log))

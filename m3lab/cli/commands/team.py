@@ -10,6 +10,7 @@ from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 
@@ -24,17 +25,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the build-time draws (default 0)")
     p.add_argument("--speedup", type=float, default=100.0, help="divide every build time by this (default 100)")
     p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
-    p.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+    p.add_argument("--timeout-s", type=float, default=300.0, metavar="S", help="give up after this long, s (default 300)")
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_fault_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
 #: the options of `m3lab team` that a run log records
@@ -50,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
     from m3lab.structure.loader import load_structure
 
-    if args.log and Path(args.log).exists():
-        raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
+    if args.log:
+        prepare_output(args.log, overwrite=args.overwrite, flag="--log")
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))
@@ -69,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
     base = InspectorSettings()
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
-    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
+    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
                       record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
                       inspector_settings=inspector, seed=args.seed)
     misses = {t: record.failed.count(t) for t in set(record.failed)}

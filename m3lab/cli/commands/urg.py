@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
     from m3lab.drivers.urg_lrf import Urg
@@ -24,7 +26,9 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
     info = commands.add_parser("info", help="the VV and PP values: vendor, product, firmware, range and step limits")
     scan = commands.add_parser("scan", help="one scan (GD) from AMIN to AMAX, ranges in mm, angles in radians")
     for p in (info, scan):
-        p.add_argument("--port", required=True, help="pyserial URL: /dev/ttyACM0, a simulator's pty, replay://FILE.jsonl, …")
+        p.add_argument("--port", default=os.environ.get("M3LAB_PORT_URG"),
+                       help="pyserial URL: /dev/ttyACM0, a simulator's pty, replay://FILE.jsonl, … "
+                            "(default: $M3LAB_PORT_URG)")
         p.add_argument("--baud", type=int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
         p.add_argument("--probe-bauds", action="store_true", help="also try 19200, 57600 and 115200 baud")
         p.add_argument("--json", action="store_true", help="print JSON on stdout")
@@ -35,6 +39,8 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
 def _open(args: argparse.Namespace) -> Urg:
     from m3lab.drivers.urg_lrf import Urg
 
+    if not args.port:
+        raise ConfigError("no port: give --port URL or set M3LAB_PORT_URG")
     return Urg(args.port, args.baud, probe_bauds=args.probe_bauds, sync_clock=False)
 
 

@@ -13,8 +13,6 @@ the upper arm. ALL OF IT MUST BE MEASURED ON THE LAB'S ARM before the kinematics
 from __future__ import annotations
 
 import math
-import shutil
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -235,18 +233,10 @@ def config_to_dict(cfg: ArmConfig) -> dict[str, Any]:
     }
 
 
-def save_config(cfg: ArmConfig, path: str | Path) -> Path | None:
-    """Write the config; an existing file is first kept beside it as FILE.<timestamp>.bak, whose path is returned."""
+def save_config(cfg: ArmConfig, path: str | Path) -> None:
+    """Write the config in one step (a temporary file renamed over it); the caller has applied the
+    overwrite policy (m3lab.cli.paths.prepare_output)."""
     path = Path(path)
-    backup = None
-    if path.exists():
-        stamp = time.strftime("%Y%m%dT%H%M%S")
-        backup = path.with_name(f"{path.name}.{stamp}.bak")
-        n = 1
-        while backup.exists():
-            backup = path.with_name(f"{path.name}.{stamp}-{n}.bak")
-            n += 1
-        shutil.copy2(path, backup)
     text = "# m3lab arm config (CrustCrawler 5-DOF arm + gripper on AX servos)\n"
     text += yaml.safe_dump(config_to_dict(cfg), sort_keys=False, default_flow_style=None, width=100)
     tmp = path.with_name(path.name + ".tmp")
@@ -255,4 +245,3 @@ def save_config(cfg: ArmConfig, path: str | Path) -> Path | None:
         tmp.replace(path)
     except OSError as exc:
         raise ConfigError(f"cannot write arm config {path}: {exc.strerror}") from None
-    return backup

@@ -82,25 +82,12 @@ def load_calibration(path: str | Path) -> CameraCalibration:
     return CameraCalibration((int(size[0]), int(size[1])), K, dist, pose, where)
 
 
-def save_calibration(path: str | Path, calibration: CameraCalibration, comment: str = "") -> Path | None:
-    """Write a calibration file, keeping any file already there beside it; returns the kept copy."""
+def save_calibration(path: str | Path, calibration: CameraCalibration, comment: str = "") -> None:
+    """Write a calibration file (the caller has applied the overwrite policy, m3lab.cli.paths)."""
     if not Path(path).parent.is_dir():
         raise ConfigError(f"cannot write {path}: the folder {Path(path).parent} does not exist")
-    kept = keep_existing(Path(path))
     header = "".join(f"# {line}\n" for line in comment.splitlines())
     Path(path).write_text(header + yaml.safe_dump(calibration.to_dict(), sort_keys=False, default_flow_style=None))
-    return kept
-
-
-def keep_existing(path: Path) -> Path | None:
-    """Rename an existing file to the first free `NAME.1`, `NAME.2`, … so nothing is overwritten."""
-    if not path.exists():
-        return None
-    n = 1
-    while (kept := path.with_name(f"{path.name}.{n}")).exists():
-        n += 1
-    path.rename(kept)
-    return kept
 
 
 def matrix(value: Any, n: int, where: str) -> np.ndarray:

@@ -83,7 +83,7 @@ def test_state_reports_device_units(capsys: pytest.CaptureFixture[str], pty_bus:
         "wrist_pitch", 4, 11700, 44, 512)
 
 
-def test_calibrate_offsets_writes_the_config_and_keeps_the_old_one(
+def test_calibrate_offsets_writes_the_config_with_overwrite_only(
     capsys: pytest.CaptureFixture[str], pty_bus: PtyDevice, bus: AxBus, tmp_path: Path
 ) -> None:
     cfg_path = tmp_path / "arm.yaml"
@@ -91,10 +91,13 @@ def test_calibrate_offsets_writes_the_config_and_keeps_the_old_one(
     original = cfg_path.read_text()
     for servo, ticks in zip(bus.servos, (520, 500, 530, 512, 490, 600)):
         servo.place(ticks)  # the arm held by hand in its zero pose, servos a little off centre
-    code, out, _ = run(capsys, "calibrate-offsets", "--port", pty_bus.path, "--config", str(cfg_path), "--yes", "--json")
+    code, _, err = run(capsys, "calibrate-offsets", "--port", pty_bus.path, "--config", str(cfg_path), "--yes")
+    assert code == 2 and "use --overwrite" in err and cfg_path.read_text() == original
+    code, out, _ = run(capsys, "calibrate-offsets", "--port", pty_bus.path, "--config", str(cfg_path), "--yes",
+                       "--overwrite", "--json")
     assert code == 0
     result = json.loads(out)
-    assert Path(result["backup"]).read_text() == original
+    assert result["config"] == str(cfg_path)
     cfg = load_config(cfg_path)
     got = [j.offset_rad for j in (*cfg.joints, cfg.gripper)]
     assert got == pytest.approx([(t - 512) * ct.RAD_PER_TICK for t in (520, 500, 530, 512, 490, 600)], abs=1e-6)

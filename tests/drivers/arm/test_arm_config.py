@@ -53,10 +53,9 @@ def test_bad_configs_name_file_and_key(tmp_path: Path, edit, message: str) -> No
     assert str(path) in str(info.value)
 
 
-def test_save_keeps_every_old_file(tmp_path: Path) -> None:
+def test_save_replaces_in_one_step(tmp_path: Path) -> None:
     path = tmp_path / "arm.yaml"
-    assert save_config(default_config(), path) is None
-    first = path.read_text()
-    backups = [save_config(default_config().with_offsets({"base_yaw": 0.1}), path) for _ in range(2)]
-    assert len(set(backups)) == 2 and backups[0].read_text() == first
+    save_config(default_config(), path)
+    save_config(default_config().with_offsets({"base_yaw": 0.1}), path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.yaml"]
     assert load_config(path).joints[0].offset_rad == pytest.approx(0.1)
