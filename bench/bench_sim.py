@@ -71,7 +71,7 @@ def ratio_rows(summaries: list[dict]) -> tuple[list[list], dict[str, bool]]:
         ok = {m: r[m]["mean"] <= RATIO_BAR for m in JUDGED}
         for m in JUDGED:
             ok_all[m] &= ok[m] or not barred
-        rows.append([s["example"], s["tables"], s["structure_size"], s["robots"], fmt(r["central"]),
+        rows.append([s["example"], s["tables"], s["structure_size"], s["robot_count"], fmt(r["central"]),
                      fmt(r["no_trading"]), fmt(r["trading"]), fmt(r["m3lab"]), bar_cell(ok, barred)])
     return rows, ok_all
 
@@ -84,7 +84,7 @@ def wait_rows(summaries: list[dict], bar: float) -> tuple[list[list], dict[str, 
         ok = {k: m[k]["wait_after_mean"]["mean"] <= bar for k in JUDGED}
         for k in JUDGED:
             ok_all[k] &= ok[k] or not barred
-        rows.append([s["example"], s["structure_size"], s["robots"], fmt(s["central"]["wait_after_mean"], 1),
+        rows.append([s["example"], s["structure_size"], s["robot_count"], fmt(s["central"]["wait_after_mean"], 1),
                      fmt(m["trading"]["wait_after_mean"], 1),
                      fmt(m["m3lab"]["wait_after_mean"], 1), fmt(m["m3lab"]["wait_after_stranded_mean"], 1),
                      fmt(m["no_trading"]["wait_after_mean"], 1),
@@ -103,7 +103,7 @@ def message_rows(summaries: list[dict]) -> tuple[list[list], dict[str, bool]]:
         barred = s["structure_size"] >= RATIO_MIN_TILES  # the "same cases"; safety is checked everywhere
         for k in JUDGED:
             ok_all[k] &= (ok[k] or not barred) and safe
-        rows.append([s["example"], s["structure_size"], s["robots"], fmt(m["trading"]["messages_sent"], 0),
+        rows.append([s["example"], s["structure_size"], s["robot_count"], fmt(m["trading"]["messages_sent"], 0),
                      fmt(m["m3lab"]["messages_sent"], 0), paper,
                      f"{m['trading']['messages_sent']['mean'] / paper:.2f} / {m['m3lab']['messages_sent']['mean'] / paper:.2f}",
                      f"{m['trading']['acks_sent']['mean']:.0f}",
@@ -135,7 +135,7 @@ def lossy(seeds: list[int], loss: float = 0.3) -> list[dict]:
     for case in {c.example: c for c in chosen}.values():
         result = run_case(case, seeds, ("trading", "no_trading", "m3lab"), base)
         s = summarize_case(result)
-        row = {"example": case.example, "structure": case.spec, "robots": case.robots, "loss": loss,
+        row = {"example": case.example, "structure": case.spec, "robot_count": case.robots, "loss": loss,
                "error": s["error"], "failures": result.failures}
         if not s["error"]:
             row.update({
@@ -194,7 +194,7 @@ def wait_after_wide(seeds: int, bar: float) -> list[dict]:
             central = [r["central_list_wait_after_mean"] for r in result.runs["m3lab"]]
             windows = [(ours[i:i + WINDOW], central[i:i + WINDOW]) for i in range(0, len(ours) - WINDOW + 1, WINDOW)]
             floor = floors.setdefault(case.robots, wait_after_floor(PAPER_DISTRIBUTION, case.robots))
-            out.append({"example": case.example, "robots": case.robots, "seeds": len(ours),
+            out.append({"example": case.example, "robot_count": case.robots, "seeds": len(ours),
                         "m3lab": statistics.fmean(ours), "central": statistics.fmean(central),
                         "windows": len(windows),
                         "m3lab_windows_ok": sum(statistics.fmean(o) <= bar for o, _ in windows),
@@ -277,7 +277,7 @@ def main() -> int:
               f"schedule from the same draws, and how many {WINDOW}-seed windows have a mean within the bar ({mean_build:.2f} s)")
         print_table(["case", "robots", "seeds", "m3lab", "central list", "windows ok: m3lab", "windows ok: central list",
                      "floor", "P(window ok) at the floor"],
-                    left_aligned([[w["example"], w["robots"], w["seeds"], f"{w['m3lab']:.2f}", f"{w['central']:.2f}",
+                    left_aligned([[w["example"], w["robot_count"], w["seeds"], f"{w['m3lab']:.2f}", f"{w['central']:.2f}",
                                    f"{w['m3lab_windows_ok']} of {w['windows']}", f"{w['central_windows_ok']} of {w['windows']}",
                                    f"{w['floor']:.2f}", f"{w['floor_window_pass_rate']:.2f}"]
                                   for w in wide]))
@@ -300,7 +300,7 @@ def main() -> int:
     print("30 % message loss (all transmissions, acks included); makespan / lower bound mean [min, max]")
     print_table(["case", "robots", "runs ok", "failed", "violations", "built once", "trading", "no trading",
                  "m3lab", "retransmissions", "unacked", "bar"],
-                [[r["example"], r["robots"], r.get("runs", 0), len(r["failures"]), r.get("violations", "-"),
+                [[r["example"], r["robot_count"], r.get("runs", 0), len(r["failures"]), r.get("violations", "-"),
                   "yes" if r.get("built_once") else "NO",
                   *([fmt(r["makespan_over_lb"][m]) for m in ("trading", "no_trading", "m3lab")]
                     if not r["error"] else [r["error"], "", ""]),

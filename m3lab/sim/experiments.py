@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 import networkx as nx
 
 from m3lab.errors import ConfigError, StructureError
+from m3lab.ids import robot_id
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.forest import Forest
 from m3lab.planning.plan import Plan
@@ -33,6 +34,7 @@ from m3lab.progress import Progress
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
+from m3lab.sim.results import public_result
 from m3lab.coordinator.methods import method_settings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.admissibility import check_admissible
@@ -91,7 +93,7 @@ def cases(table: int) -> list[Case]:
     if table == 1:
         return [
             Case(1, "Ex. 11", "example11", 4, lambda: load_structure("example11")),
-            Case(1, "Ex. 12", "cube:8, robot 0 starts with its root only", 7, lambda: cube(8),
+            Case(1, "Ex. 12", "cube:8, robot 1 starts with its root only", 7, lambda: cube(8),
                  lopsided_robot=EX12_ROBOT),
             Case(1, "Ex. 13", f"cube:8 + rows y={EX13_BEFORE_ROW}->{EX13_AFTER_ROW} constraints", 7, _ex13),
         ]
@@ -303,7 +305,7 @@ def summarize_method(runs: list[dict]) -> dict:
 def summarize_case(result: CaseResult) -> dict:
     case = result.case
     out: dict = {
-        "table": case.table, "example": case.example, "structure": case.spec, "robots": case.robots,
+        "table": case.table, "example": case.example, "structure": case.spec, "robot_count": case.robots,
         "seeds": result.seeds, "paper": case.paper.as_dict(),
         "paper_completion_over_work": case.paper.completion_over_work(), "error": result.error,
         "failures": result.failures,
@@ -326,7 +328,7 @@ def summarize_case(result: CaseResult) -> dict:
     out["nodes_built_sorted"] = {m: [sorted(r["nodes_built"], reverse=True) for r in runs]
                                  for m, runs in result.runs.items()}
     if case.lopsided_robot is not None:
-        out["lopsided_robot"] = case.lopsided_robot
+        out["lopsided_robot"] = robot_id(case.lopsided_robot)
         out["lopsided_robot_built"] = {m: spread(r["nodes_built"][case.lopsided_robot] for r in runs)
                                        for m, runs in result.runs.items()}
     out["runs"] = {m: [_slim(r) for r in runs] for m, runs in result.runs.items()}
@@ -339,4 +341,5 @@ def work_per_robot(structure: Structure, cfg: SimConfig) -> float:
 
 
 def _slim(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k not in ("events",)}
+    """A run as --json shows it: robot ids and counts named as counts, without the event count."""
+    return {k: v for k, v in public_result(result).items() if k not in ("events",)}

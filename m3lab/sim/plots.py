@@ -9,11 +9,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+
+from m3lab.ids import RobotIds  # noqa: E402
+
+if TYPE_CHECKING:
+    from m3lab.sim.engine import RunTrace
 
 OURS, PAPER, STATIC, BOUND = "tab:blue", "tab:red", "tab:gray", "tab:green"
 
@@ -63,11 +69,20 @@ def fig5(summaries: Sequence[dict], path: Path) -> Path:
 
 def fig6(summaries: Sequence[dict], path: Path) -> Path:
     """Completion time and messages sent against the number of robots, 512 tiles (Table 6)."""
-    return _scaling_figure(summaries, "robots", "number of robots", "Fig. 6: 512 tiles", path)
+    return _scaling_figure(summaries, "robot_count", "number of robots", "Fig. 6: 512 tiles", path)
 
 
-def gantt(placements: Sequence[tuple[int, int, float, float, bool]], robots: int, title: str, path: Path) -> Path:
-    """One bar per placement on its robot's row; traded tiles (built by a new owner) stand out."""
+def gantt_bars(trace: RunTrace) -> list[tuple[int, int, float, float, bool]]:
+    """(robot, tile, start, end, traded) for every placement of a run, traded = not its planned owner."""
+    return [(p.robot, p.tile, p.start, p.end, p.robot != trace.initial_owner.get(p.tile, p.robot))
+            for p in trace.placements]
+
+
+def gantt(placements: Sequence[tuple[int, int, float, float, bool]], robots: int, title: str, path: Path,
+          robot_ids: RobotIds | None = None) -> Path:
+    """One bar per placement on its robot's row (robots by index, labelled by id); traded tiles
+    (built by a new owner) stand out."""
+    ids = robot_ids or RobotIds.default(robots)
     fig, ax = plt.subplots(figsize=(11, 0.5 * robots + 1.6))
     for traded, color in ((False, OURS), (True, "tab:orange")):
         for robot in range(robots):
@@ -76,7 +91,7 @@ def gantt(placements: Sequence[tuple[int, int, float, float, bool]], robots: int
                 ax.broken_barh(bars, (robot - 0.4, 0.8), facecolors=color, edgecolors="white", linewidth=0.3)
     end = max((e for *_, e, _ in placements), default=0.0)
     counts = [sum(1 for p in placements if p[0] == r) for r in range(robots)]
-    ax.set_yticks(range(robots), [f"robot {r} ({counts[r]})" for r in range(robots)])
+    ax.set_yticks(range(robots), [f"robot {ids.name(r)} ({counts[r]})" for r in range(robots)])
     ax.set_ylim(robots - 0.5, -0.5)
     ax.set_xlim(0, end * 1.01 if end else 1)
     ax.axvline(end, color="black", lw=0.8, ls="--")

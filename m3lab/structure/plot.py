@@ -21,6 +21,7 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from m3lab.errors import ConfigError, StructureError
+from m3lab.ids import RobotIds
 from m3lab.structure.geometry import Prism, place
 from m3lab.structure.model import Structure
 
@@ -38,10 +39,12 @@ def plot_allocation(
     order: dict[int, list[int]] | None = None,
     title: str = "",
     overwrite: bool = False,
+    robot_ids: RobotIds | None = None,
 ) -> Path:
     """Write a PNG of the allocation; roots are the last tile of each robot's `order`.
 
-    Refuses to replace an existing file unless `overwrite` is set.
+    `owner` and `order` name robots by index; the legend shows `robot_ids`' ids for them (without
+    it, the indices themselves). Refuses to replace an existing file unless `overwrite` is set.
     """
     out = Path(path)
     if out.exists() and not overwrite:
@@ -72,7 +75,8 @@ def plot_allocation(
     else:
         _draw_levels(fig, fig.add_gridspec(1, 1)[0], prisms, face, roots, None)
     counts = {r: sum(1 for o in owner.values() if o == r) for r in robots}
-    handles = [Patch(color=colours[r], label=f"robot {r}: {counts[r]} tiles") for r in robots]
+    name = robot_ids.name if robot_ids is not None else str
+    handles = [Patch(color=colours[r], label=f"robot {name(r)}: {counts[r]} tiles") for r in robots]
     if any(t not in owner for t in structure.tiles):
         handles.append(Patch(color=UNOWNED, label="prebuilt / unallocated"))
     if roots:

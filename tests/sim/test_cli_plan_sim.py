@@ -10,7 +10,7 @@ import pytest
 
 from m3lab.cli.main import main
 
-SIM_KEYS = {"structure_size", "robots", "nodes_per_robot_mean", "nodes_per_robot_std", "nodes_traded",
+SIM_KEYS = {"structure_size", "robot_count", "nodes_per_robot_mean", "nodes_per_robot_std", "nodes_traded",
             "wait_during_mean", "wait_after_mean", "completion_mean", "makespan", "lower_bound",
             "messages_sent", "acks_sent", "retransmissions", "broadcasts", "messages_unacked",
             "violations", "built_once", "sim_wall_s", "seed", "version"}

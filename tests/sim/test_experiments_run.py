@@ -67,7 +67,7 @@ def test_cli_json_parses_and_holds_paper_and_ours(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["table"] == 5 and data["seeds"] == [0, 1]
     (case,) = data["cases"]
-    assert case["example"] == "Ex. 1" and case["structure_size"] == 27 and case["robots"] == 7
+    assert case["example"] == "Ex. 1" and case["structure_size"] == 27 and case["robot_count"] == 7
     assert case["paper"]["completion_mean"] == 44.0
     assert set(case["methods"]) == {"trading", "no_trading", "m3lab"}
     assert len(case["runs"]["trading"]) == 2

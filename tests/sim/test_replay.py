@@ -25,7 +25,7 @@ def test_replay_summarizes_the_log_and_verifies_it_by_running_it_again(tmp_path,
     assert report["placements"] == 64
     assert report["makespan_s"] == result["makespan"]
     assert sum(r["placements"] for r in report["robots"]) == 64
-    assert [r["placements"] for r in report["robots"]] == result["nodes_built"]
+    assert [r["placements"] for r in report["robots"]] == list(result["nodes_built"].values())
     assert report["log"]["loss"] == 0.1 and report["log"]["method"] == "m3lab"
     lines = [json.loads(line) for line in path.read_text().splitlines()]
     moved = {p["tile"] for p in lines if p["kind"] == "placement" and p["robot"] != p["planned_owner"]}

@@ -166,7 +166,7 @@ def print_report(table: int, summaries: list[dict]) -> None:
     print(TABLE_TITLE[table])
     for s in summaries:
         print()
-        print(f"{s['example']}: {s['structure']}, {s['robots']} robots, seeds {s['seeds'][0]}..{s['seeds'][-1]}")
+        print(f"{s['example']}: {s['structure']}, {s['robot_count']} robots, seeds {s['seeds'][0]}..{s['seeds'][-1]}")
         if s["error"]:
             print(f"  not run: {s['error']}")
             continue
@@ -197,7 +197,7 @@ def print_report(table: int, summaries: list[dict]) -> None:
     methods = list(ran[0]["methods"])
     print_table(["case", "tiles", "robots", "central list"] + [METHOD_LABEL[m] for m in methods]
                 + ["wait after (trading)", "messages: ours / paper"],
-                left_aligned([[s["example"], s["structure_size"], s["robots"], _stat(s["central"]["makespan_over_lb"], 3, True)]
+                left_aligned([[s["example"], s["structure_size"], s["robot_count"], _stat(s["central"]["makespan_over_lb"], 3, True)]
                               + [_stat(s["methods"][m]["makespan_over_lb"], 3, True) for m in methods]
                               + [_stat(s["methods"]["trading"]["wait_after_mean"], 1, True),
                                  f"{s['methods']['trading']['messages_sent']['mean']:.0f} / {s['paper']['messages_sent']}"]

@@ -10,6 +10,7 @@ from pathlib import Path
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
+from m3lab.ids import RobotIds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -65,10 +66,11 @@ def run(args: argparse.Namespace) -> int:
     result = make_plan(ctx, args.robots, PlannerSettings(balance=not args.no_balance))
     t2 = time.perf_counter()
     plan = result.plan
+    ids = RobotIds.default(plan.robots)
     loads = plan.workloads(ctx.expected)
     first = result.phase1.workloads(ctx.expected)
     robots = [
-        {"robot": r + 1, "root": plan.roots[r], "build_order": plan.order[r],
+        {"robot": ids.name(r), "root": plan.roots[r], "build_order": plan.order[r],
          "types": [structure.tiles[t].type for t in plan.order[r]],
          "workload_s": loads[r], "phase1_workload_s": first[r]}
         for r in range(plan.robots)
@@ -76,11 +78,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from m3lab.structure.plot import plot_allocation
 
-        plot_allocation(structure, {t: r + 1 for t, r in plan.owner.items()}, args.plot,
-                        order={r + 1: o for r, o in plan.order.items()},
+        plot_allocation(structure, plan.owner, args.plot, order=plan.order, robot_ids=ids,
                         title=f"{structure.name}: {plan.robots} robots", overwrite=True)
     if args.json:
-        print_json({"structure": structure.name, "structure_size": len(ctx.to_build), "robots": robots,
+        print_json({"structure": structure.name, "structure_size": len(ctx.to_build), "robot_count": plan.robots,
+                    "robots": robots,
                     "phase2_trades": len(result.trades), "load_s": t1 - t0, "plan_s": t2 - t1,
                     "plot": args.plot})
         return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,7 +22,7 @@ if TYPE_CHECKING:
 
 ROWS = [
     ("structure_size", "Structure size", "{:.0f}"),
-    ("robots", "# of robots", "{:.0f}"),
+    ("robot_count", "# of robots", "{:.0f}"),
     ("nodes_per_robot_mean", "Ave. # of nodes", "{:.1f}"),
     ("nodes_per_robot_std", "St. Dev. of # of nodes", "{:.2f}"),
     ("nodes_traded", "# of nodes traded", "{:.0f}"),
@@ -77,7 +78,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
-    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the run's Gantt chart: every placement on its robot's row")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log and --plot files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -106,13 +108,25 @@ def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS)
 
 
 def run_sim(args: argparse.Namespace) -> int:
+    from m3lab.sim.results import public_result
     from m3lab.sim.runlog import RunLog
 
     if args.log:
         prepare_output(args.log, overwrite=args.overwrite, flag="--log")
+    if args.plot:
+        if Path(args.plot).suffix.lower() != ".png":
+            raise ConfigError(f"--plot {args.plot}: the Gantt chart is a PNG file, name it FILE.png")
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     cfg, result, trace = simulate_from(args, record_log=bool(args.log))
     if args.log:
         RunLog.of(run_settings(args), result, trace).write(Path(args.log))
+    result = public_result(result)
+    if args.plot:
+        from m3lab.sim.plots import gantt, gantt_bars
+
+        mode = "no trading" if args.no_trading else describe_method(cfg.agent)
+        gantt(gantt_bars(trace), args.robots, f"{result['structure']}, {args.robots} robots, seed {args.seed}, {mode}",
+              Path(args.plot))
     if args.json:
         print_json(result)
         return 0
@@ -124,6 +138,8 @@ def run_sim(args: argparse.Namespace) -> int:
         print(f"  {label.ljust(width)}  {fmt.format(result[key])}")
     print(f"  {'Every tile built once'.ljust(width)}  {'yes' if result['built_once'] else 'NO'}")
     print(f"  {'Simulated / wall time'.ljust(width)}  {result['makespan'] / max(result['sim_wall_s'], 1e-9):.0f}x")
+    if args.plot:
+        print(f"drew {args.plot}", file=sys.stderr)
     return 0
 
 

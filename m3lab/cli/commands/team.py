@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     for placements in record.placements.values():
         for robot, _, end in placements:
             ends[robot] = max(ends.get(robot, 0.0), end)
-    result = {"structure": structure.name, "robots": args.robots, "tiles": len(ctx.to_build),
+    result = {"structure": structure.name, "robot_count": args.robots, "tiles": len(ctx.to_build),
               "placed": sum(len(p) for p in record.placements.values()),
               "built_once": all(len(p) == 1 + misses.get(t, 0) for t, p in record.placements.items())
                             and len(record.placements) == len(ctx.to_build),
