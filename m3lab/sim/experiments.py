@@ -43,8 +43,11 @@ from m3lab.structure.loader import load_structure
 from m3lab.structure.model import Structure
 
 METHODS = ("trading", "no_trading", "m3lab")
-METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
-                "m3lab": "m3lab (split, asks, notices by 2)"}
+#: column and legend names: m3lab's runs of each method, never to be confused with the paper's
+#: printed figures, which the reports call PAPER_PRINTED
+METHOD_LABEL = {"central": "ideal central list", "no_trading": "no trading (m3lab run)",
+                "trading": "paper's method (m3lab run)", "m3lab": "m3lab's method"}
+PAPER_PRINTED = "paper (printed)"
 
 # Ex. 13: the paper's rows y = 4 and y = 5, counted from 1; our cube coordinates count from 0.
 EX13_BEFORE_ROW, EX13_AFTER_ROW = 3, 4

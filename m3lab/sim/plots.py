@@ -1,4 +1,4 @@
-"""The paper's Fig. 5 and Fig. 6 (ours beside the paper's), and a per-robot Gantt chart of one run.
+"""The paper's Fig. 5 and Fig. 6 (its printed figures beside m3lab's runs), and a per-robot Gantt chart.
 
 Drawn with matplotlib's Agg backend, so no display is needed. Each function takes the case
 summaries of `m3lab.sim.experiments.summarize_case` (or one run's placements) and writes a PNG;
@@ -21,7 +21,12 @@ from m3lab.ids import RobotIds  # noqa: E402
 if TYPE_CHECKING:
     from m3lab.sim.engine import RunTrace
 
-OURS, PAPER, STATIC, BOUND = "tab:blue", "tab:red", "tab:gray", "tab:green"
+#: a colour and a legend label per series; the paper's printed figures are told apart from m3lab's runs
+PAPER_PRINTED = ("tab:red", "paper (printed)")
+SERIES = {"trading": ("tab:orange", "paper's method (m3lab run)"), "m3lab": ("tab:blue", "m3lab's method"),
+          "no_trading": ("tab:gray", "no trading (m3lab run)")}
+CENTRAL, BOUND = ("tab:purple", "ideal central list"), ("tab:green", "lower bound max(W/m, L)")
+OURS = SERIES["m3lab"][0]
 
 
 def _with_range(ax, xs: Sequence[float], stats: Sequence[dict], label: str, color: str, style: str = "-o") -> None:
@@ -31,31 +36,40 @@ def _with_range(ax, xs: Sequence[float], stats: Sequence[dict], label: str, colo
     ax.errorbar(xs, means, yerr=[low, high], fmt=style, color=color, capsize=3, label=label)
 
 
+def _runs(ax, rows: Sequence[dict], xs: Sequence[float], key: str, methods: Sequence[str]) -> None:
+    """m3lab's runs of each method that ran, mean with min-max bars."""
+    for m in methods:
+        if m in rows[0]["methods"]:
+            color, label = SERIES[m]
+            _with_range(ax, xs, [s["methods"][m][key] for s in rows], label, color, ":^" if m == "no_trading" else "-o")
+
+
 def _scaling_figure(summaries: Sequence[dict], x_key: str, x_label: str, title: str, path: Path) -> Path:
+    """Three panels: mean completion time and messages (the paper's figures beside m3lab's runs),
+    and the makespan against its lower bound, the one bound that holds for it."""
     rows = [s for s in summaries if not s.get("error")]
     if not rows:
         raise ValueError(f"{title}: no case ran, nothing to plot")
     xs = [s[x_key] for s in rows]
     seeds = len(rows[0]["seeds"])
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
-    left.plot(xs, [s["paper"]["completion_mean"] for s in rows], "s--", color=PAPER, label="paper")
-    _with_range(left, xs, [s["methods"]["trading"]["completion_mean"] for s in rows], "ours, trading", OURS)
-    _with_range(left, xs, [s["methods"]["no_trading"]["completion_mean"] for s in rows], "ours, no trading",
-                STATIC, ":^")
-    left.plot(xs, [s["methods"]["trading"]["lower_bound"]["mean"] for s in rows], "--", color=BOUND, lw=1.2,
-              zorder=5, label="lower bound max(W/m, L)")
-    left.set(xlabel=x_label, ylabel="mean completion time (s)", title="Completion time")
-    right.plot(xs, [s["paper"]["messages_sent"] for s in rows], "s--", color=PAPER, label="paper")
-    _with_range(right, xs, [s["methods"]["trading"]["messages_sent"] for s in rows], "ours, trading", OURS)
-    _with_range(right, xs, [s["methods"]["no_trading"]["messages_sent"] for s in rows], "ours, no trading",
-                STATIC, ":^")
+    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(16, 4.6))
+    left.plot(xs, [s["paper"]["completion_mean"] for s in rows], "s--", color=PAPER_PRINTED[0], label=PAPER_PRINTED[1])
+    _runs(left, rows, xs, "completion_mean", ("trading", "m3lab", "no_trading"))
+    left.set(xlabel=x_label, ylabel="mean completion time (s)", title="Mean completion time (the paper's figure)")
+    _runs(middle, rows, xs, "makespan", ("trading", "m3lab"))
+    _with_range(middle, xs, [s["central"]["makespan"] for s in rows], CENTRAL[1], CENTRAL[0], "-.d")
+    middle.plot(xs, [s["methods"]["trading"]["lower_bound"]["mean"] for s in rows], "--", color=BOUND[0], lw=1.5,
+                zorder=5, label=BOUND[1] + ", same draws")
+    middle.set(xlabel=x_label, ylabel="makespan (s)", title="Makespan and its lower bound")
+    right.plot(xs, [s["paper"]["messages_sent"] for s in rows], "s--", color=PAPER_PRINTED[0], label=PAPER_PRINTED[1])
+    _runs(right, rows, xs, "messages_sent", ("trading", "m3lab", "no_trading"))
     right.set(xlabel=x_label, ylabel="messages sent (types 1-6, 8-10)", title="Messages sent")
-    right.set_ylim(bottom=0)
-    for ax in (left, right):
+    for ax in (left, middle, right):
+        ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_xticks(xs)
-    fig.suptitle(f"{title} (ours: mean over {seeds} seeds, bars min-max)")
+    fig.suptitle(f"{title}: the paper's printed figures and m3lab's runs (mean over {seeds} seed{'s' if seeds != 1 else ''}, bars min-max)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

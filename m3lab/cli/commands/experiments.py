@@ -1,4 +1,4 @@
-"""`m3lab experiments`: the paper's simulation tables (5, 6 and 1), ours beside the paper's."""
+"""`m3lab experiments`: the paper's simulation tables (5, 6 and 1), its printed figures beside m3lab's runs."""
 
 from __future__ import annotations
 
@@ -23,12 +23,13 @@ WITH_RANGE = {"wait_after_mean"}  # figures shown with [min, max] over the seeds
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "experiments",
-        help="run the paper's simulation tables (5, 6, 1) and print ours beside the paper's",
+        help="run the paper's simulation tables (5, 6, 1): its printed figures beside m3lab's runs",
         description="Run the paper's cases for every seed with the paper's method (trading), m3lab's method "
         "(trading with splits, asks for tiles that others wait on and placements told two at a time) and no "
         "trading, from the same build-time "
-        "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
-        "for the ideal central list schedule and each method. Progress goes to stderr.",
+        "draws, and print the paper's printed figures ('paper (printed)') beside m3lab's runs of the paper's method "
+        "('paper's method (m3lab run)') and of m3lab's ('m3lab's method'), means over the seeds, with makespan / "
+        "lower bound for the ideal central list schedule and each method. Progress goes to stderr.",
     )
     p.set_defaults(func=run)
     p.defer(_add_arguments)
@@ -122,7 +123,7 @@ def write_plots(table: int, results: list[CaseResult], summaries: list[dict], ta
         if result.gantt:
             case = result.case
             title = (f"{case.example}: {case.spec}, {case.robots} robots, seed {result.seeds[0]}, "
-                     f"paper's method (trading)")
+                     f"paper's method (m3lab run)")
             written.append(plots.gantt(result.gantt, case.robots, title, targets[case.example]))
     return written
 
@@ -147,21 +148,21 @@ def left_aligned(rows: list[list]) -> list[list]:
 
 def print_node_spread(s: dict) -> None:
     """Table 1's cases are about how the work spreads: show it as section 5 describes it."""
-    from m3lab.sim.experiments import METHOD_LABEL
+    from m3lab.sim.experiments import METHOD_LABEL, PAPER_PRINTED
 
     for m, counts in s["nodes_built_sorted"].items():
         print(f"nodes built per robot, {METHOD_LABEL[m]}, seed {s['seeds'][0]} (sorted): {counts[0]}")
     if "lopsided_robot_built" in s:
-        paper = f"paper: {EX12_LOPSIDED_ROBOT_BUILT}"
+        paper = f"{PAPER_PRINTED}: {EX12_LOPSIDED_ROBOT_BUILT}"
         for m, stat in s["lopsided_robot_built"].items():
             print(f"robot {s['lopsided_robot']} (started with its root only) built, {METHOD_LABEL[m]}: "
                   f"{_stat(stat, 1, True)} ({paper})")
     if s["example"] == "Ex. 13":
-        print(f"paper: {EX13_NODES_BUILT}")
+        print(f"{PAPER_PRINTED}: {EX13_NODES_BUILT}")
 
 
 def print_report(table: int, summaries: list[dict]) -> None:
-    from m3lab.sim.experiments import METHOD_LABEL
+    from m3lab.sim.experiments import METHOD_LABEL, PAPER_PRINTED
 
     print(TABLE_TITLE[table])
     for s in summaries:
@@ -171,7 +172,7 @@ def print_report(table: int, summaries: list[dict]) -> None:
             print(f"  not run: {s['error']}")
             continue
         methods = list(s["methods"])
-        headers = ["criterion", "paper"] + [METHOD_LABEL[m] for m in methods]
+        headers = ["criterion", PAPER_PRINTED] + [METHOD_LABEL[m] for m in methods]
         rows = []
         for fig in FIGURES:
             digits = 2 if fig == "nodes_std" else 1
@@ -190,13 +191,14 @@ def print_report(table: int, summaries: list[dict]) -> None:
         if table == 1:
             print_node_spread(s)
     print()
-    print("makespan / lower bound, mean [min, max] over the seeds (lower bound = max(W/m, longest chain), same draws)")
+    print("makespan / lower bound, mean [min, max] over the seeds (lower bound = max(W/m, longest chain), same draws); "
+          "every column is an m3lab run except the paper's printed message count")
     ran = [s for s in summaries if not s["error"]]
     if not ran:
         return
     methods = list(ran[0]["methods"])
     print_table(["case", "tiles", "robots", "central list"] + [METHOD_LABEL[m] for m in methods]
-                + ["wait after (trading)", "messages: ours / paper"],
+                + ["wait after: paper's method (m3lab run)", "messages: paper's method (m3lab run) / paper (printed)"],
                 left_aligned([[s["example"], s["structure_size"], s["robot_count"], _stat(s["central"]["makespan_over_lb"], 3, True)]
                               + [_stat(s["methods"][m]["makespan_over_lb"], 3, True) for m in methods]
                               + [_stat(s["methods"]["trading"]["wait_after_mean"], 1, True),

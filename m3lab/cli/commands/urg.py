@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
     from m3lab.drivers.urg_lrf import Urg
+    from m3lab.drivers.urg_lrf.device import Scan
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +35,8 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--baud", type=int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
         p.add_argument("--probe-bauds", action="store_true", help="also try 19200, 57600 and 115200 baud")
         p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    scan.add_argument("--plot", metavar="FILE.png", help="draw the scan seen from above, REP-103 axes (x forward, y left)")
+    scan.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
     info.set_defaults(func=run_info)
     scan.set_defaults(func=run_scan)
 
@@ -58,8 +63,13 @@ def run_info(args: argparse.Namespace) -> int:
 def run_scan(args: argparse.Namespace) -> int:
     import numpy as np
 
+    if args.plot:
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     with _open(args) as urg:
         scan = urg.scan()
+    if args.plot:
+        draw_scan(scan, Path(args.plot), f"{urg.info.product if urg.info else 'URG'}, time stamp {scan.timestamp_ms} ms")
+        print(f"drew {args.plot}", file=sys.stderr)
     data = {
         "timestamp_ms": int(scan.timestamp_ms),
         "ranges_mm": [int(v) for v in scan.ranges_mm],
@@ -74,3 +84,32 @@ def run_scan(args: argparse.Namespace) -> int:
     rows = [[int(s), f"{np.degrees(a):.2f}", int(r)] for s, a, r in zip(scan.steps, scan.angles, scan.ranges_mm)]
     print_table(["step", "angle_deg", "range_mm"], rows)
     return 0
+
+
+def draw_scan(scan: Scan, path: Path, title: str) -> None:
+    """The scan from above in the sensor's REP-103 frame: x forward (up the page), y left (to the
+    left), one dot per range, rays greyed where the sensor gave an error code."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    valid = np.isfinite(scan.ranges)
+    x = scan.ranges[valid] * np.cos(scan.angles[valid])
+    y = scan.ranges[valid] * np.sin(scan.angles[valid])
+    fig = Figure(figsize=(7, 7), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    reach = float(np.nanmax(scan.ranges)) if valid.any() else 1.0
+    for a in scan.angles[~valid]:  # where the sensor saw nothing usable
+        ax.plot([0, reach * np.sin(a)], [0, reach * np.cos(a)], color="0.85", lw=0.5, zorder=1)
+    ax.scatter(y, x, s=3, color="tab:blue", zorder=3, label=f"{int(valid.sum())} ranges")
+    ax.plot([0], [0], marker="^", color="tab:red", markersize=10, linestyle="", zorder=4, label="sensor, facing +x")
+    ax.set_xlabel("y, left (m)")
+    ax.set_ylabel("x, forward (m)")
+    ax.invert_xaxis()  # +y is to the left of a sensor looking up the page
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"{title}\n{scan.ranges_mm.size} steps, {int((~valid).sum())} error codes (grey rays)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
