@@ -309,7 +309,7 @@ def summarize_case(result: CaseResult) -> dict:
     case = result.case
     out: dict = {
         "table": case.table, "example": case.example, "structure": case.spec, "robot_count": case.robots,
-        "seeds": result.seeds, "paper": case.paper.as_dict(),
+        "seeds": result.seeds, "paper": public_result(case.paper.as_dict()),
         "paper_completion_over_work": case.paper.completion_over_work(), "error": result.error,
         "failures": result.failures,
     }

@@ -123,3 +123,83 @@ def test_demo_and_behave_help_are_complete() -> None:
     assert len(behaviours) >= 6
     for name in behaviours:
         assert name in summaries()["behave"] and name in behave.description, name
+
+
+# ---- JSON -------------------------------------------------------------------------------------
+
+#: suffixes a JSON key may carry for its unit (SI), and the non-SI ones the fast commands must not use
+SI_SUFFIXES = ("_s", "_m", "_rad", "_mps", "_radps", "_v", "_hz", "_px")
+NON_SI = re.compile(r"_(ms|mm|cm|deg|sec|secs|seconds|minutes|metres|meters|mv|ma)$")
+FAST_COMMANDS = {
+    "plan": ["plan", "--structure", "cube:3", "--robots", "3", "--json"],
+    "sim": ["sim", "--structure", "cube:3", "--robots", "3", "--json"],
+    "sim with error correction": ["sim", "--structure", "cube:3", "--robots", "3", "--no-trading", "--remove", "5",
+                                  "--json"],
+    "experiments": ["experiments", "--table", "5", "--case", "Ex. 1", "--seeds", "1", "--json"],
+}
+
+
+@pytest.fixture(scope="module")
+def outputs() -> dict[str, dict]:
+    import contextlib
+    import io
+
+    found = {}
+    for name, argv in FAST_COMMANDS.items():
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+            assert main(argv) == 0, name
+        found[name] = json.loads(out.getvalue())
+    return found
+
+
+def keys(data, path: str = ""):
+    """(path, key, value) for every key of every object in `data`, however deep."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            yield path, k, v
+            yield from keys(v, f"{path}.{k}")
+    elif isinstance(data, list):
+        for v in data:
+            yield from keys(v, f"{path}[]")
+
+
+def test_robot_ids_are_strings(outputs: dict[str, dict]) -> None:
+    plan = outputs["plan"]
+    assert [r["robot"] for r in plan["robots"]] == ["1", "2", "3"]
+    assert list(outputs["sim"]["nodes_built"]) == ["1", "2", "3"]
+    for name, data in outputs.items():
+        for path, key, value in keys(data):
+            if key == "robot" or (key.endswith("_robot") and not key.endswith("per_robot")) or key.endswith("_ids"):
+                assert isinstance(value, (str, list)) and not isinstance(value, bool), (name, path, key, value)
+
+
+def test_the_issue_keys_keep_their_names(outputs: dict[str, dict]) -> None:
+    assert {"makespan", "lower_bound", "sim_wall_s", "messages_sent", "violations", "built_once",
+            "structure_size"} <= set(outputs["sim"])
+    assert {"placements_failed", "missing_detected", "tiles_reawarded"} <= set(outputs["sim with error correction"])
+
+
+def test_units_are_si_and_named_by_suffix(outputs: dict[str, dict]) -> None:
+    wrong = [(name, path, key) for name, data in outputs.items() for path, key, _ in keys(data) if NON_SI.search(key)]
+    assert not wrong
+
+
+def test_a_list_and_a_count_never_share_a_name(outputs: dict[str, dict]) -> None:
+    kinds: dict[str, set[str]] = {}
+    map_keys = {"central", "trading", "m3lab", "no_trading"}  # methods: keys of tables, not field names
+    for data in outputs.values():
+        for _, key, value in keys(data):
+            if key in map_keys or key.isdigit():
+                continue
+            if isinstance(value, dict) and set(value) == {"mean", "min", "max"}:
+                value = value["mean"]  # a spread over the seeds is of the kind of what it spreads
+            if isinstance(value, bool):
+                continue
+            if isinstance(value, (int, float)):
+                kinds.setdefault(key, set()).add("count")
+            elif isinstance(value, list):
+                kinds.setdefault(key, set()).add("collection")
+    shared = sorted(k for k, v in kinds.items() if v == {"count", "collection"})
+    assert not shared, f"a count in one place and a list in another: {shared}"
+    assert "robot_count" in outputs["sim"] and isinstance(outputs["plan"]["robots"], list)
