@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 
+from m3lab.cli.argtypes import positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     paragraph = " ".join(__doc__.strip().split("\n\n", 1)[1].split())
     p = sub.add_parser("demo", help="run the main demo: the paper's Table 5, its printed figures beside m3lab's runs",
                        description=paragraph)
-    p.add_argument("--seeds", type=int, default=5, metavar="K", help="seeds per case (default 5)")
+    p.add_argument("--seeds", type=positive_int, default=5, metavar="K", help="seeds per case (default 5)")
     p.add_argument("--plot", metavar="DIR", help="also draw Fig. 5 and the Gantt charts into DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the pictures already in DIR")
     p.set_defaults(func=run)

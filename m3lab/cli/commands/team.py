@@ -1,4 +1,9 @@
-"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback."""
+"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback.
+
+Every message is signed under the lab's key ($M3LAB_LAB_KEY_FILE or $M3LAB_LAB_KEY) or, without
+one, a key made for this run; the result counts what the robots accepted and what they
+rejected, by kind (forged, unsigned, replayed, truncated, oversized, garbage, ...).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from m3lab.cli.argtypes import positive_float, seed, tcp_port
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
@@ -25,10 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the build-time draws (default 0)")
-    p.add_argument("--speedup", type=float, default=100.0, help="divide every build time by this (default 100)")
-    p.add_argument("--port", type=int, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
-    p.add_argument("--timeout-s", type=float, default=300.0, metavar="S", help="give up after this long, s (default 300)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the build-time draws (default 0)")
+    p.add_argument("--speedup", type=positive_float, default=100.0, help="divide every build time by this (default 100)")
+    p.add_argument("--port", type=tcp_port, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
+    p.add_argument("--timeout-s", type=positive_float, default=300.0, metavar="S", help="give up after this long, s (default 300)")
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_fault_arguments(p)
@@ -45,6 +51,7 @@ TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split",
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.coordinator.auth import load_lab_key
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
     from m3lab.planning.context import PlanningContext
@@ -54,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.log:
         prepare_output(args.log, overwrite=args.overwrite, flag="--log")
+    nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
+    if args.port is not None and args.port + nodes - 1 > 65535:
+        raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
+                          "beyond 65535")
+    key = load_lab_key()  # checked before any work starts; None: a key for this run only
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))
@@ -73,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
     record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
                       record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
-                      inspector_settings=inspector, seed=args.seed)
+                      inspector_settings=inspector, seed=args.seed, key=key)
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
     for placements in record.placements.values():
@@ -86,7 +98,9 @@ def run(args: argparse.Namespace) -> int:
               "placements_failed": len(record.failed),
               "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
-              "makespan_scaled_s": max(ends.values(), default=0.0) * k}
+              "makespan_scaled_s": max(ends.values(), default=0.0) * k,
+              "run_id": record.run_id, "messages_accepted": record.intake.accepted,
+              "messages_rejected": {kind: n for kind, n in record.intake.rejected.items() if n}}
     if args.log:
         _write_log(Path(args.log), args, record, plan.owner, result)
     if args.json:
@@ -95,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result['structure']}: {result['placed']}/{result['tiles']} tiles placed by {args.robots} robots over Zenoh, "
               f"built once: {'yes' if result['built_once'] else 'NO'}, violations: {result['violations']}, "
               f"makespan {result['makespan_wall_s']:.2f} s wall = {result['makespan_scaled_s']:.0f} s at full scale")
+        if result["messages_rejected"]:
+            rejected = ", ".join(f"{n} {kind}" for kind, n in result["messages_rejected"].items())
+            print(f"messages rejected and never acted on: {rejected}")
     return 0
 
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.cli.output import print_json, print_table
 from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
@@ -32,7 +33,7 @@ def _add_actions(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--port", default=os.environ.get("M3LAB_PORT_URG"),
                        help="pyserial URL: /dev/ttyACM0, a simulator's pty, replay://FILE.jsonl, … "
                             "(default: $M3LAB_PORT_URG)")
-        p.add_argument("--baud", type=int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
+        p.add_argument("--baud", type=positive_int, default=DEFAULT_BAUD, help=f"baud rate (default {DEFAULT_BAUD})")
         p.add_argument("--probe-bauds", action="store_true", help="also try 19200, 57600 and 115200 baud")
         p.add_argument("--json", action="store_true", help="print JSON on stdout")
     scan.add_argument("--plot", metavar="FILE.png", help="draw the scan seen from above, REP-103 axes (x forward, y left)")
