@@ -18,25 +18,40 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import finite_float, nonnegative_float, positive_float, positive_int
-from m3lab.behaviours.align import AlignSettings, LrfAlign
-from m3lab.behaviours.base import transition_log
-from m3lab.behaviours.cycle import FetchAndPlace, Layout
-from m3lab.behaviours.lrf_face import Face
-from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M
-from m3lab.behaviours.runner import run_alignment
 from m3lab.cli.output import print_json, print_table
-from m3lab.config import parse_pose2d
-from m3lab.drivers.create_oi.device import Create
-from m3lab.drivers.urg_lrf.device import Urg
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 from m3lab.runtime.motion import MotionLimits, require_motion
 from m3lab.runtime.safety import Safeguard
 
+if TYPE_CHECKING:
+    from m3lab.behaviours.align import AlignSettings
+    from m3lab.behaviours.cycle import Layout
+    from m3lab.drivers.create_oi.device import Create
+
+
+DESCRIPTION = (
+    "Run one behaviour state machine on a robot's devices: align (square up to the face ahead with the laser), "
+    "pickup (align to the parts cache and take its tile with the arm), cycle (fetch one tile and place it), "
+    "patrol (viewpoints round the structure, a Kinect view at each), scan (the scanning robot's inspection of "
+    "the tiles reported placed) and build (one robot builds a whole structure). Exit 0 when done, 1 when the "
+    "behaviour failed, 2 for bad input or a device that does not answer; Ctrl-C or any error stops the wheels "
+    "and holds the arm.")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("behave", help="run a behaviour state machine (LRF alignment) on a robot's devices")
+    parser = sub.add_parser("behave", help="run a behaviour on a robot's devices: align, pickup, cycle, patrol, scan, build",
+                            description=DESCRIPTION)
+    parser.defer(_add_behaviours)
+
+
+def _add_behaviours(parser: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.align import AlignSettings
+    from m3lab.behaviours.pickup import PICKUP_DISTANCE_M
+
     cmds = parser.add_subparsers(dest="behaviour", metavar="BEHAVIOUR", required=True)
     text = "square up to the face ahead with the laser and stop at a set distance from it (drives the Create)"
     p = cmds.add_parser("align", help=text, description=text)
@@ -83,7 +98,9 @@ def _add_patrol(cmds: argparse._SubParsersAction) -> None:
     _ports(p, urg=False)
     _add_start(p)
     _add_patrol_plan(p)
-    p.add_argument("--kinect", help="kinect://N, or a fakenect recording directory; without it, no views are taken")
+    p.add_argument("--kinect", default=os.environ.get("M3LAB_PORT_KINECT"),
+                   help="kinect://N, or a fakenect recording directory (default: $M3LAB_PORT_KINECT); without it, "
+                        "no views are taken")
     p.add_argument("--out", help="directory for the views (depth_NN.npy and views.json); needed with --kinect")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -111,7 +128,8 @@ def _add_scan(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--tiles", required=True, metavar="IDS", help="the tiles reported placed, like 3-14 or 3,5,7")
     p.add_argument("--seen", default="", metavar="IDS", help="tiles already seen in place (believed built too)")
     _add_patrol_plan(p, centre_required=False)
-    p.add_argument("--kinect", required=True, help="kinect://N, or a fakenect recording directory")
+    p.add_argument("--kinect", default=os.environ.get("M3LAB_PORT_KINECT"),
+                   help="kinect://N, or a fakenect recording directory (default: $M3LAB_PORT_KINECT)")
     p.add_argument("--kinect-mount", default=None, metavar="X,Y,Z,PITCH_DEG",
                    help="the Kinect's optical centre on base_link, m, and its pitch down, deg (default: the "
                         "simulated mount)")
@@ -140,22 +158,27 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
 def _add_start(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
-    where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
-                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras): "
+    where.add_argument("--start-from-localizer", action="store_true",
+                       help="take the world pose of --robot from `m3lab localize --live --zenoh` (the overhead cameras): "
                             "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
                             "$M3LAB_LAB_KEY) and checked")
+    p.add_argument("--robot", metavar="ID", help="with --start-from-localizer: this robot's id in the lab file")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
 def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    from m3lab.config import parse_pose2d
+
     if args.start is not None:
         return parse_pose2d(args.start, "--start")
     from pathlib import Path
 
     from m3lab.behaviours.where import pose_from_localizer
 
-    pose = pose_from_localizer(args.start_from_localizer, Path(args.zenoh_config) if args.zenoh_config else None)
-    print(f"start: robot {args.start_from_localizer} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
+    if not args.robot:
+        raise ConfigError("--start-from-localizer needs --robot ID, the robot's id in the lab file")
+    pose = pose_from_localizer(args.robot, Path(args.zenoh_config) if args.zenoh_config else None)
+    print(f"start: robot {args.robot} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f}) "
           "from the overhead cameras", file=sys.stderr)
     return pose
 
@@ -163,14 +186,19 @@ def _start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
 def _add_log(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write every state transition of every behaviour machine, one JSON object a line "
-                        "(t, machine, event, from, to, reason); never overwrites")
+                        "(t, machine, event, from, to, reason)")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log file (and --out views) if they exist")
 
 
 def _logged(command):  # type: ignore[no-untyped-def]
     """Run `command` with motion allowed (or refused before anything opens), the process's
     safeguard installed and the transition log of --log open."""
     def run(args: argparse.Namespace) -> int:
+        from m3lab.behaviours.base import transition_log
+
         args.motion_limits = require_motion(f"m3lab behave {args.behaviour}", args.lab)
+        if args.log:
+            prepare_output(args.log, overwrite=args.overwrite, flag="--log").unlink(missing_ok=True)
         with Safeguard() as guard, transition_log(args.log):
             args.safeguard = guard
             return command(args)
@@ -179,6 +207,8 @@ def _logged(command):  # type: ignore[no-untyped-def]
 
 def _create(args: argparse.Namespace) -> Create:
     """The Create, held to the lab's limits and made safe on every exit the process can catch."""
+    from m3lab.drivers.create_oi.device import Create
+
     limits: MotionLimits = args.motion_limits
     return args.safeguard.watch(Create(args.create, args.model, **limits.create_kwargs()))
 
@@ -191,6 +221,8 @@ def _arm(args: argparse.Namespace, config):  # type: ignore[no-untyped-def]
 
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.cycle import Layout
+
     scene = Layout.default_scene()
     p.add_argument("--cache-approach", default=_pose_text(scene.cache_approach), metavar="X,Y,YAW",
                    help="world pose in front of the parts cache (default %(default)s: the simulated scene's)")
@@ -199,11 +231,16 @@ def _add_layout(p: argparse.ArgumentParser) -> None:
 
 
 def _layout(args: argparse.Namespace) -> Layout:
+    from m3lab.behaviours.cycle import Layout
+    from m3lab.config import parse_pose2d
+
     return Layout(parse_pose2d(args.cache_approach, "--cache-approach"),
                   parse_pose2d(args.structure_approach, "--structure-approach"))
 
 
 def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
+    from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+
     p.add_argument("--arm-config", help="arm config YAML (default: the public Smart Arm geometry)")
     p.add_argument("--laser-mount", default=_pose_text(DEFAULT_LASER_MOUNT), metavar="X,Y,YAW",
                    help="where the URG sits on base_link, m and rad (default %(default)s: measure it on the robot)")
@@ -211,6 +248,7 @@ def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
 
 def _arm_geometry(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     """(arm config, laser mount) from --arm-config and --laser-mount, checked before anything moves."""
+    from m3lab.config import parse_pose2d
     from m3lab.drivers.crustcrawler.config import default_config, load_config
 
     mount = parse_pose2d(args.laser_mount, "--laser-mount")
@@ -247,9 +285,12 @@ def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
 
 
 def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[no-untyped-def]
+    from m3lab.behaviours.runner import run_alignment
+    from m3lab.drivers.urg_lrf.device import Urg
+
     shown = [""]
 
-    def progress(machine: LrfAlign, face: Face | None) -> None:
+    def progress(machine, face) -> None:  # type: ignore[no-untyped-def]
         if machine.state != shown[0]:
             shown[0] = machine.state
             seen = "no face" if face is None else f"face at {face.distance_m:.3f} m, {face.yaw_rad:+.3f} rad"
@@ -261,6 +302,8 @@ def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[n
 
 
 def cmd_align(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.align import AlignSettings
+
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)  # checked before anything moves
     _require_ports(args, ("create", "urg"))
     outcome = _align(args, settings)
@@ -276,6 +319,7 @@ def cmd_align(args: argparse.Namespace) -> int:
 
 
 def cmd_pickup(args: argparse.Namespace) -> int:
+    from m3lab.behaviours.align import AlignSettings
     from m3lab.behaviours.runner import run_pickup
 
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)
@@ -303,13 +347,14 @@ def cmd_pickup(args: argparse.Namespace) -> int:
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
+    from m3lab.drivers.urg_lrf.device import Urg
 
     layout = _layout(args)
     config, mount = _arm_geometry(args)
     start = _start_pose(args)
     _require_ports(args, ("create", "urg", "arm"))
 
-    def progress(machine: FetchAndPlace) -> None:
+    def progress(machine) -> None:  # type: ignore[no-untyped-def]
         step, seconds = machine.steps[-1]
         print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
 
@@ -342,8 +387,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
     if args.kinect and out is None:
         raise ConfigError("--kinect needs --out DIR for the views")
     if out is not None:
-        if out.exists() and any(out.iterdir()):
-            raise ConfigError(f"--out {out}: the directory is not empty; m3lab does not overwrite views")
+        prepare_output(out, overwrite=args.overwrite, directory=True)
         out.mkdir(parents=True, exist_ok=True)
     kinect = None
     if args.kinect:
@@ -406,6 +450,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
     from m3lab.perception.inspection.views import KinectMount
     from m3lab.structure.loader import load_structure
 
+    if not args.kinect:
+        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, or set M3LAB_PORT_KINECT")
     structure = load_structure(args.structure)
     tiles = parse_id_ranges(args.tiles, "--tiles", "3-14")
     seen = parse_id_ranges(args.seen, "--seen", "3,4")
@@ -451,6 +497,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.coordinator.agent import AssemblyAgent
     from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
+    from m3lab.drivers.urg_lrf.device import Urg
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times

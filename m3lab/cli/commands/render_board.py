@@ -8,19 +8,17 @@ each printed size is, and a 100 mm bar on the page lets the user check the print
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import positive_float, positive_int
-from m3lab.calibration.boards import parse_board
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.output import print_json
-from m3lab.drivers.overhead_cams.calibration_file import keep_existing
-from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, official_tag_image
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 MM_PER_INCH = 25.4
 #: Largest accepted difference between the asked and the printable (whole-pixel) size.
@@ -36,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tag-size", type=positive_float, help="edge of each tag's black square, m (with --tags)")
     p.add_argument("--columns", type=positive_int, default=3, help="tags per row (default 3)")
     p.add_argument("--dpi", type=positive_int, default=300, help="printer resolution, dots per inch (default 300)")
-    p.add_argument("--out", required=True, type=Path, help="FILE.png or FILE.pdf (an existing file is kept as FILE.1, …)")
+    p.add_argument("--out", required=True, type=Path, help="FILE.png or FILE.pdf, the page to print")
+    p.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     p.add_argument("--json", action="store_true", help="print the printed sizes as JSON")
     p.set_defaults(func=run)
 
@@ -61,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--dpi {args.dpi}: too coarse to print a calibration target (use 150 or more)")
     if args.out.suffix.lower() not in (".png", ".pdf"):
         raise ConfigError(f"--out {args.out}: the file must end in .png or .pdf")
-    if not args.out.parent.is_dir():
-        raise ConfigError(f"--out {args.out}: the folder {args.out.parent} does not exist")
+    prepare_output(args.out, overwrite=args.overwrite)
     if args.board:
         page, info = board_page(args.board, args.dpi)
     else:
@@ -70,11 +68,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--tags needs --tag-size M (the edge of the black square, metres)")
         page, info = tags_page(parse_ids(args.tags), args.tag_size, max(1, args.columns), args.dpi)
     page = add_scale_bar(page, args.dpi)
-    kept = keep_existing(args.out)
     save_page(args.out, page, args.dpi)
     height_px, width_px = page.shape
     info |= {
-        "out": str(args.out), "kept": str(kept) if kept else None, "dpi": args.dpi,
+        "out": str(args.out), "dpi": args.dpi,
         "page_mm": [width_px / args.dpi * MM_PER_INCH, height_px / args.dpi * MM_PER_INCH],
         "scale_bar_mm": SCALE_BAR_MM,
     }
@@ -84,12 +81,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.out}: {info['what']}")
         print(f"page {info['page_mm'][0]:.1f} x {info['page_mm'][1]:.1f} mm at {args.dpi} dpi; "
               f"print at 100 % (no fit to page) and check that the bar measures {SCALE_BAR_MM:g} mm")
-    if kept:
-        print(f"the previous {args.out.name} is kept as {kept}", file=sys.stderr)
     return 0
 
 
 def board_page(spec: str, dpi: int) -> tuple[np.ndarray, dict]:
+    from m3lab.calibration.boards import parse_board
+
     board = parse_board(spec)
     square_px = px_for(board.square * 1000, dpi, "a square")
     page = board.image(square_px, margin_squares=0.5)
@@ -101,6 +98,11 @@ def board_page(spec: str, dpi: int) -> tuple[np.ndarray, dict]:
 
 
 def tags_page(ids: list[int], size: float, columns: int, dpi: int) -> tuple[np.ndarray, dict]:
+    import cv2
+    import numpy as np
+
+    from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, official_tag_image
+
     cell = px_for(size * 1000 / BLACK_CELLS, dpi, "a tag cell")
     tag_px = TAG_CELLS * cell
     gap = 2 * cell
@@ -125,6 +127,9 @@ def tags_page(ids: list[int], size: float, columns: int, dpi: int) -> tuple[np.n
 
 def add_scale_bar(page: np.ndarray, dpi: int) -> np.ndarray:
     """A 100 mm black bar with end ticks below the content, to check the printed scale."""
+    import cv2
+    import numpy as np
+
     length = px_for(SCALE_BAR_MM, dpi, "the scale bar")
     thick = max(2, dpi // 100)
     pad = dpi // 4
