@@ -50,13 +50,15 @@ def free_tcp_ports(n: int) -> list[int]:
 
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
              base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
-             faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0) -> TeamRecord:
+             faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0,
+             sink=None) -> TeamRecord:
     """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
     in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
 
     With error correction (`settings.error_correction`), the scanning robot's coordinator runs as
     one more node over Zenoh; `faults` (m3lab.sim.engine.PlacementFaults) makes placements leave
     no tile, and its scans are answered after `faults.scan_s` from the tiles the placers put down.
+    `sink` (a m3lab.sim.runlog.RunLogWriter) gets each delivery and each placement as it ends.
     """
     import zenoh
 
@@ -84,8 +86,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         return time.monotonic() - t0
 
     def log_delivery(msg, now: float) -> None:
-        with record.lock:
-            record.log.append({"t": now, **msg.to_dict()})
+        entry = {"t": now, **msg.to_dict()}
+        if record_log:
+            with record.lock:
+                record.log.append(entry)
+        if sink is not None:
+            sink.message(entry)
     sessions, runners = [], []
     ports = free_tcp_ports(nodes) if base_port is None else [base_port + r for r in range(nodes)]
     endpoints = [f"tcp/127.0.0.1:{port}" for port in ports]
@@ -107,17 +113,21 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             def finish() -> None:
                 with record.lock:
                     earlier = len(record.placements.get(tile, []))
-                    if (tile in faults.first_fails and earlier == 0) or fail_rng.random() < faults.probability:
+                    left_no_tile = (tile in faults.first_fails and earlier == 0) or fail_rng.random() < faults.probability
+                    if left_no_tile:
                         record.failed.append(tile)  # the robot believes it placed it; nothing is there
                         record.missed.append((tile, start))
                     else:
                         placed.add(tile)
-                    record.placements.setdefault(tile, []).append((robot, start, clock()))
+                    end = clock()
+                    record.placements.setdefault(tile, []).append((robot, start, end))
+                if sink is not None:
+                    sink.placement(robot, tile, start, end, plan.owner[tile], left_no_tile)
                 done()
 
             threading.Timer(durations[tile], finish).start()
 
-        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None)
+        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log or sink else None)
         runner.transport = ZenohTransport(r, sessions[r], runner.deliver)
         runners.append(runner)
     if correcting:
@@ -131,7 +141,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
             threading.Timer(faults.scan_s, answer).start()
 
-        runner = WallClockRunner(record.inspector, None, clock, log_delivery if record_log else None, scanner)
+        runner = WallClockRunner(record.inspector, None, clock, log_delivery if record_log or sink else None, scanner)
         runner.transport = ZenohTransport(plan.robots, sessions[plan.robots], runner.deliver)
         runners.append(runner)
     time.sleep(0.5)  # let the peers connect before the start broadcast

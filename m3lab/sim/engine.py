@@ -97,12 +97,14 @@ def simulate(
     record_log: bool = False,
     slowdown: dict[int, float] | None = None,
     faults: PlacementFaults | None = None,
+    sink=None,
 ) -> RunTrace:
     """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
 
     With `faults`, some placements leave no tile, and the agents need error correction
     (AgentSettings.error_correction): the scanning robot runs as one more node, whose scans
-    the simulator answers from the tiles really in place after `faults.scan_s`.
+    the simulator answers from the tiles really in place after `faults.scan_s`. `sink` (a
+    m3lab.sim.runlog.RunLogWriter) gets each delivery, and each placement as it ends.
     """
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
@@ -133,6 +135,7 @@ def simulate(
     queue: list[tuple[float, int, int, object]] = [(0.0, next(counter), 0, StartSignal())]
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
+    started: dict[tuple[int, int], float] = {}
     events = 0
     now = 0.0
     wall0 = time.perf_counter()
@@ -142,15 +145,22 @@ def simulate(
             raise SimulationError(f"simulation passed its time limit of {limit:.0f} s with "
                                   f"{len(ctx.to_build) - len(finished_at) + len(ctx.structure.prebuilt)} tiles unplaced")
         events += 1
-        if record_log and isinstance(event, Message):
-            log.append({"t": now, **event.to_dict()})
+        if isinstance(event, Message) and (record_log or sink is not None):
+            entry = {"t": now, **event.to_dict()}
+            if record_log:
+                log.append(entry)
+            if sink is not None:
+                sink.message(entry)
         out = nodes[robot].handle(event, now)
         if isinstance(event, PlacementDone):
             tile = event.tile
-            if (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability:
+            left_no_tile = (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability
+            if left_no_tile:
                 failed.append(tile)  # the robot believes it placed it; nothing is there
             else:
                 finished_at[tile] = now
+            if sink is not None:
+                sink.placement(robot, tile, started.pop((robot, tile)), now, plan.owner[tile], left_no_tile)
         for msg in out.messages:
             for delay in net.delays():
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
@@ -167,6 +177,7 @@ def simulate(
                     violations += 1
                 end = now + actual[tile] * (slowdown.get(robot, 1.0) if slowdown else 1.0)
                 placements.append(Placement(robot, tile, now, end))
+                started[(robot, tile)] = now
                 heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
         if all(a.stopped for a in nodes):
             break

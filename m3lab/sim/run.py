@@ -36,10 +36,10 @@ def prepare(structure: Structure, cfg: SimConfig) -> tuple[PlanningContext, Plan
 
 
 def run(structure: Structure, cfg: SimConfig, prepared: tuple[PlanningContext, Plan] | None = None,
-        record_log: bool = False) -> tuple[dict, RunTrace]:
+        record_log: bool = False, sink=None) -> tuple[dict, RunTrace]:
     ctx, plan = prepared or prepare(structure, cfg)
     actual = actual_times(structure, cfg.distribution, cfg.seed)
-    trace = simulate(ctx, plan, actual, cfg.seed, cfg.agent, cfg.network, record_log=record_log,
+    trace = simulate(ctx, plan, actual, cfg.seed, cfg.agent, cfg.network, record_log=record_log, sink=sink,
                      slowdown=cfg.slowdown, faults=cfg.faults)
     return summarize(structure, ctx, cfg, actual, trace), trace
 

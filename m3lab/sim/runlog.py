@@ -9,7 +9,14 @@ deterministic per seed). The lines, in order:
 - `{"kind": "message", "t": s, "src", "dst", "type", "seq", "data"}`: each delivery, in time order;
 - `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"}`: each placement, by
   start time, with the robot the preplan gave the tile to;
-- `{"kind": "summary", ...}`: the result dict of `m3lab sim --json`.
+- `{"kind": "summary", ...}`: the result dict of `m3lab sim --json`, the last line.
+
+The lines are written as the run goes (`RunLogWriter`), each one flushed, so a run killed at any
+moment leaves a log that is valid up to its last complete line; such a log has no summary, and
+`m3lab replay` says the run was cut short. Placements are written when they end and read back
+in order of start. Robots are named by their ids (strings, docs/conventions.md); a log of an
+older m3lab, with robots as indices from 0, still reads. The lines are declared in
+m3lab/schema/runlog.py (docs/config/runlog.md).
 
 `m3lab team --log` writes the same lines for a run in wall time over Zenoh; its settings say
 `"runner": "team"`, and its times are seconds of wall time on the team's one clock. Such a run
@@ -18,22 +25,48 @@ cannot be repeated exactly, so what `m3lab replay --verify` checks of it is `che
 
 from __future__ import annotations
 
+import io
 import json
+import math
+import threading
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO, Any
 
 import m3lab
+from m3lab.config import decode_text, validate
 from m3lab.errors import ConfigError
+from m3lab.ids import RobotIds
 from m3lab.sim.engine import RunTrace
 from m3lab.structure.model import Structure
 
 LOG_VERSION = 1
 #: summary keys that measure the machine, not the run: never compared
 UNREPEATABLE = frozenset({"sim_wall_s", "version"})
-MESSAGE_KEYS = ("t", "src", "dst", "type", "seq", "data")
-PLACEMENT_KEYS = ("robot", "tile", "start", "end", "planned_owner")
+#: how a log names the broadcast destinations (m3lab.coordinator.messages.BROADCAST_START / _END)
+BROADCAST_NAMES = {-1: "broadcast_start", -2: "broadcast_end"}
+
+
+def robot_ref(ids: RobotIds, index: int) -> str:
+    """A robot index (or a broadcast destination) as a log names it."""
+    return BROADCAST_NAMES.get(index) or ids.name(index)
+
+
+def message_line(ids: RobotIds, entry: dict) -> dict:
+    """A delivery `{"t", "src", "dst", "type", "seq", "data"}` (indices) as a log line."""
+    return {"kind": "message", **entry, "src": robot_ref(ids, entry["src"]), "dst": robot_ref(ids, entry["dst"])}
+
+
+def placement_line(ids: RobotIds, robot: int, tile: int, start: float, end: float, planned_owner: int,
+                   left_no_tile: bool = False) -> dict:
+    return {"kind": "placement", "robot": ids.name(robot), "tile": tile, "start": start, "end": end,
+            "planned_owner": ids.name(planned_owner), **({"left_no_tile": True} if left_no_tile else {})}
+
+
+def _by_start(placements: list[dict]) -> list[dict]:
+    return sorted(placements, key=lambda p: (p["start"], str(p["robot"])))
 
 
 @dataclass
@@ -43,6 +76,12 @@ class RunLog:
     messages: list[dict] = field(default_factory=list)
     placements: list[dict] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
+    #: False for a log without its summary line: the run was cut short
+    complete: bool = True
+
+    @property
+    def ids(self) -> RobotIds:
+        return RobotIds.default(int(self.settings["robots"]))
 
     @classmethod
     def of(cls, settings: dict, result: dict, trace: RunTrace) -> "RunLog":
@@ -56,65 +95,174 @@ class RunLog:
         """A log from deliveries (`{"t", "src", "dst", "type", "seq", "data"}`) and placements
         (robot, tile, start, end) in any order: the simulator's or a Zenoh team's. `missed` names
         the placements, by (tile, start), that left no tile (error correction)."""
-        messages = [{"kind": "message", **entry} for entry in deliveries]
+        ids = RobotIds.default(int(settings["robots"]))
+        messages = [message_line(ids, entry) for entry in deliveries]
         misses = set(missed)
-        lines = sorted(({"kind": "placement", "robot": robot, "tile": tile, "start": start, "end": end,
-                         "planned_owner": planned_owner[tile], **({"left_no_tile": True} if (tile, start) in misses else {})}
-                        for robot, tile, start, end in placements),
-                       key=lambda p: (p["start"], p["robot"]))
-        return cls(settings, m3lab.__version__, messages, lines, dict(result))
+        lines = _by_start([placement_line(ids, robot, tile, start, end, planned_owner[tile], (tile, start) in misses)
+                           for robot, tile, start, end in placements])
+        return cls(settings, m3lab.__version__, messages, lines, finite_json(dict(result)))
+
+    def head(self) -> dict:
+        return {"kind": "run", "log_version": LOG_VERSION, "m3lab": self.m3lab_version, "settings": self.settings}
 
     def lines(self) -> list[dict]:
-        head = {"kind": "run", "log_version": LOG_VERSION, "m3lab": self.m3lab_version, "settings": self.settings}
-        return [head, *self.messages, *self.placements, {"kind": "summary", **self.summary}]
+        return [self.head(), *self.messages, *self.placements, {"kind": "summary", **self.summary}]
 
-    def write(self, path: Path) -> None:
-        """Write a new file; an existing log is never overwritten."""
-        with open(path, "x") as fh:
-            for line in self.lines():
-                fh.write(json.dumps(line) + "\n")
+    def last_time_s(self) -> float:
+        """The last time the log names (a delivery, a placement's end)."""
+        return max([m["t"] for m in self.messages] + [p["end"] for p in self.placements], default=0.0)
 
     def messages_by_type(self) -> dict[int, int]:
         return dict(sorted(Counter(int(m["type"]) for m in self.messages).items()))
 
 
+class RunLogWriter:
+    """A run log written as the run goes: opened (and checked) before the run starts, each line
+    flushed as it is written, so a kill at any moment loses at most the line being written.
+
+    Thread-safe: a team's robots log from their own threads.
+    """
+
+    def __init__(self, path: str | Path | None, settings: dict, *, overwrite: bool = False, flag: str = "--log") -> None:
+        """`path` None keeps the lines in memory (`text()`): what `m3lab replay --verify` compares."""
+        from m3lab.cli.paths import prepare_output
+
+        self.ids = RobotIds.default(int(settings["robots"]))
+        self._lock = threading.Lock()
+        self._lines = 0
+        self.path = None if path is None else prepare_output(path, overwrite=overwrite, flag=flag)
+        try:
+            self._out: IO[str] = io.StringIO() if self.path is None else open(
+                self.path, "w" if overwrite else "x", encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{flag} {self.path}: cannot write it ({exc.strerror or exc})") from None
+        self._write({"kind": "run", "log_version": LOG_VERSION, "m3lab": m3lab.__version__, "settings": settings})
+
+    def _write(self, line: dict) -> None:
+        text = json.dumps(line, allow_nan=False) + "\n"
+        with self._lock:
+            if not self._out.closed:
+                self._out.write(text)
+                self._out.flush()
+                self._lines += 1
+
+    def message(self, entry: dict) -> None:
+        """A delivery `{"t", "src", "dst", "type", "seq", "data"}`, robots as indices."""
+        self._write(message_line(self.ids, entry))
+
+    def placement(self, robot: int, tile: int, start: float, end: float, planned_owner: int,
+                  left_no_tile: bool = False) -> None:
+        self._write(placement_line(self.ids, robot, tile, start, end, planned_owner, left_no_tile))
+
+    def summary(self, result: dict) -> None:
+        """The result: the last line, which says the run ended."""
+        self._write({"kind": "summary", **finite_json(result)})
+
+    def discard_if_unused(self) -> None:
+        """Remove a log that holds only its settings line: bad input stopped the run before it began,
+        and the same command, corrected, should not find the file in its way."""
+        with self._lock:
+            if self.path is not None and self._lines == 1:
+                self._out.close()
+                self.path.unlink(missing_ok=True)
+
+    def text(self) -> str:
+        """The lines so far, for a log kept in memory."""
+        assert isinstance(self._out, io.StringIO)
+        return self._out.getvalue()
+
+    def close(self) -> None:
+        with self._lock:
+            if self.path is not None:
+                self._out.close()
+
+    def __enter__(self) -> "RunLogWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def finite_json(value: Any) -> Any:
+    """`value` with every non-finite float as None: JSON has no NaN, and a log stays JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value
+
+
 def read_run_log(path: Path) -> RunLog:
-    """Parse a run log; a missing file, a line that is not JSON or a line of the wrong shape is a
-    ConfigError naming the file and the line."""
+    """Parse a run log. A missing file, a line that is not JSON (NaN included) or a line of the
+    wrong shape is a ConfigError naming the file and the line; a last line cut in the middle (a
+    kill while it was written) is left out. A log without a summary line has `complete` False."""
     try:
-        text = Path(path).read_text()
+        raw_bytes = Path(path).read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the log ({exc.strerror or exc})") from None
+    return parse_run_log(decode_text(raw_bytes, path, "run log"), str(path))
+
+
+def parse_run_log(text: str, path: str) -> RunLog:
+    """The lines of a run log (see read_run_log); `path` names it in errors."""
+    from m3lab.schema.runlog import BodyLine, HeadLine, SimSettings, TeamSettings
+
+    raw_lines = text.split("\n")
+    torn = raw_lines[-1] if raw_lines[-1].strip() else None  # no newline after it: written when killed
     log: RunLog | None = None
-    for number, raw in enumerate(text.splitlines(), start=1):
+    ids: RobotIds | None = None
+    summary = None
+    for number, raw in enumerate(raw_lines[:-1], start=1):
         if not raw.strip():
             continue
         where = f"{path} line {number}"
+        if summary is not None:
+            raise ConfigError(f"{where}: a line after the summary line")
         try:
-            line = json.loads(raw)
-        except json.JSONDecodeError as exc:
-            raise ConfigError(f"{where}: not JSON ({exc.msg})") from None
+            line = json.loads(raw, parse_constant=_not_json)
+        except (json.JSONDecodeError, ValueError) as exc:
+            raise ConfigError(f"{where}: not JSON ({getattr(exc, 'msg', exc)})") from None
         kind = line.get("kind") if isinstance(line, dict) else None
         if log is None:
-            if kind != "run" or not isinstance(line.get("settings"), dict):
+            if kind != "run":
                 raise ConfigError(f"{where}: a run log starts with its settings "
                                   "(written by `m3lab sim --log` since log version 1)")
-            if line.get("log_version") != LOG_VERSION:
-                raise ConfigError(f"{where}: log version {line.get('log_version')!r}, this m3lab reads {LOG_VERSION}")
-            log = RunLog(line["settings"], str(line.get("m3lab", "")))
-        elif kind == "message":
-            _require(line, MESSAGE_KEYS, where)
-            log.messages.append(line)
-        elif kind == "placement":
-            _require(line, PLACEMENT_KEYS, where)
-            log.placements.append(line)
+            head = validate(line, HeadLine, where)
+            if head.log_version != LOG_VERSION:
+                raise ConfigError(f"{where}: log version {head.log_version!r}, this m3lab reads {LOG_VERSION}")
+            schema = TeamSettings if head.settings.get("runner") == "team" else SimSettings
+            validate(head.settings, schema, f"{where}: settings")
+            log = RunLog(head.settings, head.m3lab)
+            ids = log.ids
         elif kind == "summary":
-            log.summary = {k: v for k, v in line.items() if k != "kind"}
+            summary = {k: v for k, v in line.items() if k != "kind"}
         else:
-            raise ConfigError(f"{where}: unknown line kind {kind!r}")
+            validate(line, BodyLine, where)
+            try:
+                _named(line, ids)
+            except ValueError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
+            (log.messages if kind == "message" else log.placements).append(line)
     if log is None:
-        raise ConfigError(f"{path}: empty, not a run log")
+        raise ConfigError(f"{path}: empty, not a run log" if torn is None else f"{path} line 1: not a complete line")
+    log.messages.sort(key=lambda m: m["t"])
+    log.placements = _by_start(log.placements)
+    log.complete = summary is not None
+    log.summary = summary or {}
     return log
+
+
+def _not_json(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _named(line: dict, ids: RobotIds) -> None:
+    """Robots of a log before string ids (indices from 0) named by their ids, in place."""
+    for key in ("src", "dst", "robot", "planned_owner"):
+        if isinstance(line.get(key), int):
+            line[key] = BROADCAST_NAMES.get(line[key]) or ids.name(line[key])
 
 
 def first_difference(logged: RunLog, replayed: RunLog) -> str | None:
@@ -164,7 +312,7 @@ def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-
                 early.append(f"{tile} before {s}")
     if early:
         problems.append(f"{len(early)} placements started before a support was in place: {_some(early)}")
-    for robot in sorted({int(p["robot"]) for p in log.placements}):
+    for robot in sorted({str(p["robot"]) for p in log.placements}):
         mine = sorted((p for p in log.placements if p["robot"] == robot), key=lambda p: p["start"])
         overlaps = [f"{a['tile']} and {b['tile']}" for a, b in zip(mine, mine[1:]) if b["start"] < a["end"] - tolerance_s]
         if overlaps:
@@ -175,12 +323,6 @@ def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-
 def _some(items: list, shown: int = 5) -> str:
     head = ", ".join(str(x) for x in items[:shown])
     return head + (f" and {len(items) - shown} more" if len(items) > shown else "")
-
-
-def _require(line: dict, keys: tuple[str, ...], where: str) -> None:
-    missing = [k for k in keys if k not in line]
-    if missing:
-        raise ConfigError(f"{where}: {line.get('kind')} line without {', '.join(missing)}")
 
 
 def _short(line: dict) -> str:

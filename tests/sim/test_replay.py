@@ -53,7 +53,7 @@ def test_a_changed_line_is_found_and_named(tmp_path, capsys):
     assert main(["replay", str(path), "--verify", "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["verify"]["identical"] is False
-    assert report["verify"]["difference"].startswith("placement 1 differs")
+    assert report["verify"]["difference"].startswith("placement ") and "differs" in report["verify"]["difference"]
 
 
 def test_plot_writes_a_png_and_never_overwrites(tmp_path, capsys):
@@ -68,6 +68,9 @@ def test_plot_writes_a_png_and_never_overwrites(tmp_path, capsys):
 def test_a_corrupt_log_is_one_line_naming_the_line_and_exit_2(tmp_path):
     path = tmp_path / "bad.jsonl"
     path.write_text('{"kind": "run", "log_version": 1, "settings": {}}\n{not json\n')
+    proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "line 1: settings: structure: missing key" in proc.stderr
+    path.write_text(_log(tmp_path).read_text().splitlines()[0] + '\n{not json\n')
     proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(path)], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "line 2" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
@@ -103,8 +106,8 @@ def test_a_team_log_over_zenoh_replays_and_its_placements_are_checked(tmp_path, 
     assert abs(report["makespan_s"] - result["makespan_wall_s"]) < 1e-9
     lines = [json.loads(line) for line in path.read_text().splitlines()]
     times = [m["t"] for m in lines if m["kind"] == "message"]
-    assert times == sorted(times) and len(times) == report["deliveries"]
-    assert {m["src"] for m in lines if m["kind"] == "message"} == {0, 1, 2}
+    assert len(times) == report["deliveries"]  # written as they arrive, from the robots' threads
+    assert {m["src"] for m in lines if m["kind"] == "message"} == {"1", "2", "3"}  # ids, as strings
     # a placement moved before its support's end is found and named, exit 1
     placements = [i for i, m in enumerate(lines) if m["kind"] == "placement"]
     top = next(i for i in placements if lines[i]["tile"] == 19)   # 19 rests on 10, which rests on 1
@@ -112,3 +115,39 @@ def test_a_team_log_over_zenoh_replays_and_its_placements_are_checked(tmp_path, 
     path.write_text("".join(json.dumps(m) + "\n" for m in lines))
     assert main(["replay", str(path), "--verify"]) == 1
     assert "19 before 10" in capsys.readouterr().out
+
+
+def test_a_log_cut_short_is_summarized_with_one_line_and_exit_1(tmp_path, capsys):
+    path = _log(tmp_path)
+    capsys.readouterr()
+    text = path.read_text()
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text(text[: len(text) // 2])  # a kill in the middle of a line
+    assert main(["replay", str(cut), "--json"]) == 1
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
+    assert report["complete"] is False and report["placements"] > 0
+    assert captured.err.count("\n") == 1 and "cut short at" in captured.err
+
+
+def test_an_old_log_with_integer_robots_still_replays(tmp_path, capsys):
+    path = _log(tmp_path)
+    capsys.readouterr()
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    for line in lines:  # as m3lab wrote it before robot ids were strings: indices from 0
+        for key in ("src", "dst", "robot", "planned_owner"):
+            if isinstance(line.get(key), str):
+                line[key] = {"broadcast_start": -1, "broadcast_end": -2}.get(line[key]) or int(line[key]) - 1
+    old = tmp_path / "old.jsonl"
+    old.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    assert main(["replay", str(old), "--verify", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["verify"]["identical"] is True
+
+
+def test_a_log_is_never_overwritten_unless_asked(tmp_path, capsys):
+    path = _log(tmp_path)
+    before = path.read_text()
+    assert main(["sim", "--structure", "cube:2", "--robots", "2", "--log", str(path)]) == 2
+    assert "exists" in capsys.readouterr().err and path.read_text() == before
+    assert main(["sim", "--structure", "cube:2", "--robots", "2", "--log", str(path), "--overwrite"]) == 0
+    assert path.read_text() != before

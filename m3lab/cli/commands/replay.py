@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.coordinator.messages import MsgType
 from m3lab.errors import ConfigError
 from m3lab.cli.commands.team import TEAM_SETTINGS
-from m3lab.sim.runlog import RunLog, check_placements, first_difference, read_run_log
+from m3lab.sim.runlog import RunLog, RunLogWriter, check_placements, first_difference, parse_run_log, read_run_log
 from m3lab.structure.loader import load_structure
 
 
@@ -31,20 +33,34 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.plot:
+        prepare_output(args.plot, overwrite=getattr(args, "overwrite", False), flag="--plot")
     log = read_run_log(args.log)
     team = log.settings.get("runner") == "team"
     missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
+    if not log.complete:
+        # a killed run: summarize what it has, say so in one line, and exit 1 (nothing to verify)
+        report["cut_short_at_s"] = log.last_time_s()
+        if args.plot:
+            _plot(log, args.plot)
+            report["plot"] = str(args.plot)
+        print_json(report) if args.json else _print(report)
+        print(f"m3lab replay: {args.log}: the run was cut short at {report['cut_short_at_s']:.1f} s "
+              "(the last time logged): the log has no result line", file=sys.stderr)
+        return 1
     if args.verify and team:
         # a run in wall time over a network cannot be repeated exactly: check what it did instead
         problems = check_placements(log, load_structure(log.settings["structure"]))
         report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
     elif args.verify:
         settings = argparse.Namespace(**log.settings)
-        _, result, trace = simulate_from(settings, record_log=True)
-        difference = first_difference(log, RunLog.of(log.settings, result, trace))
+        again = RunLogWriter(None, log.settings)
+        _, result, _ = simulate_from(settings, sink=again)
+        again.summary(result)
+        difference = first_difference(log, parse_run_log(again.text(), "the run again"))
         report["verify"] = {"checked": "ran again", "ok": difference is None,
                             "identical": difference is None, "difference": difference}
     if args.plot:
@@ -58,9 +74,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summarize(log: RunLog) -> dict:
-    robots = int(log.settings["robots"])
     per_robot = []
-    for r in range(robots):
+    for r in log.ids.assembly:
         mine = [p for p in log.placements if p["robot"] == r]
         per_robot.append({"robot": r, "placements": len(mine),
                           "first_start_s": min((p["start"] for p in mine), default=None),
@@ -68,7 +83,8 @@ def summarize(log: RunLog) -> dict:
                           "busy_s": sum(p["end"] - p["start"] for p in mine),
                           "messages_received": sum(1 for m in log.messages if m["dst"] == r)})
     by_type = {_type_name(t): n for t, n in log.messages_by_type().items()}
-    return {"log": log.settings, "m3lab_logged": log.m3lab_version, "deliveries": len(log.messages),
+    return {"log": log.settings, "m3lab_logged": log.m3lab_version, "complete": log.complete,
+            "deliveries": len(log.messages),
             "deliveries_by_type": by_type, "placements": len(log.placements),
             "makespan_s": max((p["end"] for p in log.placements), default=0.0), "robots": per_robot,
             "summary": log.summary}
@@ -108,8 +124,8 @@ def _print(report: dict) -> None:
 def _plot(log: RunLog, path: Path) -> None:
     from m3lab.sim.plots import gantt
 
-    if path.exists():
-        raise ConfigError(f"--plot {path}: the file exists; m3lab does not overwrite it")
     s = log.settings
-    bars = [(p["robot"], p["tile"], p["start"], p["end"], p["robot"] != p["planned_owner"]) for p in log.placements]
+    row = log.ids.assembly.index
+    bars = [(row(p["robot"]), p["tile"], p["start"], p["end"], p["robot"] != p["planned_owner"])
+            for p in log.placements if p["robot"] in log.ids.assembly]
     gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, {s['method']}", path)

@@ -12,12 +12,12 @@ from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
 from m3lab.coordinator.agent import AgentSettings
-from m3lab.errors import ConfigError
+from m3lab.errors import ConfigError, M3labError
 from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING, PlacementFaults, RunTrace
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
-from m3lab.sim.runlog import RunLog
+from m3lab.sim.runlog import RunLogWriter
 from m3lab.structure.loader import load_structure
 
 ROWS = [
@@ -71,6 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --log file")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run_sim)
 
@@ -100,11 +101,18 @@ def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS)
 
 
 def run_sim(args: argparse.Namespace) -> int:
-    if args.log and Path(args.log).exists():
-        raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
-    cfg, result, trace = simulate_from(args, record_log=bool(args.log))
-    if args.log:
-        RunLog.of(run_settings(args), result, trace).write(Path(args.log))
+    log = RunLogWriter(args.log, run_settings(args), overwrite=getattr(args, "overwrite", False)) if args.log else None
+    try:
+        cfg, result, trace = simulate_from(args, sink=log)
+        if log is not None:
+            log.summary(result)
+    except M3labError:
+        if log is not None:
+            log.discard_if_unused()
+        raise
+    finally:
+        if log is not None:
+            log.close()
     if args.json:
         print_json(result)
         return 0
@@ -160,8 +168,9 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     return PlacementFaults(probability_, frozenset(remove), scan_s)
 
 
-def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
-    """One run from `m3lab sim`'s options (also what `m3lab replay` runs again)."""
+def simulate_from(args: argparse.Namespace, record_log: bool = False, sink=None) -> tuple[SimConfig, dict, RunTrace]:
+    """One run from `m3lab sim`'s options (also what `m3lab replay` runs again); `sink` (a
+    RunLogWriter) gets the run's lines as they happen."""
     structure = load_structure(args.structure)
     cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
                     network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
@@ -172,5 +181,5 @@ def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[S
     if args.no_trading:
         cfg = no_trading(cfg)
     cfg = with_faults(cfg, structure, args)
-    result, trace = run(structure, cfg, record_log=record_log)
+    result, trace = run(structure, cfg, record_log=record_log, sink=sink)
     return cfg, result, trace

@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --log file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -47,8 +48,6 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
 
-    if args.log and Path(args.log).exists():
-        raise ConfigError(f"--log {args.log}: the file exists; m3lab does not overwrite a log")
     nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
     if args.port is not None and args.port + nodes - 1 > 65535:
         raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
@@ -70,9 +69,15 @@ def run(args: argparse.Namespace) -> int:
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
     base = InspectorSettings()
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
-    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
-                      record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
-                      inspector_settings=inspector, seed=args.seed)
+    log = _open_log(args)
+    try:
+        record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
+                          faults=replace(faults, scan_s=faults.scan_s / k), inspector_settings=inspector,
+                          seed=args.seed, sink=log)
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
     for placements in record.placements.values():
@@ -86,8 +91,9 @@ def run(args: argparse.Namespace) -> int:
               "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
               "makespan_scaled_s": max(ends.values(), default=0.0) * k}
-    if args.log:
-        _write_log(Path(args.log), args, record, plan.owner, result)
+    if log is not None:
+        log.summary(result)
+        log.close()
     if args.json:
         print_json(result)
     else:
@@ -97,10 +103,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_log(path: Path, args: argparse.Namespace, record, planned_owner: dict[int, int], result: dict) -> None:
+def _open_log(args: argparse.Namespace):
+    """The run log, opened before the team starts and written as it goes (None without --log)."""
     from m3lab.cli.commands.sim import run_settings
-    from m3lab.sim.runlog import RunLog
+    from m3lab.sim.runlog import RunLogWriter
 
+    if not args.log:
+        return None
     settings = {"runner": "team", **run_settings(args, TEAM_SETTINGS)}
-    placements = ((robot, tile, start, end) for tile, ps in record.placements.items() for robot, start, end in ps)
-    RunLog.recorded(settings, result, record.log, placements, planned_owner, record.missed).write(path)
+    return RunLogWriter(args.log, settings, overwrite=getattr(args, "overwrite", False))
