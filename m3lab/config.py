@@ -131,7 +131,7 @@ def validate(data: Any, schema: Any, where: str, doc: Document | None = None) ->
 _AT = re.compile(r"^(?P<msg>.*?)(?: - at `(?P<at>[^`]*)`)?$", re.S)
 _UNKNOWN = re.compile(r"unknown field `(?P<key>[^`]*)`")
 _MISSING = re.compile(r"missing required field `(?P<key>[^`]*)`")
-_WORDS = (("`float`", "a number"), ("`int`", "a whole number"), ("`str`", "a string"), ("`array`", "a list"),
+_WORDS = (("`float | null`", "a number or null"), ("`float`", "a number"), ("`int`", "a whole number"), ("`str`", "a string"), ("`array`", "a list"),
           ("`object`", "a mapping"), ("`bool`", "true or false"), ("`null`", "null"))
 
 

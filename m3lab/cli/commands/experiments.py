@@ -8,6 +8,7 @@ from pathlib import Path
 
 from m3lab.cli.argtypes import positive_int, probability, seed
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 from m3lab.sim.experiments import METHOD_LABEL, CaseResult, run_table, summarize_case
 from m3lab.sim.paper import EX12_LOPSIDED_ROBOT_BUILT, EX13_NODES_BUILT, FIGURES, LABEL, RESULT_KEY
@@ -90,6 +91,11 @@ def plot_targets(args: argparse.Namespace) -> dict[str, Path]:
     directory: Path = args.plot
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--plot {directory}: exists and is not a directory")
+    prepare_output(directory, overwrite=True, flag="--plot", directory=True)  # the PNGs are checked below
+    try:
+        directory.mkdir(exist_ok=True)  # made now, so a run never ends unable to write its figures
+    except OSError as exc:
+        raise ConfigError(f"--plot {directory}: cannot make the directory ({exc.strerror or exc})") from None
     names = {c.example: directory / _gantt_name(c.example) for c in cases(args.table)
              if not args.case or c.example in args.case}
     if args.table in (5, 6):
