@@ -13,6 +13,7 @@ import random
 import time
 from dataclasses import dataclass, field
 
+from m3lab.progress import Progress
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
@@ -21,6 +22,9 @@ from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
+
+#: from this many tiles, a run shows its progress on a terminal (stderr)
+BIG_RUN = 5_000
 
 
 ERROR_CORRECTION_WITH_TRADING = (
@@ -136,6 +140,8 @@ def simulate(
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
     started: dict[tuple[int, int], float] = {}
+    progress = Progress(len(ctx.to_build), "simulating: placements",
+                        enabled=None if len(ctx.to_build) >= BIG_RUN else False)
     events = 0
     now = 0.0
     wall0 = time.perf_counter()
@@ -161,6 +167,7 @@ def simulate(
                 finished_at[tile] = now
             if sink is not None:
                 sink.placement(robot, tile, started.pop((robot, tile)), now, plan.owner[tile], left_no_tile)
+            progress.step(note=f"t = {now:.0f} s")
         for msg in out.messages:
             for delay in net.delays():
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
@@ -181,6 +188,7 @@ def simulate(
                 heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
         if all(a.stopped for a in nodes):
             break
+    progress.close()
     wall = time.perf_counter() - wall0
     unplaced = sorted(t for t in ctx.to_build if t not in placed)
     if unplaced:

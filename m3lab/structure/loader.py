@@ -24,6 +24,7 @@ from typing import Any
 from m3lab.config import load_document, shown, validate
 from m3lab.errors import ConfigError, StructureError
 from m3lab.structure.admissibility import check_admissible
+from m3lab.structure.budget import check_fits
 from m3lab.structure.cube import cube
 from m3lab.structure.geometry import derive_relations
 from m3lab.structure.model import Structure, Tile, TileType
@@ -45,7 +46,9 @@ def load_structure(spec: str | Path, check: bool = True) -> Structure:
     match = CUBE_SPEC.fullmatch(spec)
     source = None
     if match:
-        structure = cube(_cube_size(spec, match.group(1)))
+        n = _cube_size(spec, match.group(1))
+        check_fits(n ** 3, f"structure '{spec}'")
+        structure = cube(n)
     elif spec in BUILTIN_NAMES:
         structure = load_structure_file(BUILTIN_DIR / f"{spec}.yaml")
     elif Path(spec).is_file():
@@ -84,6 +87,7 @@ def load_structure_file(path: str | Path) -> Structure:
     doc = load_document(path, what="structure")
     where = str(path)
     spec = validate(doc.data, StructureFile, where, doc)
+    check_fits(len(spec.tiles), where)
     types = dict(BUILTIN_TILE_TYPES)
     types.update(parse_tile_types(spec.tile_types, f"{where}.tile_types"))
     tiles = parse_tiles(spec.tiles, types, f"{where}.tiles")

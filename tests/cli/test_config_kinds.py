@@ -78,3 +78,13 @@ def test_a_survey_with_every_tag_at_one_point_is_refused(tmp_path):
     path.write_text("".join(f"- {{id: {i}, x: 1.0, y: 2.0, yaw: 0, size: 0.1}}\n" for i in range(4)))
     with pytest.raises(ConfigError, match="every surveyed tag is at one point"):
         load_survey(path)
+
+
+def test_a_structure_too_big_for_the_memory_is_refused_up_front_with_the_estimate(monkeypatch):
+    from m3lab.structure import budget
+    from m3lab.structure.loader import load_structure
+
+    monkeypatch.setattr(budget, "available_bytes", lambda: 1_000_000_000)  # 1 GB available
+    with pytest.raises(ConfigError, match=r"cube:100.*1,000,000 tiles need about 10.0 GB .* 1.0 GB available"):
+        load_structure("cube:100")
+    budget.check_fits(27_000, "cube:30")  # 0.27 GB fits
