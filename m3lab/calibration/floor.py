@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.config import load_document, number_list, require, validate
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.frame import KinectFrame
@@ -310,7 +311,7 @@ def add_floor_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="kinect-floor.yaml", metavar="FILE", help="calibration to write (default: %(default)s); an old one is kept beside it")
     parser.add_argument("--image", metavar="FILE", help="image of the floor inliers (default: FILE with .png)")
     parser.add_argument("--calibration", metavar="KINECT.yaml", help="Kinect intrinsics and depth model (default: Burrus's values)")
-    parser.add_argument("--max-frames", type=int, default=10, metavar="N", help="use at most N depth frames (default: %(default)s)")
+    parser.add_argument("--max-frames", type=positive_int, default=10, metavar="N", help="use at most N depth frames (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.coordinator.agent import AgentSettings
 from m3lab.coordinator.methods import DEFAULT_METHOD, METHODS, method_settings
 from m3lab.errors import ConfigError
@@ -17,7 +18,7 @@ def add_method_arguments(p: argparse.ArgumentParser) -> None:
                         "paper: the paper's method as written")
     p.add_argument("--split", action=argparse.BooleanOptionalAction, default=None,
                    help="idle robots may split off a subtree with its own root (type 9); default: as --method says")
-    p.add_argument("--built-batch", type=int, default=None, metavar="K",
+    p.add_argument("--built-batch", type=positive_int, default=None, metavar="K",
                    help="tell N1 neighbours of placements K at a time, supports of their tiles at once "
                         "(the paper: 1; m3lab: 2)")
 

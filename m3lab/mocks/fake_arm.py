@@ -18,6 +18,7 @@ import random
 from collections import deque
 from dataclasses import dataclass, field
 
+from m3lab.cli.argtypes import bounded
 from m3lab.drivers.crustcrawler import control_table as ct
 from m3lab.drivers.crustcrawler import protocol1 as p1
 from m3lab.drivers.crustcrawler.protocol1 import ErrorFlag, Instruction
@@ -324,7 +325,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated servo ids on the bus (default 1,2,3,4,5,6)")
     parser.add_argument("--model", type=int, choices=sorted(ct.MODEL_NAMES), default=12,
                         help="model number: 12 = AX-12A, 18 = AX-18A (default 12)")
-    parser.add_argument("--voltage", type=float, default=12.0, help="supply voltage in volts (default 12.0)")
+    parser.add_argument("--voltage", type=bounded(float, lo=0.0, hi=25.5), default=12.0, help="supply voltage in volts (default 12.0)")
 
 
 def build_model(args: argparse.Namespace) -> AxBus:

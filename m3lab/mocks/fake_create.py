@@ -14,6 +14,7 @@ import math
 import struct
 from collections.abc import Iterable
 
+from m3lab.cli.argtypes import bounded, positive_float
 from m3lab.drivers.create_oi import codec
 from m3lab.drivers.create_oi.codec import Opcode
 from m3lab.drivers.create_oi.models import ModelSpec, model_spec
@@ -251,8 +252,8 @@ class FakeCreate:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create to simulate")
-    parser.add_argument("--accel-mm-s2", type=float, default=1500.0, help="wheel acceleration limit, mm/s^2")
-    parser.add_argument("--encoder-start", type=int, default=0,
+    parser.add_argument("--accel-mm-s2", type=positive_float, default=1500.0, help="wheel acceleration limit, mm/s^2")
+    parser.add_argument("--encoder-start", type=bounded(int, lo=0, hi=65535), default=0,
                         help="initial Create 2 encoder count (near 32767 to exercise the wrap)")
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from m3lab.cli.argtypes import nonnegative_float
 from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
 from m3lab.config import parse_pose2d
 from m3lab.drivers.crustcrawler import control_table as ct
@@ -186,7 +187,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", default="0,0,0", metavar="X,Y,YAW",
                         help="the robot's start pose in the scene, metres and radians (default 0,0,0)")
     parser.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create to simulate")
-    parser.add_argument("--noise-mm", type=float, default=0.0, help="standard deviation of laser range noise, mm")
+    parser.add_argument("--noise-mm", type=nonnegative_float, default=0.0, help="standard deviation of laser range noise, mm")
     parser.add_argument("--restock", action="store_true", help="a new tile appears on the cache whenever one is taken")
 
 

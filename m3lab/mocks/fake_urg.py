@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from m3lab.cli.argtypes import bounded, nonnegative_float, probability
 from m3lab.config import load_yaml, number_list, require
 from m3lab.drivers.urg_lrf import scip
 from m3lab.errors import ConfigError
@@ -390,10 +391,10 @@ class FakeUrg:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", help="YAML scene (sensor pose, polygons, segments); default: arena, caches, structure")
     parser.add_argument("--boot-scip11", action="store_true", help="boot in SCIP 1.1, as some URG-04LX do")
-    parser.add_argument("--noise-mm", type=float, default=0.0, help="standard deviation of range noise, mm")
+    parser.add_argument("--noise-mm", type=nonnegative_float, default=0.0, help="standard deviation of range noise, mm")
     parser.add_argument("--unthrottled", action="store_true", help="stream frames as fast as the host reads them")
-    parser.add_argument("--clock-start-ms", type=int, default=0, help="the sensor clock at start (24-bit, to test the wrap)")
-    parser.add_argument("--frame-fault-rate", type=float, default=0.0, help="share of streamed frames with exactly one bad byte")
+    parser.add_argument("--clock-start-ms", type=bounded(int, lo=0, hi=2**24 - 1), default=0, help="the sensor clock at start (24-bit, to test the wrap)")
+    parser.add_argument("--frame-fault-rate", type=probability, default=0.0, help="share of streamed frames with exactly one bad byte")
 
 
 def build_model(args: argparse.Namespace) -> FakeUrg:

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
         "for the ideal central list schedule and each method. Progress goes to stderr.",
     )
-    p.add_argument("--table", type=int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
+    p.add_argument("--table", type=positive_int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
     p.add_argument("--seeds", type=positive_int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
     p.add_argument("--first-seed", type=seed, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--case", action="append", metavar="EX", help="run only this case, e.g. 'Ex. 6' (repeatable)")
