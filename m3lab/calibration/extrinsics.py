@@ -104,6 +104,8 @@ def load_survey(path: str | Path, default_size: float | None = None) -> list[Sur
     return tags
 
 
+#: a pose whose corners reproject worse than this (RMS, px) is refused: the survey is wrong
+MAX_EXTRINSICS_RMS_PX = 5.0
 #: surveyed tag centres closer together than this are one point to the pose solver
 MIN_SURVEY_SPREAD_M = 0.05
 
@@ -161,10 +163,15 @@ def calibrate_extrinsics(
                 float(wrap_angle(seen.yaw - tag.yaw)),
             )
         )
+    rms_px = float(np.sqrt(np.mean(errors**2)))
+    if not rms_px <= MAX_EXTRINSICS_RMS_PX:
+        raise CalibrationRefused(
+            f"the pose leaves a reprojection RMS of {rms_px:.1f} px over {len(used)} tags (at most "
+            f"{MAX_EXTRINSICS_RMS_PX:g}): the survey does not match the image; nothing written")
     seen_ids = {d.tag_id for d in detections}
     return ExtrinsicsResult(
         calibration,
-        float(np.sqrt(np.mean(errors**2))),
+        rms_px,
         residuals,
         sorted(set(by_id) - seen_ids),
         sorted(seen_ids - set(by_id)),
