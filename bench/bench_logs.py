@@ -59,7 +59,11 @@ def run_once(argv: list[str], log: Path, kill_after_s: float | None) -> float:
     finally:
         if fake is not None:
             fake.terminate()
-            fake.wait(10)
+            try:
+                fake.wait(10)
+            except subprocess.TimeoutExpired:
+                fake.kill()
+                fake.wait()
 
 
 def kill_one(name: str, argv: list[str], duration_s: float, rng: random.Random, tmp: Path) -> tuple[int, int, int, int]:
@@ -99,11 +103,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", choices=tuple(RUNS), action="append", help="run only these (repeatable)")
     args = parser.parse_args()
     rng = random.Random(args.seed)
     print(f"load: {os.getloadavg()[0]:.2f} (1 min)")
     with tempfile.TemporaryDirectory() as tmp:
         for name, argv in RUNS.items():
+            if args.only and name not in args.only:
+                continue
             duration = run_once(argv, Path(tmp) / f"{name}-full.jsonl", None)
             results = [kill_one(name, argv, duration, rng, Path(tmp)) for _ in range(args.trials)]
             lines = [r[0] for r in results]

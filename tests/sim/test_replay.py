@@ -151,3 +151,25 @@ def test_a_log_is_never_overwritten_unless_asked(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err and path.read_text() == before
     assert main(["sim", "--structure", "cube:2", "--robots", "2", "--log", str(path), "--overwrite"]) == 0
     assert path.read_text() != before
+
+
+def test_a_sim_killed_with_sigkill_leaves_a_valid_log_up_to_its_last_line(tmp_path):
+    import signal
+    import time
+
+    path = tmp_path / "killed.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "m3lab.cli.main", "sim", "--structure", "cube:10", "--robots", "7",
+                             "--loss", "0.2", "--log", str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and (
+            not path.exists() or path.read_text().count("\n") < 200):
+        time.sleep(0.02)  # written as it goes: lines appear while the run is on
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    text = path.read_text()
+    complete = text.split("\n")[:-1]
+    assert len(complete) >= 200
+    assert all(json.loads(line)["kind"] in ("run", "message", "placement") for line in complete)
+    replay = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "replay", str(path)], capture_output=True, text=True)
+    assert replay.returncode == 1 and "cut short at" in replay.stderr and "Traceback" not in replay.stderr
