@@ -63,7 +63,7 @@ def main() -> int:
             "Each value replaced by a mapping, and an unknown key added to each mapping.", "",
             "| kind | keys and mappings tried | refused naming the key |", "|---|---|---|", *key_rows, ""]
     Path(__file__).resolve().parents[1].joinpath("docs", "bad_inputs.md").write_text("\n".join(text))
-    print(text[7])
+    print(next(line for line in text if line.startswith("Counts")))
     return 0 if counts["refused: one line, exit 2"] == total else 1
 
 

@@ -32,12 +32,9 @@ class Chunk:
 def read_transcript(path: str | Path) -> list[Chunk]:
     """Parse a transcript; a malformed line is a ConfigError naming the file and line."""
     p = Path(path)
-    try:
-        lines = p.read_text().splitlines()
-    except FileNotFoundError:
-        raise ConfigError(f"transcript not found: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read transcript {p}: {exc}") from None
+    from m3lab.config import read_text
+
+    lines = read_text(p, "transcript").splitlines()  # names the byte offset of a non-UTF-8 byte
     chunks = []
     for n, line in enumerate(lines, start=1):
         if line.strip():

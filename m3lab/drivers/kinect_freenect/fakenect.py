@@ -144,7 +144,9 @@ class FakenectReader:
             raise RecordingError(f"recording directory not found: {self.directory}")
         if not index.is_file():
             raise RecordingError(f"{self.directory} has no {INDEX}: not a fakenect recording")
-        lines = [line.strip() for line in index.read_text().splitlines()]
+        from m3lab.config import read_text
+
+        lines = [line.strip() for line in read_text(index, "fakenect index").splitlines()]
         self.entries = [parse_entry(line, f"{index}:{n}") for n, line in enumerate(lines, 1) if line]
 
     def __len__(self) -> int:
