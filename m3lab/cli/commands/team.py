@@ -1,4 +1,9 @@
-"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback."""
+"""`m3lab team`: the same agents as `m3lab sim`, in wall time, over Eclipse Zenoh on loopback.
+
+Every message is signed under the lab's key ($M3LAB_LAB_KEY_FILE or $M3LAB_LAB_KEY) or, without
+one, a key made for this run; the result counts what the robots accepted and what they
+rejected, by kind (forged, unsigned, replayed, truncated, oversized, garbage, ...).
+"""
 
 from __future__ import annotations
 
@@ -45,6 +50,7 @@ TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split",
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.coordinator.auth import load_lab_key
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
 
@@ -52,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.port is not None and args.port + nodes - 1 > 65535:
         raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
                           "beyond 65535")
+    key = load_lab_key()  # checked before any work starts; None: a key for this run only
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
     ctx = PlanningContext.of(structure, expected_times(structure, dist))
@@ -73,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
                           faults=replace(faults, scan_s=faults.scan_s / k), inspector_settings=inspector,
-                          seed=args.seed, sink=log)
+                          seed=args.seed, key=key, sink=log)
     except BaseException:
         if log is not None:
             log.close()
@@ -90,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
               "placements_failed": len(record.failed),
               "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
               "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
-              "makespan_scaled_s": max(ends.values(), default=0.0) * k}
+              "makespan_scaled_s": max(ends.values(), default=0.0) * k,
+              "run_id": record.run_id, "messages_accepted": record.intake.accepted,
+              "messages_rejected": {kind: n for kind, n in record.intake.rejected.items() if n}}
     if log is not None:
         log.summary(result)
         log.close()
@@ -100,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result['structure']}: {result['placed']}/{result['tiles']} tiles placed by {args.robots} robots over Zenoh, "
               f"built once: {'yes' if result['built_once'] else 'NO'}, violations: {result['violations']}, "
               f"makespan {result['makespan_wall_s']:.2f} s wall = {result['makespan_scaled_s']:.0f} s at full scale")
+        if result["messages_rejected"]:
+            rejected = ", ".join(f"{n} {kind}" for kind, n in result["messages_rejected"].items())
+            print(f"messages rejected and never acted on: {rejected}")
     return 0
 
 

@@ -6,11 +6,14 @@ parser and the odometry, every frame. A caller waiting in `next_reading()` reads
 port itself, so a loop over the readings wakes once a frame with no thread hand-off; while
 nobody waits there, a reader thread does it (and keeps `latest` and `pose` current). A watchdog stops the wheels when no
 motion command has come for `watchdog_s`, and closing (also on an error, through `with`)
-stops the wheels before the port is released.
+stops the wheels and leaves the OI passive before the port is released. `make_safe()` does the
+same without closing and refuses motion from then on: what `m3lab.runtime.safety` runs on a
+signal. Every motion command is held to the speed limit (and the acceleration limit, if set).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import queue
@@ -27,12 +30,17 @@ from m3lab.drivers.create_oi.codec import FrameLayout, Layout, SensorValues
 from m3lab.drivers.create_oi.models import ModelSpec, model_spec
 from m3lab.drivers.create_oi.odometry import Create1Odometry, Create2Odometry, Pose
 from m3lab.drivers.create_oi.stream import StreamParser, StreamStats
-from m3lab.errors import DeviceError, ProtocolError
-from m3lab.serialio import descriptor, open_port, read_descriptor
+from m3lab.errors import DeviceError, M3labError, ProtocolError
+from m3lab.serialio import PORT_ERRORS, PortGone, Reconnector, descriptor, open_port, read_descriptor
 
 log = logging.getLogger(__name__)
 
 FRAME_PERIOD_S = 0.015
+#: the Create's own top wheel speed: the default speed limit
+MAX_WHEEL_SPEED_M_S = 0.5
+#: a command raises a wheel's speed by at most the acceleration limit times the time since the
+#: last command, counted up to this long: a caller that wants full speed commands at 10 Hz or more
+ACCEL_WINDOW_S = 0.1
 MAX_BACKLOG = 1024  # readings kept for a caller that has not asked for them
 # The reader thread stands by while callers of next_reading() read the port themselves; it takes
 # the port back when no caller has read it for this long (the pose and `latest` then lag once).
@@ -75,17 +83,35 @@ def _mm(value_m: float) -> int:
 class Create:
     """An iRobot Create 1 or 2. Use as a context manager so that the wheels stop on any exit."""
 
+    make_safe_first = True  # m3lab.runtime.safety stops the wheels before it holds the arm
+
     def __init__(self, url: str, model: str = "create1", *, baudrate: int | None = None, timeout_s: float = 0.5,
-                 watchdog_s: float | None = 0.5) -> None:
+                 watchdog_s: float | None = 0.5, max_speed_m_s: float = MAX_WHEEL_SPEED_M_S,
+                 max_accel_m_s2: float | None = None, reconnect_s: float = 10.0) -> None:
+        """`max_speed_m_s` caps every wheel's commanded speed; `max_accel_m_s2` (None: the Create's
+        own ramp only) caps how fast a command may raise it. Slowing down is never limited."""
+        if not (math.isfinite(max_speed_m_s) and max_speed_m_s > 0):
+            raise codec.CommandRangeError(f"the speed limit must be a positive number of m/s, got {max_speed_m_s}")
+        if max_accel_m_s2 is not None and not (math.isfinite(max_accel_m_s2) and max_accel_m_s2 > 0):
+            raise codec.CommandRangeError(f"the acceleration limit must be a positive number of m/s², got {max_accel_m_s2}")
+        self.max_speed_mm_s = min(max_speed_m_s, MAX_WHEEL_SPEED_M_S) * 1000.0
+        self.max_accel_mm_s2 = None if max_accel_m_s2 is None else max_accel_m_s2 * 1000.0
+        self.limited_commands = 0  # motion commands the limits changed
+        self.motion_refused: str | None = None  # set by make_safe(): why motion is refused
         self.spec: ModelSpec = model_spec(model)
         self.url = url
         self.timeout_s = timeout_s
         self.watchdog_s = watchdog_s
         self.watchdog_trips = 0
-        self._port = open_port(url, baudrate or self.spec.baudrate, timeout=0.05)
+        self.link = Reconnector("Create", url, reconnect_s)
+        self._baudrate = baudrate or self.spec.baudrate
+        self._port = open_port(url, self._baudrate, timeout=0.05)
         # a plain tty or pty is waited on and read on its descriptor; URL handlers through read()
         self._fd = descriptor(self._port) if type(self._port) is serial.Serial else None
-        self._write_lock = threading.Lock()
+        self._generation = 0  # counts reopens, so that one outage is reopened once
+        self._reopen_lock = threading.Lock()
+        self._stream_ids: list[int] | None = None  # what the stream sends, to ask for again after a reopen
+        self._write_lock = threading.RLock()  # reentrant: make_safe() may run in a signal handler mid-send
         self._readings: queue.SimpleQueue[Reading | BaseException] = queue.SimpleQueue()
         self._latest: Reading | None = None
         self._seq = 0
@@ -105,6 +131,7 @@ class Create:
         self._last_motion = time.monotonic()
         self._moved = threading.Event()
         self._closed = False
+        self._left_passive = False  # safe() or full() was sent: close() ends with Start (passive)
         self.odometry: Create1Odometry | Create2Odometry = (
             Create2Odometry(self.spec.axle_m, self.spec.encoder_mm_per_count or 0.0)
             if self.spec.name == "create2" else Create1Odometry(self.spec.axle_m))
@@ -126,13 +153,17 @@ class Create:
         self.close()
 
     def close(self) -> None:
-        """Stop the wheels and the stream, then release the port."""
+        """Stop the wheels and the stream, leave the OI passive, then release the port."""
         if self._closed:
             return
         try:
             self._send(codec.drive_direct(0, 0))
+            self._commanded = (0.0, 0.0)
             if self._reader is not None:
                 self._send(codec.pause_stream())
+            if self._left_passive:  # a session that only read sensors never left passive
+                self._send(codec.start())
+                self.mode = "passive"
         except DeviceError as exc:
             log.warning("could not stop the Create on %s: %s", self.url, exc)
         self._closed = True
@@ -145,14 +176,14 @@ class Create:
         self._send(codec.start())
         self._send(codec.pause_stream())
         self._drain(0.05)
+        self._send(codec.query_list(self.spec, [35]))
         try:
-            reply = self.query([35])
+            mode = self._read_exact(1, "a Query List of the OI mode")[0]
         except DeviceError:
             raise DeviceError(
                 f"no answer from {self.url}: is it an iRobot {self.spec.name} switched on, at {self._port.baudrate} baud?"
             ) from None
         extra = self._read_some(0.03)
-        mode = reply["oi_mode"]
         if extra or mode not in OI_MODES:
             raise DeviceError(f"wrong device on {self.url}: its reply to a Query List of the OI mode was "
                               f"{bytes([mode]) + extra!r}, not one byte 0-3")
@@ -169,10 +200,12 @@ class Create:
     def safe(self) -> None:
         self._send(codec.safe())
         self.mode = "safe"
+        self._left_passive = True
 
     def full(self) -> None:
         self._send(codec.full())
         self.mode = "full"
+        self._left_passive = True
 
     def set_baud(self, rate: int) -> None:
         """Change the OI's baud rate and follow it; the OI needs 100 ms to switch."""
@@ -219,7 +252,41 @@ class Create:
     def stop(self) -> None:
         self._motion(codec.drive_direct(0, 0), (0.0, 0.0))
 
+    def make_safe(self) -> None:
+        """Wheels stopped, the OI passive, and every later motion command but a stop refused.
+
+        Safe to call from a signal handler and from any thread; a no-op once the port is closed.
+        """
+        if self._closed:
+            return
+        self.motion_refused = "the Create was made safe (stopped, passive)"
+        self._motion(codec.drive_direct(0, 0), (0.0, 0.0))
+        self._send(codec.start())
+        self.mode = "passive"
+
+    def _limited(self, wheels_mm_s: tuple[float, float]) -> tuple[float, float]:
+        """The wheel speeds the limits allow for a command asking for `wheels_mm_s`."""
+        top = max(abs(w) for w in wheels_mm_s)
+        if top > self.max_speed_mm_s:
+            k = self.max_speed_mm_s / top  # scale both wheels: the same curve, slower
+            wheels_mm_s = (wheels_mm_s[0] * k, wheels_mm_s[1] * k)
+        if self.max_accel_mm_s2 is None:
+            return wheels_mm_s
+        step = self.max_accel_mm_s2 * min(time.monotonic() - self._last_motion, ACCEL_WINDOW_S)
+        out = []
+        for want, now in zip(wheels_mm_s, self._commanded):
+            slowing = abs(want) <= abs(now) and want * now >= 0
+            out.append(want if slowing else now + max(-step, min(step, want - now)))
+        return out[0], out[1]
+
     def _motion(self, command: bytes, wheels_mm_s: tuple[float, float]) -> None:
+        if self.motion_refused and wheels_mm_s != (0.0, 0.0):
+            raise DeviceError(f"motion refused on {self.url}: {self.motion_refused}")
+        limited = self._limited(wheels_mm_s)
+        if limited != wheels_mm_s:
+            self.limited_commands += 1
+            wheels_mm_s = (float(round(limited[0])), float(round(limited[1])))
+            command = codec.drive_direct(int(wheels_mm_s[0]), int(wheels_mm_s[1]))
         self._send(command)
         self._last_was_drive = command[0] == codec.Opcode.DRIVE
         self._commanded = wheels_mm_s
@@ -299,10 +366,12 @@ class Create:
         self._stop_reader()
         self._parser = StreamParser(layout)
         self._rx_since_frame = self._checksum_errors_at_frame = 0
+        self._stream_ids = ids
         self._send(codec.stream(self.spec, ids))
         self._start_reader()
 
     def pause_stream(self) -> None:
+        self._stream_ids = None
         self._send(codec.pause_stream())
         self._stop_reader()
         self._drain(2 * FRAME_PERIOD_S)
@@ -311,6 +380,7 @@ class Create:
         if self._parser is None:
             raise DeviceError("no stream to resume: call stream() first")
         self._parser.reset()
+        self._stream_ids = list(self._parser.layout.layout.ids)
         self._send(codec.resume_stream())
         self._start_reader()
 
@@ -337,14 +407,21 @@ class Create:
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
         readings = self._readings
         deadline = time.monotonic() + timeout_s
-        if readings.empty() and self._reading_stream.is_set():
-            reading = self._read_as_caller(readings, deadline)
-            if reading is not None:
-                return reading
-        try:
-            item = readings.get(timeout=max(0.0, deadline - time.monotonic()))
-        except queue.Empty:
-            raise self._silence_error(timeout_s) from None
+        while True:
+            if readings.empty() and self._reading_stream.is_set():
+                reading = self._read_as_caller(readings, deadline)
+                if reading is not None:
+                    return reading
+            try:
+                item = readings.get(timeout=max(0.0, deadline - time.monotonic()))
+                break
+            except queue.Empty:
+                if self.link.lost_at is None or not self._reading_stream.is_set():
+                    raise self._silence_error(timeout_s) from None
+            # the port is being reopened: the caller waits (a behaviour pauses) while there is patience left
+            if self.link.remaining_s() <= 0:
+                raise self.link.give_up("no stream frame since the port was lost") from None
+            deadline = time.monotonic() + min(timeout_s, self.link.remaining_s())
         if isinstance(item, BaseException):
             readings.put(item)
             raise item
@@ -412,6 +489,8 @@ class Create:
             self._read_frames()
         except (serial.SerialException, OSError, TypeError) as exc:
             self._fail(DeviceError(f"reading the stream from {self.url} failed: {exc}"))
+        except M3labError as exc:  # the port stayed gone: one line to the caller, no thread traceback
+            self._fail(exc)
         except BaseException as exc:
             self._fail(exc)
             raise
@@ -451,13 +530,17 @@ class Create:
         length = parser.layout.length
         # Ask for the rest of the frame in progress: a whole frame then costs one read.
         want = length - parser.pending % length
-        fd = self._fd
-        if fd is None:
-            data = self._port.read(want)  # waits up to the port's own timeout
-        elif not select.select((fd,), (), (), timeout)[0]:
+        generation, fd = self._generation, self._fd
+        try:
+            if fd is None:
+                data = self._port.read(want)  # waits up to the port's own timeout
+            elif not select.select((fd,), (), (), timeout)[0]:
+                return []
+            else:
+                data = read_descriptor(fd, want)
+        except (*PORT_ERRORS, ValueError) as exc:  # ValueError: select() on a descriptor closed meanwhile
+            self._reopen(generation, f"reading the stream failed: {exc}")
             return []
-        else:
-            data = read_descriptor(fd, want)
         if not data:
             return []
         self._rx_since_frame += len(data)
@@ -466,6 +549,8 @@ class Create:
             return []
         self._rx_since_frame = parser.pending
         self._checksum_errors_at_frame = parser.stats.checksum_errors
+        if self.link.lost_at is not None:
+            self.link.back()  # a frame came on the reopened port: the outage is over
         now = time.monotonic()
         new = []
         for values in frames:
@@ -513,13 +598,52 @@ class Create:
 
     # -- bytes ----------------------------------------------------------------------------------
     def _send(self, data: bytes) -> None:
-        if self._closed:
-            raise DeviceError(f"the Create on {self.url} is closed")
-        with self._write_lock:
-            try:
-                self._port.write(data)
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"writing to {self.url} failed: {exc}") from None
+        """Write a command; a port that fails under it is reopened (see _reopen) and it is sent again."""
+        while True:
+            if self._closed:
+                raise DeviceError(f"the Create on {self.url} is closed")
+            generation = self._generation
+            with self._write_lock:
+                try:
+                    self._port.write(data)
+                    return
+                except PORT_ERRORS as exc:
+                    why = f"writing failed: {exc}"
+            self._reopen(generation, why)
+
+    def _reopen(self, generation: int, why: str) -> None:
+        """Reopen a port that failed, within `link.patience_s`; then DeviceGone. The first thing
+        written to the new port is a stop when the last command was motion: the Open Interface
+        has no command timeout, so a Create whose port went away drove on, and nothing could
+        stop it meanwhile. A stream that was running is asked for again."""
+        with self._reopen_lock:
+            if generation != self._generation or self._closed:
+                return  # another thread reopened it already (or the Create is being closed)
+            self._fd = None
+            with contextlib.suppress(*PORT_ERRORS):
+                self._port.close()
+            while True:
+                port = self.link.reopen(lambda: open_port(self.url, self._baudrate, timeout=0.05), why)
+                try:
+                    with self._write_lock:
+                        if self._commanded != (0.0, 0.0):
+                            port.write(codec.drive_direct(0, 0))
+                            self._commanded = (0.0, 0.0)
+                            log.warning("Create on %s: stopped at once on the reopened port (it drove on its last "
+                                        "command while the port was gone)", self.url)
+                        if self._stream_ids is not None:
+                            port.write(codec.stream(self.spec, self._stream_ids))
+                    break
+                except PORT_ERRORS as exc:
+                    why = f"writing to the reopened port failed: {exc}"
+                    with contextlib.suppress(*PORT_ERRORS):
+                        port.close()
+            self._port = port
+            self._fd = descriptor(port) if type(port) is serial.Serial else None
+            if self._parser is not None:
+                self._parser.reset()  # the bytes before the outage end no frame
+            self._rx_since_frame = 0
+            self._generation += 1
 
     def _read_exact(self, n: int, what: str) -> bytes:
         deadline = time.monotonic() + self.timeout_s
@@ -527,8 +651,8 @@ class Create:
         while len(buf) < n and time.monotonic() < deadline:
             try:
                 buf += self._port.read(n - len(buf))
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"reading from {self.url} failed: {exc}") from None
+            except PORT_ERRORS as exc:
+                raise PortGone(f"reading from {self.url} failed: {exc}") from None
         if len(buf) < n:
             raise DeviceError(f"no answer from {self.url} to {what}: {len(buf)} of {n} bytes in {self.timeout_s} s")
         return bytes(buf)
@@ -539,8 +663,8 @@ class Create:
         while time.monotonic() < deadline:
             try:
                 buf += self._port.read(self._port.in_waiting or 1)
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceError(f"reading from {self.url} failed: {exc}") from None
+            except PORT_ERRORS as exc:
+                raise PortGone(f"reading from {self.url} failed: {exc}") from None
         return bytes(buf)
 
     def _drain(self, quiet_s: float, limit_s: float = 0.5) -> None:

@@ -105,9 +105,12 @@ def test_drive_stops_the_wheels_when_the_robot_goes_silent(capsys: pytest.Captur
 
 
 def test_drive_refuses_out_of_range_velocity_before_opening(capsys: pytest.CaptureFixture[str]) -> None:
-    line = _one_line_error(capsys, ["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600",
-                                    "--radius", "0", "--duration", "1"])
-    assert "velocity_mm_s 600" in line
+    with pytest.raises(SystemExit) as stop:  # argparse refuses it before any port is opened
+        main(["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600", "--radius", "0",
+              "--duration", "1"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--velocity" in err and "600 must be <= 500" in err
 
 
 def test_dead_port_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
@@ -158,12 +161,16 @@ def test_a_port_that_dies_while_streaming_is_a_device_error_for_every_later_read
     from m3lab.errors import DeviceError
 
     device = PtyDevice(FakeCreate()).start()
-    with Create(device.path) as create:
+    with Create(device.path, reconnect_s=0.5) as create:
         create.stream()
         create.next_reading(1.0)
-        device.stop()  # the cable is pulled: the pty's other end goes away
-        with pytest.raises(DeviceError, match="reading the stream .* failed"):
+        device.stop()  # the cable is pulled for good: the pty's other end goes away
+        with pytest.raises(DeviceError, match="gone for .* of patience: reading the stream failed"):
             for _ in range(200):
                 create.next_reading(1.0)
-        with pytest.raises(DeviceError, match="reading the stream .* failed"):
+        with pytest.raises(DeviceError, match="gone for .* reading the stream failed"):
             create.next_reading(0.1)
+
+
+# these tests move simulated devices: motion is allowed for them (and their subprocesses)
+pytestmark = pytest.mark.usefixtures("allow_motion")
