@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
-
 from typing import TYPE_CHECKING
 
+from m3lab.cli.argtypes import positive_int
 from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -22,7 +22,7 @@ def add_method_arguments(p: argparse.ArgumentParser) -> None:
                         "paper: the paper's method as written")
     p.add_argument("--split", action=argparse.BooleanOptionalAction, default=None,
                    help="idle robots may split off a subtree with its own root (type 9); default: as --method says")
-    p.add_argument("--built-batch", type=int, default=None, metavar="K",
+    p.add_argument("--built-batch", type=positive_int, default=None, metavar="K",
                    help="tell N1 neighbours of placements K at a time, supports of their tiles at once "
                         "(the paper: 1; m3lab: 2)")
 

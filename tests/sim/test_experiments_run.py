@@ -101,7 +101,7 @@ def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
 def test_bad_argument_in_a_real_process_exits_2_without_traceback():
     proc = subprocess.run(M3LAB + ["experiments", "--table", "five"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2
-    assert "invalid int value" in proc.stderr and "Traceback" not in proc.stderr
+    assert "is not a whole number" in proc.stderr and "Traceback" not in proc.stderr
     assert proc.stdout == ""
 
 

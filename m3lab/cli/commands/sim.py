@@ -14,7 +14,7 @@ from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
-from m3lab.errors import ConfigError
+from m3lab.errors import ConfigError, M3labError
 
 if TYPE_CHECKING:
     from m3lab.coordinator.agent import AgentSettings
@@ -110,17 +110,24 @@ def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS)
 
 def run_sim(args: argparse.Namespace) -> int:
     from m3lab.sim.results import public_result
-    from m3lab.sim.runlog import RunLog
+    from m3lab.sim.runlog import RunLogWriter
 
-    if args.log:
-        prepare_output(args.log, overwrite=args.overwrite, flag="--log")
     if args.plot:
         if Path(args.plot).suffix.lower() != ".png":
             raise ConfigError(f"--plot {args.plot}: the Gantt chart is a PNG file, name it FILE.png")
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
-    cfg, result, trace = simulate_from(args, record_log=bool(args.log))
-    if args.log:
-        RunLog.of(run_settings(args), result, trace).write(Path(args.log))
+    log = RunLogWriter(args.log, run_settings(args), overwrite=args.overwrite) if args.log else None
+    try:
+        cfg, result, trace = simulate_from(args, sink=log)
+        if log is not None:
+            log.summary(result)
+    except M3labError:
+        if log is not None:
+            log.discard_if_unused()
+        raise
+    finally:
+        if log is not None:
+            log.close()
     result = public_result(result)
     if args.plot:
         from m3lab.sim.plots import gantt, gantt_bars
@@ -191,8 +198,9 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     return PlacementFaults(probability_, frozenset(remove), scan_s)
 
 
-def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
-    """One run from `m3lab sim`'s options (also what `m3lab replay` runs again)."""
+def simulate_from(args: argparse.Namespace, record_log: bool = False, sink=None) -> tuple[SimConfig, dict, RunTrace]:
+    """One run from `m3lab sim`'s options (also what `m3lab replay` runs again); `sink` (a
+    RunLogWriter) gets the run's lines as they happen."""
     from m3lab.sim.buildtimes import BuildTimeDistribution
     from m3lab.sim.network import NetworkSettings
     from m3lab.sim.run import SimConfig, no_trading, run
@@ -208,5 +216,5 @@ def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[S
     if args.no_trading:
         cfg = no_trading(cfg)
     cfg = with_faults(cfg, structure, args)
-    result, trace = run(structure, cfg, record_log=record_log)
+    result, trace = run(structure, cfg, record_log=record_log, sink=sink)
     return cfg, result, trace
