@@ -4,10 +4,15 @@ The machine decides; this loop only moves data. It reads the URG's MD stream (a 
 100 ms), finds the face, asks the machine for a twist and sends it to the Create, whose
 watchdog stops the wheels should this loop ever stall. On any exit, Ctrl-C or an error
 included, the wheels are stopped before the exception goes on.
+
+While a device's port is gone (its driver reopening it), the behaviour using it pauses:
+`LinkMonitor` says so in one log line and in its `state`, stops the wheels when the Create can
+still be told, and holds the machine's clock, so the outage does not count toward its timeouts.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,6 +32,81 @@ from m3lab.behaviours.pickup import (
 )
 from m3lab.behaviours.place import Placement
 from m3lab.drivers.crustcrawler.kinematics import UnreachableError, from_base_link
+from m3lab.errors import M3labError
+from m3lab.serialio import LinkEvent
+
+log = logging.getLogger(__name__)
+
+
+class LinkMonitor:
+    """Pauses a behaviour while one of its devices is gone, and reports it.
+
+    Attached (as a context manager) to the `link` of each device a behaviour uses. When one is
+    lost: a log line, `states[name] = "gone"`, `state == "paused"`, and the wheels stopped if
+    the lost device is not the Create itself. A Create whose own port is gone cannot be told
+    to stop (its Open Interface has no command timeout): the log says so, and its driver stops
+    it as the first thing written once the port is back. The arm needs nothing: its servos hold
+    their goals. `clock(t0)` is the time since `t0` less the time paused.
+    """
+
+    def __init__(self, create=None, **devices) -> None:  # type: ignore[no-untyped-def]
+        self.create = create
+        self.devices = {name: d for name, d in (("create", create), *devices.items()) if d is not None}
+        self.states = {name: "ok" for name in self.devices}
+        self.pauses = 0
+        self.paused_s = 0.0  # finished pauses
+        self._paused_since: float | None = None
+        self._attached: list[tuple[list, Callable[[LinkEvent], None]]] = []
+
+    @property
+    def state(self) -> str:
+        return "paused" if self._paused_since is not None else "running"
+
+    def clock(self, t0: float) -> float:
+        """Seconds since `t0` (monotonic) that the behaviour was not paused."""
+        now = time.monotonic()
+        current = now - self._paused_since if self._paused_since is not None else 0.0
+        return now - t0 - self.paused_s - current
+
+    def __enter__(self) -> "LinkMonitor":
+        for name, device in self.devices.items():
+            link = getattr(device, "link", None)
+            if link is not None:
+                listener = self._listener(name)
+                link.listeners.append(listener)
+                self._attached.append((link.listeners, listener))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for listeners, listener in self._attached:
+            if listener in listeners:
+                listeners.remove(listener)
+        self._attached.clear()
+
+    def _listener(self, name: str) -> Callable[[LinkEvent], None]:
+        return lambda event: self.on_event(name, event)
+
+    def on_event(self, name: str, event: LinkEvent) -> None:
+        if event.state == "lost":
+            self.states[name] = "gone"
+            if self._paused_since is None:
+                self._paused_since = time.monotonic()
+                self.pauses += 1
+            log.warning("robot paused: its %s on %s is gone (%s)", name, event.url, event.detail)
+            if name == "create":
+                log.warning("the Create cannot be told to stop while its port is gone (its Open Interface has no "
+                            "command timeout): it drives on its last command until the port is back, then is stopped")
+            elif self.create is not None and self.states.get("create") == "ok":
+                try:
+                    self.create.stop()
+                except M3labError as exc:
+                    log.warning("could not stop the wheels: %s", exc)
+            return
+        self.states[name] = "ok"
+        if self._paused_since is not None and all(s == "ok" for s in self.states.values()):
+            self.paused_s += time.monotonic() - self._paused_since
+            self._paused_since = None
+            log.warning("robot resumes: its %s is back after %.2f s", name, event.gone_s)
 
 
 @dataclass
@@ -55,15 +135,16 @@ def run_alignment(create, urg, settings: AlignSettings | None = None, window: Fa
     t0 = time.monotonic()
     scans = 0
     try:
-        for scan in urg.stream():
-            scans += 1
-            face = find_face(scan.angles, scan.ranges, window)
-            twist = machine.step(face, time.monotonic() - t0)
-            if on_scan is not None:
-                on_scan(machine, face)
-            if machine.is_terminated:
-                break
-            create.twist(twist.linear_m_s, twist.angular_rad_s)
+        with LinkMonitor(create, urg=urg) as links:
+            for scan in urg.stream():
+                scans += 1
+                face = find_face(scan.angles, scan.ranges, window)
+                twist = machine.step(face, links.clock(t0))  # an outage does not count toward its timeouts
+                if on_scan is not None:
+                    on_scan(machine, face)
+                if machine.is_terminated:
+                    break
+                create.twist(twist.linear_m_s, twist.angular_rad_s)
     finally:
         create.stop()
     return AlignOutcome(machine.state, machine.reason, machine.last_face, time.monotonic() - t0, scans)
@@ -123,7 +204,13 @@ def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings
 
 
 def _run_arm(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
-    """Carry out an arm machine's goals (`goal()`, `report(gripper_rad)`, `abort(reason)`) until it ends."""
+    """Carry out an arm machine's goals (`goal()`, `report(gripper_rad)`, `abort(reason)`) until it ends;
+    while the arm's bus is gone, its driver reopens it and the servos hold (LinkMonitor reports it)."""
+    with LinkMonitor(arm=arm):
+        _run_arm_goals(arm, machine, on_step)
+
+
+def _run_arm_goals(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
     while not machine.is_terminated:
         goal = machine.goal()
         try:
@@ -183,17 +270,19 @@ def run_goto(create, goal: GoalPose, settings: GoToSettings | None = None) -> Go
     t0 = time.monotonic()
     sent: tuple[float, float] | None = None
     sent_at = 0.0
+    timeout_s = max(1.0, getattr(create, "timeout_s", 1.0))
     try:
-        while not machine.is_terminated:
-            create.next_reading(timeout_s=1.0)
-            now = time.monotonic() - t0
-            twist = machine.step(odometry_pose(create), now)
-            if machine.is_terminated:
-                break
-            command = (twist.linear_m_s, twist.angular_rad_s)
-            if command != sent or now - sent_at >= KEEPALIVE_S:
-                create.twist(*command)
-                sent, sent_at = command, now
+        with LinkMonitor(create) as links:
+            while not machine.is_terminated:
+                create.next_reading(timeout_s=timeout_s)  # waits through an outage of the Create's port
+                now = links.clock(t0)
+                twist = machine.step(odometry_pose(create), now)
+                if machine.is_terminated:
+                    break
+                command = (twist.linear_m_s, twist.angular_rad_s)
+                if command != sent or now - sent_at >= KEEPALIVE_S:
+                    create.twist(*command)
+                    sent, sent_at = command, now
     finally:
         create.stop()
     return GoToOutcome(machine.state, machine.reason, odometry_pose(create), time.monotonic() - t0)

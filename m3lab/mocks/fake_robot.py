@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from m3lab.drivers.crustcrawler.kinematics import forward
 from m3lab.mocks.fake_arm import AxBus, AxServo
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg, Scene, default_scene, load_scene
-from m3lab.mocks.pty_device import Faults, PtyDevice
+from m3lab.mocks.pty_device import Faults, LinkFaults, PtyDevice, link_from_args
 
 
 def compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -52,6 +53,9 @@ class MountedUrg:
 
     def tick(self, now: float) -> bytes:
         return self.urg.tick(now)
+
+    def replugged(self, now: float) -> None:
+        self.urg.replugged(now)
 
 
 @dataclass
@@ -142,18 +146,23 @@ class FakeRobot:
     @classmethod
     def build(cls, scene: Scene | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
               model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
-              faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False) -> FakeRobot:
+              faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False,
+              link_dir: str | Path | None = None, link_faults: LinkFaults | None = None) -> FakeRobot:
         """`tiles` default: one tile on the default scene's parts cache at (1.5, 0.8), its grasp
         point 4 cm behind the cache's front face and 5 cm up; with `restock`, a new one appears
-        there whenever the last is taken."""
+        there whenever the last is taken. With `link_dir`, each device is reached through a
+        symlink there (`create`, `urg`, `arm`) that survives an unplug; `link_faults` unplug and
+        stall each device on that schedule."""
         create = FakeCreate(model)
         laser = MountedUrg(FakeUrg(scene or default_scene(), noise_mm=noise_mm, seed=seed), create, start)
         spot = np.array([1.39, 0.8, 0.05])
         if tiles is None:
             tiles = [Tile(spot.copy())]
         arm = GraspingArm(AxBus([AxServo(i, 12) for i in range(1, 7)]), laser, tiles, refill=spot if restock else None)
-        devices = {name: PtyDevice(model_, replace(faults) if faults else None) for name, model_ in
-                   (("create", create), ("urg", laser), ("arm", arm))}  # each its own fault generator
+        devices = {name: PtyDevice(model_, replace(faults) if faults else None,
+                                   link=Path(link_dir) / name if link_dir is not None else None,
+                                   link_faults=link_faults)
+                   for name, model_ in (("create", create), ("urg", laser), ("arm", arm))}  # each its own fault generator
         return cls(create, laser, arm, devices)
 
     @property
@@ -192,5 +201,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def build_robot(args: argparse.Namespace, faults: Faults) -> FakeRobot:
     scene = load_scene(args.scene) if args.scene else default_scene()
+    link, link_faults = link_from_args(args, "robot")
     return FakeRobot.build(scene, parse_pose2d(args.start, "--start"), args.model, args.noise_mm, args.seed, faults,
-                           restock=args.restock)
+                           restock=args.restock, link_dir=link, link_faults=link_faults)

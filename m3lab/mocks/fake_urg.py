@@ -217,6 +217,14 @@ class FakeUrg:
         return int(self.clock_start_ms + now * 1000.0) % WRAP_MS
 
     # --- the DeviceModel interface ---
+    def replugged(self, now: float) -> None:
+        """Plugged back in: a URG-04LX is powered by its USB cable, so it has booted again, its
+        laser off and no stream running (PtyDevice calls this)."""
+        self.laser = False
+        self.adjust_mode = False
+        self.stream = None
+        self._input.clear()
+
     def feed(self, data: bytes, now: float) -> bytes:
         self._input += data
         out = b""

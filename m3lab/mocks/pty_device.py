@@ -18,9 +18,11 @@ by its USB cable boots again).
 
 from __future__ import annotations
 
+import argparse
 import os
 import random
 import select
+import tempfile
 import termios
 import threading
 import time
@@ -246,3 +248,31 @@ class PtyDevice:
             os.write(master, data)
         except OSError:
             pass  # unplugged meanwhile, or nobody listening: the bytes are lost, as on a wire
+
+
+# --- `m3lab fake` flags for the link faults ------------------------------------------------------
+def add_link_arguments(parser: argparse.ArgumentParser, directory: bool = False) -> None:
+    """--link and the unplug and stall schedules, for every simulator."""
+    from m3lab.cli.argtypes import bounded
+
+    seconds = bounded(float, lo=0.0)
+    where = "a directory that gets the symlinks create, urg and arm" if directory else "this symlink"
+    parser.add_argument("--link", metavar="PATH",
+                        help=f"reach the device through {where}, which a replugged pty takes over (default: the pty "
+                             "itself, or a temporary directory when unplugs are asked for)")
+    parser.add_argument("--unplug-every", type=seconds, default=0.0, metavar="S",
+                        help="pull the cable every S seconds (the pty closes; default 0: never)")
+    parser.add_argument("--replug-after", type=seconds, default=1.0, metavar="S",
+                        help="plug it back S seconds after each unplug (a new pty; default 1)")
+    parser.add_argument("--stall-every", type=seconds, default=0.0, metavar="S",
+                        help="stop answering every S seconds (default 0: never)")
+    parser.add_argument("--stall-for", type=seconds, default=1.0, metavar="S", help="for S seconds each time (default 1)")
+
+
+def link_from_args(args: argparse.Namespace, name: str) -> tuple[Path | None, LinkFaults]:
+    """The link path (a temporary one when unplugs are asked for without --link) and the schedule."""
+    faults = LinkFaults(args.unplug_every, args.replug_after, args.stall_every, args.stall_for)
+    link = Path(args.link) if args.link else None
+    if link is None and faults.unplug_every_s:
+        link = Path(tempfile.mkdtemp(prefix="m3lab-fake-")) / name
+    return link, faults

@@ -14,7 +14,7 @@ import signal
 import sys
 import threading
 
-from m3lab.mocks.pty_device import Faults, PtyDevice
+from m3lab.mocks.pty_device import Faults, PtyDevice, add_link_arguments, link_from_args
 
 DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm",
            "robot": "assembly robot: a Create with its URG mounted on it and the arm's bus, three ptys"}
@@ -37,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--no-reply", action="store_true", help="read commands but never answer")
         p.add_argument("--unplugged", action="store_true", help="behave as an unplugged cable")
         p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+        add_link_arguments(p, directory=name == "robot")
         module.add_arguments(p)
         p.set_defaults(func=run, fake_module=module)
 
@@ -47,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         device = args.fake_module.build_robot(args, faults)
         print(json.dumps(device.paths), flush=True)
     else:
-        device = PtyDevice(args.fake_module.build_model(args), faults)
+        link, link_faults = link_from_args(args, args.device)
+        device = PtyDevice(args.fake_module.build_model(args), faults, link=link, link_faults=link_faults)
         print(device.path, flush=True)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -583,6 +583,9 @@ class Create:
                 self._parser.reset()  # the bytes before the outage end no frame
             self._rx_since_frame = 0
             self._generation += 1
+            if self._stream_ids is None:
+                self.link.back()  # nothing streams to show it back: the port that took the writes has to do
+            # else the first frame on the reopened port ends the outage (in _read_chunk)
 
     def _read_exact(self, n: int, what: str) -> bytes:
         deadline = time.monotonic() + self.timeout_s
