@@ -13,11 +13,12 @@ import pytest
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.drivers.urg_lrf import Urg
+from m3lab.drivers.urg_lrf.device import REJECTED_CODE
 from m3lab.errors import DeviceError
-from m3lab.mocks.fake_arm import AxBus, AxServo
+from m3lab.mocks.fake_arm import AxBus, AxServo, PacketFaults
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg
-from m3lab.mocks.pty_device import PtyDevice
+from m3lab.mocks.pty_device import Faults, PtyDevice
 from m3lab.serialio import LinkEvent
 
 
@@ -151,3 +152,82 @@ def test_arm_stall_is_ridden_out_by_retrying(tmp_path: Path) -> None:
         device.stall(0.3)
         assert arm.joint_positions().shape == (5,)
         assert arm.stats.timeouts >= 1
+
+
+class StallsOnStream(FakeCreate):
+    """A Create that answers its wake-up, then says nothing for `stall_s` once asked to stream."""
+
+    def __init__(self, stall_s: float) -> None:
+        super().__init__()
+        self.stall_s = stall_s
+        self.silent_until: float | None = None
+
+    def feed(self, data: bytes, now: float) -> bytes:
+        if 148 in data and self.silent_until is None:
+            self.silent_until = now + self.stall_s
+        out = super().feed(data, now)
+        return b"" if self.silent_until is not None and now < self.silent_until else out
+
+    def tick(self, now: float) -> bytes:
+        out = super().tick(now)
+        return b"" if self.silent_until is not None and now < self.silent_until else out
+
+
+@pytest.mark.parametrize("stall_s, code", [(0.4, 0), (30.0, 2)])
+def test_a_stall_at_the_cli_is_ridden_out_within_the_timeout_and_one_line_exit_2_beyond(
+        capsys: pytest.CaptureFixture[str], stall_s: float, code: int) -> None:
+    from m3lab.cli.main import main
+
+    with PtyDevice(StallsOnStream(stall_s)) as device:
+        assert main(["create", "sensors", "--port", device.path, "--timeout", "1.0", "--json"]) == code
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    if code:
+        errors = [line for line in captured.err.splitlines() if line.startswith("m3lab create: error: ")]
+        assert len(errors) == 1 and "no answer from" in errors[0] and captured.out == ""
+
+
+# --- 1 % of bytes corrupted --------------------------------------------------------------------
+def test_urg_rides_out_1pct_corruption_refusing_the_damaged_lines() -> None:
+    model, faults = FakeUrg(unthrottled=True), Faults(seed=7)
+    with PtyDevice(model, faults) as device, Urg(device.path, sync_clock=False) as urg:
+        truth = model.readings(model._scan_params("MD", "0044072501000"))  # type: ignore[arg-type]
+        faults.corrupt_byte_rate = 0.01
+        used = rejected = wrong = 0
+        stream = urg.stream()
+        for n, scan in enumerate(stream):
+            ok = scan.codes != REJECTED_CODE
+            used, rejected = used + ok.sum(), rejected + (~ok).sum()
+            wrong += (scan.ranges_mm[ok] != truth[ok]).sum()
+            if n == 40:
+                break
+        stream.close()
+    assert 0.3 < rejected / (used + rejected) < 0.7  # about half the 64-character lines have a bad byte
+    # two errors that cancel in a line's 6-bit sum and keep their characters in range get through:
+    # about 1e-3 of the readings (bench_faults.py), against the 6-bit sum's 1e-1 of lines
+    assert wrong / used < 5e-3
+
+
+def test_create_rides_out_1pct_corruption() -> None:
+    faults = Faults(seed=11)
+    with PtyDevice(FakeCreate(), faults) as device, Create(device.path, watchdog_s=None) as create:
+        create.stream([6])
+        truth = dict(create.next_reading(1.0).values)
+        faults.corrupt_byte_rate = 0.01
+        frames = [dict(create.next_reading(1.0).values) for _ in range(150)]
+        assert create.stream_stats.checksum_errors > 0
+    wrong = sum(f != truth for f in frames)
+    assert wrong <= 3  # the 8-bit sum lets about 4e-3 of frames through at this rate (bench_create.py)
+
+
+def test_arm_one_bad_byte_in_a_packet_gives_no_wrong_reading_and_random_1pct_is_ridden_out() -> None:
+    faults = PacketFaults(0.01, seed=4)
+    with PtyDevice(_bus(), faults) as device, Arm(device.path, retries=3) as arm:
+        arm.check_servos()
+        truth = arm.poll()
+        faults.packet_rate = 0.05
+        assert all(np.array_equal(arm.poll(), truth) for _ in range(100))
+        faults.packet_rate, faults.corrupt_byte_rate = 0.0, 0.01
+        polls = [arm.poll() for _ in range(100)]
+        assert arm.stats.corrupt + arm.stats.timeouts > 0
+    assert sum(not np.array_equal(p, truth) for p in polls) == 0  # 2.5e-5 per packet get past the checksum

@@ -26,6 +26,7 @@ from m3lab.serialio import PORT_ERRORS, DeviceGone, PortGone, Reconnector, descr
 DEFAULT_BAUD = 19200
 PROBE_BAUDS = (19200, 57600, 115200)  # the order the field notes give for urg_library
 ERROR_CODE_LIMIT = 20  # readings below this are error codes, not millimetres
+REJECTED_CODE = -2  # `codes` of a reading the driver refused (its data line failed a check, or beyond DMAX)
 FRAME_BYTES = 2200  # about one 682-step MD/GD reply
 READ_CHUNK = 4096  # bytes asked of a plain tty's descriptor per read
 READ_SLICE_S = 0.02  # the port's read timeout: how often a waiting loop checks its deadline (ports without a descriptor)
@@ -95,7 +96,9 @@ class Scan:
     """One scan. `ranges` in metres (NaN where the sensor gave an error code), `angles` in radians.
 
     `ranges_mm` keeps the sensor's raw values (error codes included), `codes` the error code of
-    each step or -1 where the reading is a distance. `timestamp_ms` is the sensor's own 24-bit
+    each step or -1 where the reading is a distance. A reading the driver refused (its data line
+    failed its sum, length or character check, or it lies beyond DMAX) has range NaN,
+    `ranges_mm` -1 and code REJECTED_CODE (-2); `rejected` counts them. `timestamp_ms` is the sensor's own 24-bit
     time stamp (of step 0), `time` the host time it maps to once the clock is synchronised, and
     `received_at` the host time the frame's last byte was decoded (both `time.monotonic()`).
     """
@@ -108,6 +111,7 @@ class Scan:
     ranges: np.ndarray
     ranges_mm: np.ndarray
     codes: np.ndarray
+    rejected: int = 0
 
 
 @dataclass
@@ -116,6 +120,8 @@ class UrgStats:
 
     scans: int = 0
     bad_frames: int = 0
+    partial_scans: int = 0  # scans returned with some readings refused (a data line failed its check)
+    rejected_readings: int = 0
     errors: Counter[str] = field(default_factory=Counter)
     reconnects: int = 0
     skipped_replies: int = 0  # replies to something else, passed over while waiting for an answer
@@ -292,14 +298,15 @@ class Urg:
     def scan(self, start: int | None = None, end: int | None = None, cluster: int = 1, encoding: str = "GD") -> Scan:
         """One scan with GD (3 characters a value) or GS (2), switching the laser on if needed.
 
-        A damaged reply (counted in `stats`) or none is asked for again, `retries` more times; a
-        port that went away, or a sensor that stays silent, is reconnected for up to
-        `link.patience_s`. A reply that stays damaged is the ProtocolError of its last try."""
+        A damaged reply (counted in `stats`) or none is asked for again, `retries` more times, and
+        the last try keeps the data lines that pass their checks (the others' readings refused,
+        see Scan); a port that went away, or a sensor that stays silent, is reconnected for up to
+        `link.patience_s`. A reply still damaged beyond its data lines is a ProtocolError."""
         failures = 0
         last: M3labError | None = None
         while True:
             try:
-                return self._scan_once(start, end, cluster, encoding)
+                return self._scan_once(start, end, cluster, encoding, salvage=failures >= self.retries)
             except ReplayMismatch:
                 if last is None:
                     raise
@@ -322,13 +329,13 @@ class Urg:
                     self._recover(str(exc))
                     failures = 0
 
-    def _scan_once(self, start: int | None, end: int | None, cluster: int, encoding: str) -> Scan:
+    def _scan_once(self, start: int | None, end: int | None, cluster: int, encoding: str, salvage: bool) -> Scan:
         info = self._info()
         if not self._laser_on:
             self.laser_on()
         command = scip.scan_command(encoding, info.amin if start is None else start, info.amax if end is None else end, cluster)
         reply = self._transact(command, timeout=self._reply_timeout(info.steps))
-        return self._make_scan(scip.parse_scan(reply), time.monotonic())
+        return self._make_scan(scip.parse_scan(reply, salvage=salvage), time.monotonic())
 
     def stream(
         self, start: int | None = None, end: int | None = None, cluster: int = 1, interval: int = 0,
@@ -419,7 +426,7 @@ class Urg:
                     reply = scip.parse_reply(lines)
                     if not reply.echo.startswith(request.echo_prefix):
                         raise ProtocolError(f"frame echo {reply.echo[:20]!r} is not {request.echo_prefix!r}")
-                    data = scip.parse_scan(reply)
+                    data = scip.parse_scan(reply, salvage=True)
                 except scip.StatusError as exc:
                     self.stats.bad(f"status {exc.code}", str(exc))
                 except scip.ChecksumError as exc:
@@ -527,14 +534,27 @@ class Urg:
             self._geometry = (key, steps, info.angles(centres))
         _, steps, angles = self._geometry
         is_code = raw < ERROR_CODE_LIMIT
+        refused = raw > info.dmax_mm  # no distance beyond DMAX: a damage that passed the line's 6-bit sum
+        if data.rejected is not None:
+            refused |= data.rejected
         self.stats.scans += 1
+        ranges = np.where(is_code, np.nan, raw / 1000.0)
+        codes = np.where(is_code, raw, -1)
+        rejected = int(refused.sum())
+        if rejected:
+            ranges[refused] = np.nan
+            codes[refused] = REJECTED_CODE
+            raw = np.where(refused, -1, raw)
+            self.stats.partial_scans += 1
+            self.stats.rejected_readings += rejected
         return Scan(
             timestamp_ms=data.timestamp_ms,
             time=self.clock.to_host(data.timestamp_ms),
             received_at=received_at,
             steps=steps.copy(),
             angles=angles.copy(),
-            ranges=np.where(is_code, np.nan, raw / 1000.0),
+            ranges=ranges,
             ranges_mm=raw,
-            codes=np.where(is_code, raw, -1),
+            codes=codes,
+            rejected=rejected,
         )

@@ -422,24 +422,66 @@ def parse_scan_request(command: str, params: str) -> ScanRequest:
 
 @dataclass(frozen=True)
 class ScanData:
-    """A decoded scan: raw values in mm (values below 20 are error codes), and the sensor time."""
+    """A decoded scan: raw values in mm (values below 20 are error codes), and the sensor time.
+
+    `rejected` (salvaged scans only) marks the values that had a character on a data line that
+    failed its check: their value is 0 and must not be used."""
 
     request: ScanRequest
     timestamp_ms: int
     values: np.ndarray
+    rejected: np.ndarray | None = None
 
 
-def parse_scan(reply: Reply) -> ScanData:
-    """A GD/GS reply (status 00) or a streamed MD/MS frame (status 99), every line sum checked."""
+def parse_scan(reply: Reply, salvage: bool = False) -> ScanData:
+    """A GD/GS reply (status 00) or a streamed MD/MS frame (status 99), every line sum checked.
+
+    With `salvage`, a data line that fails its sum, its length or its characters' range costs
+    only the values on it (`rejected`); the echo, the status, the time stamp and the number of
+    data lines must still be right, or the whole reply is refused."""
     request = parse_scan_request(reply.command, reply.params)
     reply.raise_for_status(("00",) if request.command[0] == "G" else ("99",))
     if not reply.lines:
         raise ProtocolError(f"{reply.command}: scan reply has no time stamp")
     timestamp = _timestamp(reply.lines[0], reply.command)
-    values = decode_data_lines(reply.lines[1:], request.width, reply.command)
+    try:
+        values = decode_data_lines(reply.lines[1:], request.width, reply.command)
+    except ProtocolError:
+        if not salvage:
+            raise
+        values, rejected = decode_data_lines_salvaged(reply.lines[1:], request.width, request.count, reply.command)
+        return ScanData(request, timestamp, values, rejected)
     if values.size != request.count:
         raise ProtocolError(f"{reply.command}: {values.size} values, expected {request.count} for steps {request.start}..{request.end}")
     return ScanData(request, timestamp, values)
+
+
+def decode_data_lines_salvaged(lines: list[bytes], width: int, count: int, what: str = "scan") -> tuple[np.ndarray, np.ndarray]:
+    """Decode `count` values, checking each data line on its own: (values, rejected mask).
+
+    A line is placed by its index (64 characters each), so the reply must have exactly the
+    number of lines `count` implies: a line lost or split (a damaged LF) moves every line after
+    it, and is a ProtocolError. A value with any character on a failed line is rejected (a
+    3-character value can straddle two lines)."""
+    total = count * width
+    n_lines = -(-total // DATA_LINE_CHARS)
+    if len(lines) != n_lines:
+        raise ProtocolError(f"{what}: {len(lines)} data lines, expected {n_lines} for {count} values")
+    chars = np.full(total, 0x30, dtype=np.uint8)
+    bad = np.zeros(total, dtype=bool)
+    for k, line in enumerate(lines):
+        lo = k * DATA_LINE_CHARS
+        hi = min(lo + DATA_LINE_CHARS, total)
+        content = np.frombuffer(line[:-1], dtype=np.uint8)
+        if (len(line) != hi - lo + 1 or (int(content.sum()) & 0x3F) + 0x30 != line[-1]
+                or ((content - np.uint8(0x30)) > 0x3F).any()):
+            bad[lo:hi] = True
+        else:
+            chars[lo:hi] = content
+    rejected = bad.reshape(count, width).any(axis=1)
+    values = decode_values(chars, width)
+    values[rejected] = 0
+    return values, rejected
 
 
 def decode_data_lines(lines: list[bytes], width: int, what: str = "scan") -> np.ndarray:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from m3lab.drivers.urg_lrf import Urg
+from m3lab.drivers.urg_lrf.device import REJECTED_CODE
 from m3lab.drivers.urg_lrf.timesync import WRAP_MS
 from m3lab.errors import DeviceError
 from m3lab.mocks.fake_urg import FakeUrg, FrameFaults
@@ -29,19 +30,23 @@ def test_a_silent_port_is_a_clear_device_error(fault: dict) -> None:
             Urg(device.path, timeout=0.2).open()
 
 
-def test_bad_frames_are_counted_and_never_returned() -> None:
+def test_bad_frames_are_counted_and_no_wrong_reading_is_returned() -> None:
     model = FakeUrg(unthrottled=True, frame_faults=FrameFaults(rate=0.2, seed=5))
     with PtyDevice(model) as device, Urg(device.path) as urg:
         truth = model.readings(model._scan_params("MD", "0044072501000"))  # type: ignore[arg-type]
         scans = _take(urg.stream(), 60)
         damaged = set(model.frame_faults.damaged)
-        for scan in scans:
-            assert np.array_equal(scan.ranges_mm, truth)
+        for scan in scans:  # a damaged data line costs its readings, refused; no other reading is wrong
+            used = scan.codes != REJECTED_CODE
+            assert np.array_equal(scan.ranges_mm[used], truth[used])
+            assert np.all(scan.ranges_mm[~used] == -1) and np.isnan(scan.ranges[~used]).all()
         returned = {s.timestamp_ms for s in scans}
+        partial = {s.timestamp_ms for s in scans if s.rejected}
         assert damaged, "the fault switch damaged no frame"
+        assert partial <= damaged and len(partial) == urg.stats.partial_scans
         lost = damaged - returned
-        assert urg.stats.bad_frames >= len(lost) >= 1
-        assert urg.stats.bad_frames <= len(damaged) + 1  # the last damaged frame may still be in flight
+        assert urg.stats.bad_frames >= len(lost)
+        assert urg.stats.bad_frames + urg.stats.partial_scans <= len(damaged) + 1  # the last may be in flight
 
 
 def _take(stream, n: int) -> list:

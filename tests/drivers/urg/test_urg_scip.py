@@ -195,6 +195,42 @@ def test_wrong_count_is_rejected() -> None:
         scip.parse_scan(scip.Reply(b"GD0044004501", "GD", "0044004501", "", "00", lines))
 
 
+def _gd_reply(values: np.ndarray) -> list[bytes]:
+    lines = [scip.timestamp_line(123456)] + scip.data_lines(values, 3)
+    (framed,) = scip.ReplyFramer().feed(scip.build_reply(b"GD0044072501", "00", lines))
+    return framed
+
+
+@pytest.mark.parametrize("damage", ["sum", "dropped", "range"])
+def test_salvage_refuses_the_readings_of_a_damaged_line_only(damage: str) -> None:
+    values = np.arange(20, 20 + 682 * 7, 7)
+    framed = _gd_reply(values)
+    line = bytearray(framed[3 + 4])  # data line 5 (after the echo, status and time stamp): characters 256..319, values 85..106
+    if damage == "sum":
+        line[10] ^= 0x01
+    elif damage == "dropped":
+        del line[10]
+    else:  # two characters out of range whose changes cancel in the 6-bit sum
+        line[10] ^= 0x40
+        line[11] ^= 0x40
+    framed[3 + 4] = bytes(line)
+    reply = scip.parse_reply(framed)
+    with pytest.raises(ProtocolError):
+        scip.parse_scan(reply)
+    scan = scip.parse_scan(reply, salvage=True)
+    rejected = np.flatnonzero(scan.rejected)
+    assert rejected.tolist() == list(range(256 // 3, 320 // 3 + 1))  # the first and last straddle lines 4 / 6
+    kept = ~scan.rejected
+    assert scan.values[kept].tolist() == values[kept].tolist()
+
+
+def test_salvage_needs_the_right_number_of_lines() -> None:
+    framed = _gd_reply(np.arange(20, 20 + 682 * 7, 7))
+    framed[6:8] = [framed[6][:-1] + framed[7]]  # a lost LF joins two lines: every line after it moves
+    with pytest.raises(ProtocolError, match="31 data lines, expected 32"):
+        scip.parse_scan(scip.parse_reply(framed), salvage=True)
+
+
 # --- fuzz: the decoders raise nothing but ProtocolError -------------------------------------
 def _decode_everything(data: bytes) -> None:
     for lines in scip.ReplyFramer().feed(data):
@@ -202,7 +238,7 @@ def _decode_everything(data: bytes) -> None:
             reply = scip.parse_reply(lines)
         except ProtocolError:
             continue
-        for parse in (scip.parse_scan, scip.parse_info, scip.parse_timestamp):
+        for parse in (scip.parse_scan, lambda r: scip.parse_scan(r, salvage=True), scip.parse_info, scip.parse_timestamp):
             try:
                 parse(reply)
             except ProtocolError:
