@@ -122,6 +122,19 @@ def urg_one_bad_byte(scans: int, rate: float) -> dict[str, float]:
 
 
 # --- the Create ---------------------------------------------------------------------------------
+DRAINING = "battery_charge_mah"  # the one value of a standing simulated Create that changes: it drains
+
+
+def _still_part(values: dict[str, int]) -> dict[str, int]:
+    return {k: v for k, v in values.items() if k != DRAINING}
+
+
+def _wrong(values: dict[str, int], truth: dict[str, int]) -> bool:
+    """A reading differs from the standing robot's: any value but the charge, or a charge that
+    rose or fell by more than a few minutes of idle current (180 mA) can drain."""
+    return _still_part(values) != _still_part(truth) or not truth[DRAINING] - 5 <= values[DRAINING] <= truth[DRAINING]
+
+
 def create_recovery(replugs: int, outage_s: float, link: Path) -> dict[str, float]:
     with PtyDevice(FakeCreate(), link=link) as device, Create(device.path) as create:
         create.stream()
@@ -134,7 +147,7 @@ def create_corruption(frames: int, rate: float) -> dict[str, float]:
     with PtyDevice(FakeCreate(), faults) as device, Create(device.path, watchdog_s=None) as create:
         create.stream([FULL_GROUP])
         clean = [dict(create.next_reading(1.0).values) for _ in range(20)]
-        if any(c != clean[-1] for c in clean[1:]):
+        if any(_still_part(c) != _still_part(clean[-1]) for c in clean[1:]):
             raise SystemExit("the standing Create's frames change on their own: no truth to compare with")
         truth = clean[-1]
         before = create.stream_stats.frames_ok + create.stream_stats.frames_bad
@@ -144,7 +157,7 @@ def create_corruption(frames: int, rate: float) -> dict[str, float]:
         while got < frames:
             reading = create.next_reading(2.0)
             got += 1
-            wrong += dict(reading.values) != truth
+            wrong += _wrong(dict(reading.values), truth)
         elapsed = time.monotonic() - start
         stats = create.stream_stats
         sent = round(elapsed / 0.015)  # one frame every 15 ms

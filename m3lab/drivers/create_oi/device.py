@@ -136,9 +136,9 @@ class Create:
         if self._closed:
             return
         try:
-            self._send(codec.drive_direct(0, 0))
+            self._send(codec.drive_direct(0, 0), reopen=False)  # on the way out: no waiting for a lost port
             if self._reader is not None:
-                self._send(codec.pause_stream())
+                self._send(codec.pause_stream(), reopen=False)
         except DeviceError as exc:
             log.warning("could not stop the Create on %s: %s", self.url, exc)
         self._closed = True
@@ -536,7 +536,7 @@ class Create:
         return self._commanded
 
     # -- bytes ----------------------------------------------------------------------------------
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, reopen: bool = True) -> None:
         """Write a command; a port that fails under it is reopened (see _reopen) and it is sent again."""
         while True:
             if self._closed:
@@ -548,6 +548,8 @@ class Create:
                     return
                 except PORT_ERRORS as exc:
                     why = f"writing failed: {exc}"
+            if not reopen:
+                raise PortGone(f"{self.url}: {why}")
             self._reopen(generation, why)
 
     def _reopen(self, generation: int, why: str) -> None:

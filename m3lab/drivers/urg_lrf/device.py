@@ -148,7 +148,7 @@ class Urg:
         sync_clock: bool = True,
         max_consecutive_errors: int = 10,
         max_reconnects: int | None = None,
-        reconnect_wait_s: float = 0.2,
+        reconnect_wait_s: float = 0.05,
         reconnect_s: float = 10.0,
         retries: int = 2,
     ) -> None:
