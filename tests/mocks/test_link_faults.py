@@ -29,6 +29,7 @@ def test_unplugs_on_a_schedule_take_the_link_away_and_bring_it_back(tmp_path: Pa
             seen_gone |= not link.exists()
             time.sleep(0.01)
         assert device.unplugs >= 2 and seen_gone
+        device.link_faults = LinkFaults()  # no more unplugs: the next replug stays
         while not device.plugged:
             time.sleep(0.01)
         fd = os.open(link, os.O_RDWR | os.O_NOCTTY)  # the replugged pty answers under the same path

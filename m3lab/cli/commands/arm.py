@@ -2,7 +2,10 @@
 
 Every subcommand takes `--port URL` (default: $M3LAB_PORT_ARM). A port that does not answer,
 a wrong device or a corrupt packet is one line on stderr and exit code 2. A motion that fails
-or is interrupted holds the arm (torque on at its present position) before exiting.
+or is interrupted holds the arm (torque on at its present position) before exiting, on SIGINT,
+SIGTERM and SIGHUP too (`m3lab.runtime.safety`). `move`, `torque on` and `calibrate-offsets`
+need motion allowed (`allow_motion: true` in `--lab FILE`, or M3LAB_ALLOW_MOTION=1) and hold the
+servos to the lab's speed limit.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import os
 import sys
 from pathlib import Path
 
+from m3lab.cli.argtypes import finite_float, positive_float, positive_int, servo_id
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.crustcrawler import control_table as ct
 from m3lab.drivers.crustcrawler.arm import Arm
@@ -22,6 +26,8 @@ from m3lab.drivers.crustcrawler.config import (
     ArmConfig, config_to_dict, default_config, load_config, parse_config, save_config,
 )
 from m3lab.errors import ConfigError, DeviceError, M3labError
+from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.safety import Safeguard
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,19 +43,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = _add(cmds, "move", "set the goal positions and wait until the servos stop moving", cmd_move, motion=True)
     p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5",
                    help="joint angles in degrees: base yaw, shoulder, elbow, wrist pitch, wrist roll")
-    p.add_argument("--gripper-deg", type=float, help="gripper angle in degrees")
-    p.add_argument("--speed-deg-s", type=float, help="servo moving speed in deg/s (default: the config's)")
-    p.add_argument("--timeout-s", type=float, default=15.0, help="give up waiting after this long (default 15)")
+    p.add_argument("--gripper-deg", type=finite_float, help="gripper angle in degrees")
+    p.add_argument("--speed-deg-s", type=positive_float, help="servo moving speed in deg/s (default: the config's)")
+    p.add_argument("--timeout-s", type=positive_float, default=15.0, help="give up waiting after this long (default 15)")
 
     p = _add(cmds, "torque", "switch the torque of every servo on or off", cmd_torque, motion=True)
     p.add_argument("state", choices=["on", "off"])
 
     p = _add(cmds, "set-id", "give one servo a new id (only that servo need be on the bus)", cmd_set_id)
-    p.add_argument("--id", dest="old_id", type=int, required=True, help="the servo's present id")
-    p.add_argument("--new-id", type=int, required=True, help="the id to give it (0..253, must be free)")
+    p.add_argument("--id", dest="old_id", type=servo_id, required=True, help="the servo's present id")
+    p.add_argument("--new-id", type=servo_id, required=True, help="the id to give it (0..253, must be free)")
 
     p = _add(cmds, "set-baud", "set one servo's baud rate (EEPROM)", cmd_set_baud)
-    p.add_argument("--id", dest="servo_id", type=int, required=True, help="the servo's id")
+    p.add_argument("--id", dest="servo_id", type=servo_id, required=True, help="the servo's id")
     p.add_argument("--new-baud", type=int, required=True, choices=sorted(ct.STANDARD_BAUDS),
                    help="the new rate in bit/s")
 
@@ -60,8 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = cmds.add_parser("ik", help="joint angles for a grasp point and tool pitch (no port needed)")
     p.add_argument("--xyz-m", type=_float_list, required=True, metavar="X,Y,Z", help="grasp point in the arm frame, metres")
-    p.add_argument("--pitch-deg", type=float, default=90.0, help="tool pitch below horizontal (90 = from above)")
-    p.add_argument("--roll-deg", type=float, default=0.0, help="tool roll about its axis")
+    p.add_argument("--pitch-deg", type=finite_float, default=90.0, help="tool pitch below horizontal (90 = from above)")
+    p.add_argument("--roll-deg", type=finite_float, default=0.0, help="tool roll about its axis")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=cmd_ik)
@@ -82,8 +88,10 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func, motion: b
     p.add_argument("--port", default=os.environ.get("M3LAB_PORT_ARM"),
                    help="pyserial URL or device of the servo bus (default: $M3LAB_PORT_ARM)")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in ids 1-6, sign +1, offset 0)")
-    p.add_argument("--baud", type=int, help="bus baud rate (default: the config's, 1000000)")
+    p.add_argument("--baud", type=positive_int, help="bus baud rate (default: the config's, 1000000)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    if motion:
+        p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
     p.set_defaults(func=func, moves=motion)
     return p
 
@@ -109,10 +117,10 @@ def _config(args: argparse.Namespace) -> ArmConfig:
     return load_config(args.config) if args.config else default_config()
 
 
-def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None) -> Arm:
+def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None, limits: MotionLimits | None = None) -> Arm:
     if not args.port:
         raise DeviceError("no port given: pass --port URL or set M3LAB_PORT_ARM")
-    return Arm(args.port, cfg or _config(args), baudrate=args.baud)
+    return Arm(args.port, cfg or _config(args), baudrate=args.baud, **(limits or MotionLimits()).arm_kwargs())
 
 
 # --- commands -------------------------------------------------------------------------
@@ -170,7 +178,9 @@ def cmd_move(args: argparse.Namespace) -> int:
     q = [math.radians(a) for a in args.joints_deg]
     gripper = math.radians(args.gripper_deg) if args.gripper_deg is not None else None
     speed = math.radians(args.speed_deg_s) if args.speed_deg_s else None
-    with _arm(args, cfg) as arm:
+    limits = require_motion("m3lab arm move", args.lab)
+    with Safeguard() as guard, _arm(args, cfg, limits) as arm:
+        guard.watch(arm)
         arm.check_servos()
         took = arm.move(q, gripper, speed, args.timeout_s)
         with arm.motion_guard():
@@ -185,6 +195,8 @@ def cmd_move(args: argparse.Namespace) -> int:
 
 
 def cmd_torque(args: argparse.Namespace) -> int:
+    if args.state == "on":
+        require_motion("m3lab arm torque on", args.lab)
     with _arm(args) as arm:
         arm.check_servos()
         if args.state == "on":
@@ -229,7 +241,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if out is None:
         raise ConfigError("calibrate-offsets needs --out FILE or --config FILE to write the offsets to")
     cfg = _config(args)
-    with _arm(args, cfg) as arm:
+    limits = require_motion("m3lab arm calibrate-offsets (it holds the arm at the end)", args.lab)
+    with _arm(args, cfg, limits) as arm:
         arm.check_servos()
         arm.torque(False)
         if not args.yes:

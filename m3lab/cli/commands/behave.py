@@ -7,6 +7,10 @@ face was lost or the time ran out), 2 for bad input or a device that does not an
 `--log FILE` writes every state transition of every machine, one JSON object a line.
 `pickup` aligns to the cache at the arm's reach, then takes the tile on it and lifts it; it
 also moves the arm, which is held (torque on where it is) on Ctrl-C or any error.
+Every behaviour moves the robot, so each needs motion allowed (`allow_motion: true` in `--lab
+FILE`, or M3LAB_ALLOW_MOTION=1) and is held to the lab's speed limits; on SIGINT, SIGTERM,
+SIGHUP or an uncaught error the wheels stop, the Create goes passive and the arm holds before
+the process exits (`m3lab.runtime.safety`).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import argparse
 import os
 import sys
 
+from m3lab.cli.argtypes import finite_float, nonnegative_float, positive_float, positive_int
 from m3lab.behaviours.align import AlignSettings, LrfAlign
 from m3lab.behaviours.base import transition_log
 from m3lab.behaviours.cycle import FetchAndPlace, Layout
@@ -26,6 +31,8 @@ from m3lab.config import parse_pose2d
 from m3lab.drivers.create_oi.device import Create
 from m3lab.drivers.urg_lrf.device import Urg
 from m3lab.errors import ConfigError
+from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.safety import Safeguard
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,9 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     text = "square up to the face ahead with the laser and stop at a set distance from it (drives the Create)"
     p = cmds.add_parser("align", help=text, description=text)
     _ports(p)
-    p.add_argument("--target-m", type=float, default=AlignSettings.target_m,
+    p.add_argument("--target-m", type=positive_float, default=AlignSettings.target_m,
                    help=f"laser-to-face distance to stop at, m (default {AlignSettings.target_m})")
-    p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s,
+    p.add_argument("--timeout-s", type=positive_float, default=AlignSettings.timeout_s,
                    help=f"give up after this long, s (default {AlignSettings.timeout_s:g})")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -46,9 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "(drives the Create and moves the arm)")
     p = cmds.add_parser("pickup", help=text, description=text)
     _ports(p, arm=True)
-    p.add_argument("--target-m", type=float, default=PICKUP_DISTANCE_M,
+    p.add_argument("--target-m", type=positive_float, default=PICKUP_DISTANCE_M,
                    help=f"laser-to-cache distance to align to, m (default {PICKUP_DISTANCE_M}, in the arm's reach)")
-    p.add_argument("--timeout-s", type=float, default=AlignSettings.timeout_s, help="alignment time limit, s")
+    p.add_argument("--timeout-s", type=positive_float, default=AlignSettings.timeout_s, help="alignment time limit, s")
     _add_arm_geometry(p)
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
@@ -87,9 +94,9 @@ def _add_patrol_plan(p: argparse.ArgumentParser, centre_required: bool = True) -
     p.add_argument("--centre", required=centre_required, metavar="X,Y",
                    help="the structure's centre on the floor, world frame, m" + ("" if centre_required else
                                                                                  " (default: the middle of its tiles)"))
-    p.add_argument("--radius-m", type=float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
-    p.add_argument("--views", type=int, default=6, help="how many viewpoints (default 6)")
-    p.add_argument("--keep-out-m", type=float, default=0.5,
+    p.add_argument("--radius-m", type=positive_float, default=1.0, help="viewpoints' distance from the centre (default 1.0)")
+    p.add_argument("--views", type=positive_int, default=6, help="how many viewpoints (default 6)")
+    p.add_argument("--keep-out-m", type=nonnegative_float, default=0.5,
                    help="refuse a plan whose legs pass closer than this to the centre (default 0.5)")
 
 
@@ -121,10 +128,10 @@ def _add_build(cmds: argparse._SubParsersAction) -> None:
     p.add_argument("--structure", required=True, help="a structure file or built-in; its frame's origin is the "
                                                       "middle of the base's face, x into the structure")
     _add_start(p)
-    p.add_argument("--base-top-z-m", type=float, default=0.05, help="height of the base's top in base_link (default 0.05)")
+    p.add_argument("--base-top-z-m", type=finite_float, default=0.05, help="height of the base's top in base_link (default 0.05)")
     _add_layout(p)
     _add_arm_geometry(p)
-    p.add_argument("--timeout-s", type=float, default=900.0, help="give up after this long (default 900)")
+    p.add_argument("--timeout-s", type=positive_float, default=900.0, help="give up after this long (default 900)")
     p.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
     _add_log(p)
     p.set_defaults(func=_logged(cmd_build))
@@ -134,7 +141,9 @@ def _add_start(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--start", metavar="X,Y,YAW", help="the robot's world pose now, m and rad (from the operator)")
     where.add_argument("--start-from-localizer", metavar="ROBOT_ID",
-                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras)")
+                       help="take the world pose from `m3lab localize --live --zenoh` (the overhead cameras): "
+                            "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
+                            "$M3LAB_LAB_KEY) and checked")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
@@ -158,11 +167,27 @@ def _add_log(p: argparse.ArgumentParser) -> None:
 
 
 def _logged(command):  # type: ignore[no-untyped-def]
-    """Run `command` with the transition log of --log open."""
+    """Run `command` with motion allowed (or refused before anything opens), the process's
+    safeguard installed and the transition log of --log open."""
     def run(args: argparse.Namespace) -> int:
-        with transition_log(args.log):
+        args.motion_limits = require_motion(f"m3lab behave {args.behaviour}", args.lab)
+        with Safeguard() as guard, transition_log(args.log):
+            args.safeguard = guard
             return command(args)
     return run
+
+
+def _create(args: argparse.Namespace) -> Create:
+    """The Create, held to the lab's limits and made safe on every exit the process can catch."""
+    limits: MotionLimits = args.motion_limits
+    return args.safeguard.watch(Create(args.create, args.model, **limits.create_kwargs()))
+
+
+def _arm(args: argparse.Namespace, config):  # type: ignore[no-untyped-def]
+    from m3lab.drivers.crustcrawler.arm import Arm
+
+    limits: MotionLimits = args.motion_limits
+    return args.safeguard.watch(Arm(args.arm, config, **limits.arm_kwargs()))
 
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
@@ -212,6 +237,7 @@ def _ports(p: argparse.ArgumentParser, urg: bool = True, arm: bool = False) -> N
         p.add_argument("--arm", default=os.environ.get("M3LAB_PORT_ARM"),
                        help="pyserial URL or device of the arm's Dynamixel bus (default: $M3LAB_PORT_ARM)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create")
+    p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits")
 
 
 def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
@@ -229,7 +255,7 @@ def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[n
             seen = "no face" if face is None else f"face at {face.distance_m:.3f} m, {face.yaw_rad:+.3f} rad"
             print(f"align: {machine.state} ({seen})", file=sys.stderr)
 
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg:
         create.safe()
         return run_alignment(create, urg, settings, on_scan=progress)
 
@@ -251,7 +277,6 @@ def cmd_align(args: argparse.Namespace) -> int:
 
 def cmd_pickup(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_pickup
-    from m3lab.drivers.crustcrawler.arm import Arm
 
     settings = AlignSettings(target_m=args.target_m, timeout_s=args.timeout_s)
     config, mount = _arm_geometry(args)
@@ -259,7 +284,7 @@ def cmd_pickup(args: argparse.Namespace) -> int:
     aligned = _align(args, settings)
     result: dict = {"align": aligned.to_json(), "pickup": None}
     if aligned.aligned:
-        with Arm(args.arm, config) as arm:
+        with _arm(args, config) as arm:
             picked = run_pickup(arm, aligned.face, mount,
                                 on_step=lambda m: print(f"pickup: {m.state}", file=sys.stderr))
         result["pickup"] = picked.to_json()
@@ -278,7 +303,6 @@ def cmd_pickup(args: argparse.Namespace) -> int:
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
-    from m3lab.drivers.crustcrawler.arm import Arm
 
     layout = _layout(args)
     config, mount = _arm_geometry(args)
@@ -289,8 +313,8 @@ def cmd_cycle(args: argparse.Namespace) -> int:
         step, seconds = machine.steps[-1]
         print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
 
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
-            Arm(args.arm, config) as arm:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
+            _arm(args, config) as arm:
         create.safe()
         outcome = run_fetch_and_place(create, urg, arm, layout, start, mount, on_step=progress)
     result = outcome.to_json()
@@ -339,7 +363,7 @@ def cmd_patrol(args: argparse.Namespace) -> int:
         print(f"patrol: view {index} at ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:+.3f})", file=sys.stderr)
 
     try:
-        with Create(args.create, args.model) as create:
+        with _create(args) as create:
             create.safe()
             outcome = run_patrol(create, plan, start, capture)
     finally:
@@ -396,7 +420,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
     _require_ports(args, ("create",))
     kinect = open_kinect(args.kinect)
     try:
-        with Create(args.create, args.model) as create:
+        with _create(args) as create:
             create.safe()
             scanner = PatrolScanner(create, kinect, structure, plan, start, mount=mount, seen_present=set(seen))
             try:
@@ -427,7 +451,6 @@ def cmd_build(args: argparse.Namespace) -> int:
     from m3lab.coordinator.agent import AssemblyAgent
     from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
-    from m3lab.drivers.crustcrawler.arm import Arm
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
@@ -449,8 +472,8 @@ def cmd_build(args: argparse.Namespace) -> int:
               f"in {outcome.elapsed_s:.1f} s", file=sys.stderr)
 
     t0 = time.monotonic()
-    with Create(args.create, args.model) as create, Urg(args.urg, sync_clock=False) as urg, \
-            Arm(args.arm, config) as arm:
+    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
+            _arm(args, config) as arm:
         create.safe()
         placer = BehaviourPlacer(create, urg, arm, layout, start, mount, targets, on_cycle=progress)
         runner = WallClockRunner(agent, placer)

@@ -11,6 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from m3lab.cli.argtypes import finite_float, positive_float, positive_int
 from m3lab.cli.output import print_json, print_table
 from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration, load_calibration
 from m3lab.drivers.overhead_cams.capture import Camera, EndOfStream, grab_all
@@ -27,7 +28,7 @@ from m3lab.drivers.overhead_cams.tags import TagDetector
 from m3lab.errors import ConfigError, DeviceError
 from m3lab.labconfig import LabConfig, load_lab_config
 
-ZENOH_KEY = "m3lab/pose/{robot}"
+ZENOH_KEY = "m3lab/pose/{robot}"  # m3lab.behaviours.where.pose_key with the default prefix
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -39,12 +40,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--image", action="append", default=[], metavar="IMG", help="an image; repeat for more cameras")
     p.add_argument("--calibration", action="append", default=[], metavar="CAM.yaml", help="its camera's calibration, in the same order")
-    p.add_argument("--tag-size", type=float, metavar="M", help="edge of the tags' black square, metres")
-    p.add_argument("--tag-height", type=float, default=0.0, metavar="M", help="height of the tags' plane above the floor (default 0)")
+    p.add_argument("--tag-size", type=positive_float, metavar="M", help="edge of the tags' black square, metres")
+    p.add_argument("--tag-height", type=finite_float, default=0.0, metavar="M", help="height of the tags' plane above the floor (default 0)")
     p.add_argument("--method", choices=METHODS, default="plane", help="plane: intersect rays with the tag plane (default); pnp: free solvePnP")
     p.add_argument("--live", action="store_true", help="run the cameras of --lab and print one JSON line per robot and frame")
     p.add_argument("--lab", type=Path, metavar="LAB.yaml", help="the lab config (cameras, robots)")
-    p.add_argument("--frames", type=int, metavar="N", help="live: stop after N frames (default: run until interrupted)")
+    p.add_argument("--frames", type=positive_int, metavar="N", help="live: stop after N frames (default: run until interrupted)")
     p.add_argument("--record", type=Path, metavar="DIR", help="live: also save every frame, lossless, as DIR/<camera>/%%06d.png "
                    "with DIR/<camera>/stamps.csv; replay with device: DIR/<camera>/%%06d.png")
     p.add_argument("--zenoh", action="store_true", help=f"live: also publish each pose with eclipse-zenoh on {ZENOH_KEY}")
@@ -205,10 +206,15 @@ class Recorder:
 
 
 class _ZenohPublisher:
-    """Publishes JSON poses on `m3lab/pose/<robot id>`, one publisher per robot."""
+    """Publishes JSON poses on `m3lab/pose/<robot id>`, one publisher per robot, each sealed under
+    the lab's key (`m3lab.behaviours.where.pose_signer`): robots take no unsigned pose."""
 
     def __init__(self, config: Path | None = None) -> None:
         import zenoh
+
+        from m3lab.behaviours.where import pose_signer, require_lab_key
+
+        self._signer = pose_signer(require_lab_key("publishing poses (--zenoh)"))
 
         if config is None:
             settings = zenoh.Config()
@@ -223,7 +229,7 @@ class _ZenohPublisher:
     def __call__(self, robot: str, payload: str) -> None:
         if robot not in self._publishers:
             self._publishers[robot] = self._session.declare_publisher(ZENOH_KEY.format(robot=robot))
-        self._publishers[robot].put(payload)
+        self._publishers[robot].put(self._signer.seal(payload.encode()))
 
     def close(self) -> None:
         for publisher in self._publishers.values():
