@@ -33,10 +33,11 @@ from m3lab.drivers.kinect_freenect.frame import KinectFrame, TiltState
 from m3lab.drivers.kinect_freenect.pose import kinect_pose
 from m3lab.errors import DeviceError
 
-__all__ = ["FLOOR", "NO_HIT", "KinectNoise", "KinectRender", "KinectScene", "VirtualKinect", "kinect_pose", "prism_mesh", "render_depth", "render_frame", "structure_meshes"]
+__all__ = ["CLUTTER", "FLOOR", "NO_HIT", "KinectNoise", "KinectRender", "KinectScene", "VirtualKinect", "kinect_pose", "prism_mesh", "render_depth", "render_frame", "structure_meshes"]
 
 NO_HIT = -1  # tile-id image: the ray hit nothing
 FLOOR = -2  # tile-id image: the ray hit the floor
+CLUTTER = -3  # tile-id image: the ray hit something that is no tile (another robot, a tile in a gripper)
 
 
 @dataclass(frozen=True)
@@ -106,11 +107,25 @@ class KinectScene:
         footprint = [(-sx, -sy), (sx, -sy), (sx, sy), (-sx, sy)]
         self.add_prism(footprint, 2 * sz, (center[0], center[1], center[2] - sz), yaw, tile_id)
 
+    def add_robot(self, centre_xy: Sequence[float], yaw: float, base: Sequence[float] = (0.33, 0.33, 0.10),
+                  arm: Sequence[float] = (0.05, 0.05, 0.40)) -> None:
+        """Another robot as clutter: a box `base` (x, y, z sizes) on the floor at `centre_xy`, and its arm,
+        a column `arm` standing on the box at the middle of its +x side (the side `yaw` turns toward)."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        self.add_box((centre_xy[0], centre_xy[1], base[2] / 2), base, yaw, CLUTTER)
+        ahead = base[0] / 2 - arm[0] / 2  # the arm flush with the base's +x face
+        self.add_box((centre_xy[0] + c * ahead, centre_xy[1] + s * ahead, base[2] + arm[2] / 2), arm, yaw, CLUTTER)
+
     def add_structure(self, structure: Any, T_world_structure: np.ndarray | None = None,
                       tiles: Iterable[int] | None = None) -> None:
         """Tiles of an m3lab Structure (all, or those in `tiles`), each an extruded footprint with its id."""
         for tile_id, mesh in structure_meshes(structure, T_world_structure, tiles).items():
             self.add_mesh(*mesh, tile_id)
+
+    @property
+    def raycasting_scene(self) -> o3d.t.geometry.RaycastingScene:
+        """The open3d scene itself, for queries this class does not wrap (closest points)."""
+        return self._scene
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """Each (N, 3) world point's distance to the nearest surface of the scene."""

@@ -14,6 +14,7 @@ import numpy as np
 
 from m3lab.drivers.kinect_freenect.calibration import Intrinsics
 from m3lab.errors import ConfigError
+from m3lab.perception.inspection.align import SurfaceField
 from m3lab.perception.kinect_render import KinectScene, structure_meshes
 from m3lab.structure.model import Structure
 
@@ -44,6 +45,14 @@ class VirtualStructure:
         self.aabb = (corners.min(axis=0), corners.max(axis=0))
         self._meshes = meshes
         self._targets: dict[float, object] = {}
+        self._field: SurfaceField | None = None
+
+    @property
+    def field(self) -> SurfaceField:
+        """S_a's closest points and normals for the ICP (its grid built once, on first use)."""
+        if self._field is None:
+            self._field = SurfaceField(self.surface.raycasting_scene, *self.aabb)
+        return self._field
 
     def cast(self, T_world_camera: np.ndarray, intrinsics: Intrinsics) -> dict[str, np.ndarray]:
         """The ideal virtual Kinect at T_world_camera: per-pixel depth z and tile id."""
