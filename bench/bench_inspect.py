@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -79,9 +80,10 @@ def trial(structure, seed: int, level: tuple[float, float], cal: KinectCalibrati
         views.append((cal.depth_model.raw_to_metres(raw), mount.T_world_camera(believed)))
         truth.append(T_true)
     virtual = VirtualStructure(structure, s_a)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     done, merged = inspect_views(views, virtual, cal)
     per_view = (time.perf_counter() - t0) / len(views)
+    cpu_per_view = (time.process_time() - c0) / len(views)
     errors = [pose_error(v.T_icp, T) for v, T in zip(done, truth)]
     present = [t for t in s_a if t not in missing]
     return {
@@ -93,7 +95,8 @@ def trial(structure, seed: int, level: tuple[float, float], cal: KinectCalibrati
         "aligned": [v.aligned for v in done],
         "errors": [(e[0], math.degrees(e[1])) for e, v in zip(errors, done) if v.aligned],
         "accepted_wrong": sum(1 for e, v in zip(errors, done) if v.aligned and e[0] > 0.01),
-        "s_per_view": per_view,
+        "s_per_view": per_view, "cpu_s_per_view": cpu_per_view, "scan_s": per_view * len(views),
+        "stages_s": [v.timings_s for v in done],
     }
 
 
@@ -121,6 +124,9 @@ def summarize(runs: list[dict]) -> dict:
         "position_error_mm": {"p50": pct(pos, 50), "p95": pct(pos, 95), "max": max(pos, default=float("nan"))},
         "rotation_error_deg": {"p50": pct(rot, 50), "p95": pct(rot, 95), "max": max(rot, default=float("nan"))},
         "s_per_view_median": statistics.median(r["s_per_view"] for r in runs),
+        "cpu_s_per_view_median": statistics.median(r["cpu_s_per_view"] for r in runs),
+        "scan_s_median": statistics.median(r["scan_s"] for r in runs),
+        "stage_s_median": {k: statistics.median(v[k] for r in runs for v in r["stages_s"]) for k in runs[0]["stages_s"][0]},
     }
 
 
@@ -144,6 +150,7 @@ def main() -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     print(f"Inspection of the testbed structure, {trials} trials per level, 6 views each (Kinect v1 noise model)")
     print(f"{'pose guess within':28s} {'missing found':>14s} {'false missing':>14s} {'undetermined':>13s} {'views left out':>15s}"
           f" {'pos err p50/p95/max mm':>23s} {'rot err p50/p95/max deg':>24s} {'s/view':>7s}")
@@ -153,6 +160,9 @@ def main() -> int:
         print(f"{name + f' ({b_m * 100:.0f} cm, {b_deg:.0f} deg)':28s} {s['missing_found']:>6d} of {s['missing_tiles']:<5d}"
               f" {s['false_missing']:>5d} of {s['present_tiles']:<6d} {s['undetermined']:>13d} {s['views_not_aligned']:>6d} of {s['views']:<6d}"
               f" {p['p50']:>7.2f} {p['p95']:>6.2f} {p['max']:>7.2f} {r['p50']:>8.3f} {r['p95']:>6.3f} {r['max']:>7.3f} {s['s_per_view_median']:>7.2f}")
+        print(f"  time per view: median {s['s_per_view_median'] * 1000:.0f} ms wall clock ({s['cpu_s_per_view_median'] * 1000:.0f} ms CPU,"
+              f" all threads); six-view scan {s['scan_s_median']:.2f} s; by stage (median ms): "
+              + ", ".join(f"{k} {v * 1000:.0f}" for k, v in s["stage_s_median"].items()))
         if s["views_accepted_but_wrong"]:
             print(f"  {s['views_accepted_but_wrong']} aligned views were more than 1 cm off")
     return 0

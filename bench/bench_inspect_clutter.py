@@ -25,6 +25,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -227,7 +228,7 @@ def main() -> int:
         print(f"{name:17s} {s['missing_found']:>6d} of {s['missing_tiles']:<6d} {s['false_missing']:>12d} of {s['present_tiles']:<9d}"
               f" {s['undetermined']:>13d} {s['views_refused']:>6d} of {s['views']:<6d} {s['views_accepted_but_wrong']:>18d}"
               f" {s['position_error_mm_p95']:>11.2f} {s['rotation_error_deg_p95']:>12.3f}")
-    print(f"time per view, median: {out['all']['s_per_view_median'] * 1000:.0f} ms")
+    print(f"time per view, median: {out['all']['s_per_view_median'] * 1000:.0f} ms wall clock; load average {os.getloadavg()[0]:.1f}")
     return 0
 
 

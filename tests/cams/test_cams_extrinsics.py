@@ -100,3 +100,22 @@ def test_cli_writes_pose_into_calibration_and_keeps_old(tmp_path, scene, capsys)
     np.testing.assert_allclose(written.camera_matrix, intrinsics.camera_matrix)
     np.testing.assert_allclose(written.require_pose()[:3, 3], truth.require_pose()[:3, 3], atol=0.03)
     assert cv2.imread(str(tmp_path / "seen.png")).shape[:2] == image.shape
+
+
+@pytest.mark.parametrize("kind", ["white", "black", "noise"])
+def test_an_image_without_tags_is_refused_in_one_line(tmp_path, scene, capsys, kind):
+    """White, black and noise images crashed in the edge refinement's remap with a traceback."""
+    _, intrinsics, image = scene
+    h, w = image.shape[:2]
+    blank = {"white": np.full((h, w), 255, np.uint8), "black": np.zeros((h, w), np.uint8),
+             "noise": np.random.default_rng(0).integers(0, 256, (h, w)).astype(np.uint8)}[kind]
+    assert TagDetector().detect(blank) == []
+    cam = tmp_path / "north.yaml"
+    save_calibration(cam, intrinsics)
+    cv2.imwrite(str(tmp_path / "floor.png"), blank)
+    (tmp_path / "survey.yaml").write_text(yaml.safe_dump([{"id": t.tag_id, "x": t.x, "y": t.y, "yaw": t.yaw} for t in SURVEY]))
+    argv = ["calibrate", "extrinsics", "--image", str(tmp_path / "floor.png"), "--intrinsics", str(cam),
+            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "0 surveyed tag(s) seen" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

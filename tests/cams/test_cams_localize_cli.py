@@ -203,3 +203,16 @@ def test_recorded_frames_replay_to_the_same_poses(tmp_path, official_tags, capsy
     assert [(r["x"], r["y"], r["yaw"]) for r in again] == [(r["x"], r["y"], r["yaw"]) for r in first]
     assert main(["localize", "--live", "--lab", live, "--record", str(tmp_path / "rec")]) == 2  # never over a recording
     assert "already holds files" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["white", "black", "noise"])
+def test_localize_an_image_without_tags_finds_none(tmp_path, official_tags, capsys, kind):
+    """White, black and noise images crashed in the edge refinement's remap with a traceback."""
+    images, calibrations = write_scene(tmp_path, official_tags, {0: floor_pose(0, 0, 0)}, [figures_camera()])
+    h, w = cv2.imread(str(images[0])).shape[:2]
+    blank = {"white": np.full((h, w), 255, np.uint8), "black": np.zeros((h, w), np.uint8),
+             "noise": np.random.default_rng(0).integers(0, 256, (h, w)).astype(np.uint8)}[kind]
+    cv2.imwrite(str(images[0]), blank)
+    assert main(["localize", "--image", str(images[0]), "--calibration", str(calibrations[0]), "--tag-size", "0.1", "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["tags"] == {} and "Traceback" not in out.err

@@ -39,6 +39,8 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, lens: Lens | None = No
     A tag whose edges cannot be measured (e.g. one cut by the image border) keeps its corners.
     """
     refined = np.asarray(corners, np.float64).reshape(-1, 4, 2)
+    if len(refined) == 0:  # nothing to refine (cv2.remap refuses an empty map)
+        return refined
     for _ in range(passes):
         refined = _refine_once(gray, refined, lens)
     return refined

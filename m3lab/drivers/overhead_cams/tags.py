@@ -90,7 +90,7 @@ class TagDetector:
         """The tags in an image, corners in the official order; give the camera to fit its edges undistorted."""
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         corners, ids, _rejected = self._detector.detectMarkers(gray)
-        if ids is None:
+        if ids is None or len(ids) == 0:  # OpenCV 5 gives an empty array, not None, on some images without tags
             return []
         official = np.array([c.reshape(4, 2)[list(OPENCV_TO_OFFICIAL)] for c in corners], np.float64)
         if self._edges:
