@@ -19,6 +19,7 @@ NUMERIC = (int, float)
 
 
 def _commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
+    parser.complete()  # the arguments a command adds only when it is used (m3lab.cli.parser.defer)
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
