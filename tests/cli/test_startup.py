@@ -21,7 +21,7 @@ HEAVY = ("numpy", "matplotlib", "cv2", "open3d", "zenoh", "networkx", "statemach
          "serial", "yaml", "ray")
 COMMANDS = sorted(m.name for m in pkgutil.iter_modules(commands.__path__))
 #: known offenders, with who fixes them
-PENDING = {"replay": "replay.py imports m3lab.sim.runlog (sim.engine, numpy, networkx) at its top"}
+PENDING: dict[str, str] = {}
 
 
 def heavy_after(code: str) -> list[str]:
@@ -43,11 +43,6 @@ def registering(names: list[str]) -> str:
 
 def test_building_the_parser_imports_no_heavy_library() -> None:
     assert heavy_after(registering([n for n in COMMANDS if n not in PENDING])) == []
-
-
-@pytest.mark.xfail(reason="; ".join(PENDING.values()), strict=False)
-def test_the_pending_commands_import_no_heavy_library() -> None:
-    assert heavy_after(registering(list(PENDING))) == []
 
 
 def test_a_commands_help_adds_its_deferred_arguments() -> None:

@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
+from m3lab.cli.commands.team import TEAM_SETTINGS
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
 from m3lab.coordinator.messages import MsgType
 from m3lab.errors import ConfigError
-from m3lab.cli.commands.team import TEAM_SETTINGS
-from m3lab.sim.runlog import RunLog, RunLogWriter, check_placements, first_difference, parse_run_log, read_run_log
-from m3lab.structure.loader import load_structure
+
+if TYPE_CHECKING:
+    from m3lab.sim.runlog import RunLog
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,13 +30,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--verify", action="store_true",
                    help="run a simulator log again (a team log: check its placements); exit 1 naming what differs")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw every placement on its robot's row")
+    p.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.sim.runlog import RunLogWriter, check_placements, first_difference, parse_run_log, read_run_log
+    from m3lab.structure.loader import load_structure
+
     if args.plot:
-        prepare_output(args.plot, overwrite=getattr(args, "overwrite", False), flag="--plot")
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     log = read_run_log(args.log)
     team = log.settings.get("runner") == "team"
     missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings]
