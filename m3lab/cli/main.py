@@ -25,12 +25,22 @@ from m3lab.errors import M3labError
 __all__ = ["EXIT_USAGE", "OneLineErrorParser", "build_parser", "main"]
 
 
+class VersionAction(argparse.Action):
+    """`--version`, reading the installed version only when asked (see m3lab.__getattr__)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):  # type: ignore[no-untyped-def]
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        parser.exit(message=f"m3lab {m3lab.__version__}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(
         prog="m3lab",
         description="Lab controller for the M3 multi-robot assembly testbed.",
     )
-    parser.add_argument("--version", action="version", version=f"m3lab {m3lab.__version__}")
+    parser.add_argument("--version", action=VersionAction, help="show m3lab's version and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="more diagnostics on stderr: -v for INFO, -vv for DEBUG (default: $M3LAB_LOG_LEVEL or WARNING)")
     parser.add_argument("-q", "--quiet", action="count", default=0,
