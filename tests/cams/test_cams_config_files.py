@@ -61,7 +61,8 @@ def broken(path: str, value):
         ("robots.0.T_base_tag", [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "robots[0].T_base_tag: expected a list of length >= 4"),
         ("robots.0.T_base_tag", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "is not a rotation"),
         ("robots.0.T_base_tag", [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], "must lie flat"),
-        ("floor", KeyError, "floor: missing key"),
+        ("robots.0.devices", {"create": "/dev/ttyUSB0"}, "robots[0].devices.create: expected object | null, got a string"),
+        ("robots.0.role", "builder", "robots[0].role: invalid enum value 'builder'"),
         ("robots.0.tagid", 0, "robots[0].tagid: unknown key"),
         ("robots.0.create", "/dev/ttyUSB0", "robots[0].create: unknown key"),
         ("robots.0.tag_height", float("nan"), "robots[0].tag_height: expected a finite number"),
@@ -83,20 +84,18 @@ def test_duplicate_tag_ids_are_refused(tmp_path):
         load_lab_config(write(tmp_path, data))
 
 
-def test_calibration_round_trip_keeps_the_old_file(tmp_path):
+def test_calibration_round_trip(tmp_path):
     K = np.array([[1000.0, 0, 640], [0, 1001, 360], [0, 0, 1]])
     first = CameraCalibration((1280, 720), K, np.array([-0.1, 0.01, 0, 0, 0]))
     second = first.with_pose(np.diag([1.0, -1, -1, 1]))
     path = tmp_path / "cam.yaml"
-    assert save_calibration(path, first) is None
-    assert save_calibration(path, second) == tmp_path / "cam.yaml.1"
-    assert save_calibration(path, second) == tmp_path / "cam.yaml.2"
-    assert load_calibration(tmp_path / "cam.yaml.1").T_world_camera is None
+    save_calibration(path, first)
+    with pytest.raises(ConfigError, match=r"cam.yaml: missing key 'T_world_camera'"):
+        load_calibration(path).require_pose()
+    save_calibration(path, second)
     loaded = load_calibration(path)
     np.testing.assert_array_equal(loaded.camera_matrix, K)
     np.testing.assert_array_equal(loaded.T_world_camera, second.T_world_camera)
-    with pytest.raises(ConfigError, match=r"cam.yaml.1: missing key 'T_world_camera'"):
-        load_calibration(tmp_path / "cam.yaml.1").require_pose()
 
 
 @pytest.mark.parametrize(

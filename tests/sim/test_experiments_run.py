@@ -67,7 +67,7 @@ def test_cli_json_parses_and_holds_paper_and_ours(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["table"] == 5 and data["seeds"] == [0, 1]
     (case,) = data["cases"]
-    assert case["example"] == "Ex. 1" and case["structure_size"] == 27 and case["robots"] == 7
+    assert case["example"] == "Ex. 1" and case["structure_size"] == 27 and case["robot_count"] == 7
     assert case["paper"]["completion_mean"] == 44.0
     assert set(case["methods"]) == {"trading", "no_trading", "m3lab"}
     assert len(case["runs"]["trading"]) == 2
@@ -101,7 +101,7 @@ def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
 def test_bad_argument_in_a_real_process_exits_2_without_traceback():
     proc = subprocess.run(M3LAB + ["experiments", "--table", "five"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2
-    assert "invalid int value" in proc.stderr and "Traceback" not in proc.stderr
+    assert "is not a whole number" in proc.stderr and "Traceback" not in proc.stderr
     assert proc.stdout == ""
 
 

@@ -15,23 +15,28 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import finite_float, positive_float, positive_int, servo_id
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.crustcrawler import control_table as ct
-from m3lab.drivers.crustcrawler.arm import Arm
-from m3lab.drivers.crustcrawler.kinematics import ToolPose, inverse, tool_pose
-from m3lab.drivers.crustcrawler.protocol1 import ErrorFlag
-from m3lab.drivers.crustcrawler.config import (
-    ArmConfig, config_to_dict, default_config, load_config, parse_config, save_config,
-)
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError, DeviceError, M3labError
 from m3lab.runtime.motion import MotionLimits, require_motion
 from m3lab.runtime.safety import Safeguard
 
+if TYPE_CHECKING:
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.crustcrawler.config import ArmConfig
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("arm", help="CrustCrawler arm (Dynamixel AX servos): ping, move, set-up")
+    parser.defer(_add_actions)
+
+
+def _add_actions(parser: argparse.ArgumentParser) -> None:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     cmds = parser.add_subparsers(dest="arm_command", metavar="ACTION", required=True)
 
     p = _add(cmds, "ping", "list the servos that answer, with their model numbers", cmd_ping)
@@ -48,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout-s", type=positive_float, default=15.0, help="give up waiting after this long (default 15)")
 
     p = _add(cmds, "torque", "switch the torque of every servo on or off", cmd_torque, motion=True)
-    p.add_argument("state", choices=["on", "off"])
+    p.add_argument("state", choices=["on", "off"], help="on: hold where each servo stands; off: limp")
 
     p = _add(cmds, "set-id", "give one servo a new id (only that servo need be on the bus)", cmd_set_id)
     p.add_argument("--id", dest="old_id", type=servo_id, required=True, help="the servo's present id")
@@ -61,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = _add(cmds, "calibrate-offsets", "record the joint offsets with the arm held in its zero pose",
              cmd_calibrate, motion=True)
-    p.add_argument("--out", type=Path, help="config file to write (default: --config; an old file is kept as .bak)")
+    p.add_argument("--out", type=Path, help="config file to write (default: --config, which needs --overwrite)")
+    p.add_argument("--overwrite", action="store_true", help="replace the config file if it exists")
     p.add_argument("--yes", action="store_true", help="do not wait for Enter: the arm is already in its zero pose")
 
     p = cmds.add_parser("ik", help="joint angles for a grasp point and tool pitch (no port needed)")
@@ -73,13 +79,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_ik)
 
     p = cmds.add_parser("fk", help="grasp point and tool pitch for joint angles (no port needed)")
-    p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5")
+    p.add_argument("--joints-deg", type=_float_list, required=True, metavar="J1,J2,J3,J4,J5",
+                   help="joint angles in degrees: base yaw, shoulder, elbow, wrist pitch, wrist roll")
     p.add_argument("--config", type=Path, help="arm config YAML (default: built-in)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=cmd_fk)
 
     p = cmds.add_parser("write-config", help="write the default arm config (to edit with the lab's measurements)")
-    p.add_argument("--out", type=Path, required=True, help="file to write (an existing one is kept as .bak)")
+    p.add_argument("--out", type=Path, required=True, help="file to write")
+    p.add_argument("--overwrite", action="store_true", help="replace the file if it exists")
     p.set_defaults(func=cmd_write_config)
 
 
@@ -114,10 +122,14 @@ def _float_list(text: str) -> list[float]:
 
 
 def _config(args: argparse.Namespace) -> ArmConfig:
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
     return load_config(args.config) if args.config else default_config()
 
 
 def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None, limits: MotionLimits | None = None) -> Arm:
+    from m3lab.drivers.crustcrawler.arm import Arm
+
     if not args.port:
         raise DeviceError("no port given: pass --port URL or set M3LAB_PORT_ARM")
     return Arm(args.port, cfg or _config(args), baudrate=args.baud, **(limits or MotionLimits()).arm_kwargs())
@@ -126,6 +138,8 @@ def _arm(args: argparse.Namespace, cfg: ArmConfig | None = None, limits: MotionL
 # --- commands -------------------------------------------------------------------------
 
 def cmd_ping(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     with _arm(args) as arm:
         ids = range(0, 254) if args.scan else (args.ids or arm.config.servo_ids)
         found = arm.scan(ids)
@@ -145,6 +159,9 @@ def _span(ids) -> str:  # type: ignore[no-untyped-def]
 
 
 def cmd_state(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+    from m3lab.drivers.crustcrawler.protocol1 import ErrorFlag
+
     with _arm(args) as arm:
         arm.check_servos()
         rows = []
@@ -213,6 +230,8 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 
 def cmd_set_id(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler import control_table as ct
+
     with _arm(args) as arm:
         model = arm.set_id(args.old_id, args.new_id)
     if args.json:
@@ -223,6 +242,8 @@ def cmd_set_id(args: argparse.Namespace) -> int:
 
 
 def cmd_set_baud(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.arm import Arm
+
     with _arm(args) as arm:
         arm.set_baud(args.servo_id, args.new_baud)
     with Arm(args.port, arm.config, baudrate=args.new_baud) as check:
@@ -237,9 +258,12 @@ def cmd_set_baud(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.config import config_to_dict, parse_config, save_config
+
     out = args.out or args.config
     if out is None:
         raise ConfigError("calibrate-offsets needs --out FILE or --config FILE to write the offsets to")
+    prepare_output(out, overwrite=args.overwrite)  # before the torque goes off
     cfg = _config(args)
     limits = require_motion("m3lab arm calibrate-offsets (it holds the arm at the end)", args.lab)
     with _arm(args, cfg, limits) as arm:
@@ -256,18 +280,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         arm.hold()
     # each joint reads 0 in the zero pose: offset = servo angle there (the sign does not enter at q = 0)
     new = parse_config(config_to_dict(cfg.with_offsets(offsets)), "calibrated config")
-    backup = save_config(new, out)
-    result = {"config": str(out), "backup": str(backup) if backup else None,
+    save_config(new, out)
+    result = {"config": str(out),
               "offsets_deg": {k: round(math.degrees(v), 2) for k, v in offsets.items()}}
     if args.json:
         print_json(result)
     else:
-        print(f"wrote offsets to {out}" + (f" (old file kept as {backup})" if backup else ""))
+        print(f"wrote offsets to {out}")
         print_table(["joint", "offset_deg"], list(result["offsets_deg"].items()))
     return 0
 
 
 def cmd_ik(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.kinematics import ToolPose, inverse
+
     if len(args.xyz_m) != 3:
         raise ConfigError(f"--xyz-m needs 3 numbers, got {len(args.xyz_m)}")
     target = ToolPose(*args.xyz_m, math.radians(args.pitch_deg), math.radians(args.roll_deg))
@@ -281,6 +307,8 @@ def cmd_ik(args: argparse.Namespace) -> int:
 
 
 def cmd_fk(args: argparse.Namespace) -> int:
+    from m3lab.drivers.crustcrawler.kinematics import tool_pose
+
     cfg = _config(args)
     if len(args.joints_deg) != len(cfg.joints):
         raise ConfigError(f"--joints-deg needs {len(cfg.joints)} angles (J1..J5), got {len(args.joints_deg)}")
@@ -295,7 +323,8 @@ def cmd_fk(args: argparse.Namespace) -> int:
 
 
 def cmd_write_config(args: argparse.Namespace) -> int:
-    backup = save_config(default_config(), args.out)
-    print(f"wrote the default arm config to {args.out}" + (f" (old file kept as {backup})" if backup else ""),
-          file=sys.stderr)
+    from m3lab.drivers.crustcrawler.config import default_config, save_config
+
+    save_config(default_config(), prepare_output(args.out, overwrite=args.overwrite))
+    print(f"wrote the default arm config to {args.out}", file=sys.stderr)
     return 0
