@@ -41,11 +41,17 @@ class SimulatedLab:
     def __enter__(self) -> SimulatedLab:
         self.folder.mkdir(parents=True, exist_ok=True)
         for robot in ASSEMBLY_IDS:
-            self.devices[f"{robot}.create"] = PtyDevice(FakeCreate()).start()
-            self.devices[f"{robot}.urg"] = PtyDevice(FakeUrg()).start()
-            self.devices[f"{robot}.arm"] = PtyDevice(AxBus([AxServo(i) for i in range(1, 7)])).start()
-        self.devices[f"{SCANNER_ID}.create"] = PtyDevice(FakeCreate()).start()
+            self._serve(f"{robot}.create", FakeCreate())
+            self._serve(f"{robot}.urg", FakeUrg())
+            self._serve(f"{robot}.arm", AxBus([AxServo(i) for i in range(1, 7)]))
+        self._serve(f"{SCANNER_ID}.create", FakeCreate())
         return self
+
+    def _serve(self, name: str, model: object) -> None:
+        """Each pty behind a stable link (as udev names the real ones): a stopped simulator's link goes
+        with it, so its name never reaches another process's pty that reuses the number."""
+        (self.folder / "dev").mkdir(exist_ok=True)
+        self.devices[name] = PtyDevice(model, link=self.folder / "dev" / name).start()  # type: ignore[arg-type]
 
     def __exit__(self, *exc: object) -> None:
         for device in self.devices.values():

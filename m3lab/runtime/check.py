@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 #: how long a probe waits for a device that went away to come back: not long, it is a check
 RECONNECT_S = 0.5
 
+#: a servo's status packet is due within 34 ms: on a loaded host one may be late, so ask again
+ARM_RETRIES = 3
+
 #: the Create's charging state (OI packet 21)
 CHARGING_STATES = {0: "not charging", 1: "reconditioning", 2: "full charging", 3: "trickle charging",
                    4: "waiting", 5: "charging fault"}
@@ -98,7 +101,7 @@ def probe_arm(url: str, config: ArmConfig) -> dict[str, Any]:
     from m3lab.drivers.crustcrawler.arm import Arm
 
     servos = []
-    with Arm(url, config, reconnect_s=RECONNECT_S) as arm:
+    with Arm(url, config, retries=ARM_RETRIES, reconnect_s=RECONNECT_S) as arm:
         models = arm.check_servos()
         for joint in (*config.joints, config.gripper):
             fields = arm.read_state_raw(joint.servo_id)
