@@ -204,9 +204,22 @@ def run_probe(probe: Probe) -> DeviceReport:
     return report
 
 
+#: the modules the probes use, imported before the probes' threads start: two threads importing one
+#: module at once can see it half-initialised (seen: an IndexError in the first arm probe of a process)
+DRIVER_MODULES = {"create": ("m3lab.drivers.create_oi.device",), "urg": ("m3lab.drivers.urg_lrf.device",),
+                  "arm": ("m3lab.drivers.crustcrawler.arm", "m3lab.drivers.crustcrawler.control_table"),
+                  "kinect": ("m3lab.drivers.kinect_freenect.source", "m3lab.drivers.kinect_freenect.calibration"),
+                  "camera": ("cv2", "m3lab.drivers.overhead_cams.capture", "m3lab.drivers.overhead_cams.tags")}
+
+
 def check_lab(lab: LabConfig, robot_id: str | None = None) -> list[DeviceReport]:
     """Every device's report, in the lab file's order; the probes run side by side."""
+    import importlib
+
     planned = probes(lab, robot_id)
+    for kind in {p.report.kind for p in planned}:
+        for module in DRIVER_MODULES[kind]:
+            importlib.import_module(module)
     with ThreadPoolExecutor(max_workers=len(planned), thread_name_prefix="check") as pool:
         return list(pool.map(run_probe, planned))
 
