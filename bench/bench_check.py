@@ -70,7 +70,10 @@ def main() -> int:
             t0 = time.perf_counter()
             reports = check_lab(config)
             probes.append(time.perf_counter() - t0)
-            assert not not_answering(reports)
+            silent = not_answering(reports)
+            if silent:
+                print("; ".join(f"{r.device}: {r.error}" for r in silent), file=sys.stderr)
+                return 1
     result = {"devices": devices, "runs": args.runs, "command": summary(command), "probes": summary(probes),
               "startup": summary(startup),
               "load_before": load_before, "load_after": os.getloadavg()[0], "cores": os.cpu_count()}
