@@ -40,7 +40,8 @@ def run_once(argv: list[str], log: Path, kill_after_s: float | None) -> float:
     if "{create}" in argv:
         fake = subprocess.Popen([*CLI, "fake", "robot", "--start=1.2,0,0"], stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL, text=True)
-        argv = [a.replace("{create}", json.loads(fake.stdout.readline())["create"]) for a in argv]
+        create = json.loads(fake.stdout.readline())["create"]
+        argv = [a.replace("{create}", create) for a in argv]
     try:
         proc = subprocess.Popen([*CLI, *argv, "--log", str(log)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + 120
