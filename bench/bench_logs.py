@@ -43,7 +43,9 @@ def run_once(argv: list[str], log: Path, kill_after_s: float | None) -> float:
         create = json.loads(fake.stdout.readline())["create"]
         argv = [a.replace("{create}", create) for a in argv]
     try:
-        proc = subprocess.Popen([*CLI, *argv, "--log", str(log)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        env = {**os.environ, "M3LAB_ALLOW_MOTION": "1"}  # the behaviour drives the fake robot's Create
+        proc = subprocess.Popen([*CLI, *argv, "--log", str(log)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                env=env)
         deadline = time.monotonic() + 120
         while not log.exists() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.005)  # the log is opened before the run starts
