@@ -43,9 +43,7 @@ def test_ray_without_ray_names_the_extra(capsys, monkeypatch):
 
 @pytest.mark.parametrize("flag", ["0", "-1", "two"])
 def test_bad_worker_counts_are_refused(capsys, flag):
-    with pytest.raises(SystemExit) as exit_:
-        main([*SMALL, "--workers", flag])
-    assert exit_.value.code == 2
+    assert main([*SMALL, "--workers", flag]) == 2
     assert "--workers" in capsys.readouterr().err
 
 

@@ -127,9 +127,7 @@ def test_set_id_and_set_baud(capsys: pytest.CaptureFixture[str], pty_bus: PtyDev
 
 def test_help_names_the_port_option(capsys: pytest.CaptureFixture[str]) -> None:
     for action in ("ping", "move", "state", "set-id", "set-baud", "calibrate-offsets", "torque"):
-        with pytest.raises(SystemExit) as info:
-            main(["arm", action, "--help"])
-        assert info.value.code == 0 and "--port" in capsys.readouterr().out
+        assert main(["arm", action, "--help"]) == 0 and "--port" in capsys.readouterr().out
 
 
 def test_ik_and_fk_agree_and_refuse_out_of_reach(capsys: pytest.CaptureFixture[str]) -> None:

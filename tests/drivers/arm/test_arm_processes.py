@@ -69,9 +69,7 @@ def test_ctrl_c_during_a_move_holds_the_arm(bus: AxBus, pty_bus: PtyDevice) -> N
 def test_fake_arm_refuses_bad_ids(capsys: pytest.CaptureFixture[str]) -> None:
     from m3lab.cli.main import main
 
-    with pytest.raises(SystemExit) as info:
-        main(["fake", "arm", "--ids", "1,1"])
-    assert info.value.code == 2 and "distinct" in capsys.readouterr().err
+    assert main(["fake", "arm", "--ids", "1,1"]) == 2 and "distinct" in capsys.readouterr().err
 
 
 # these tests move simulated devices: motion is allowed for them (and their subprocesses)

@@ -105,10 +105,9 @@ def test_drive_stops_the_wheels_when_the_robot_goes_silent(capsys: pytest.Captur
 
 
 def test_drive_refuses_out_of_range_velocity_before_opening(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as stop:  # argparse refuses it before any port is opened
-        main(["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600", "--radius", "0",
-              "--duration", "1"])
-    assert stop.value.code == 2
+    # argparse refuses it before any port is opened
+    assert main(["create", "drive", "--port", "/dev/null-never-opened", "--velocity", "600", "--radius", "0",
+                 "--duration", "1"]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "--velocity" in err and "600 must be <= 500" in err
 

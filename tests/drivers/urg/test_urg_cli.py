@@ -143,9 +143,7 @@ def test_replayed_stream_gives_the_simulated_scene() -> None:
 
 def test_help_for_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
     for sub in ("info", "scan"):
-        with pytest.raises(SystemExit) as exit_info:
-            main(["urg", sub, "--help"])
-        assert exit_info.value.code == 0
+        assert main(["urg", sub, "--help"]) == 0
         assert "--port" in capsys.readouterr().out
 
 
