@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import positive_int, probability, seed
 from m3lab.cli.output import print_json, print_table
+from m3lab.cli.paths import prepare_output
 from m3lab.cli.sweep import add_sweep_flags, sweep_options
 from m3lab.errors import ConfigError
 from m3lab.sim.paper import EX12_LOPSIDED_ROBOT_BUILT, EX13_NODES_BUILT, FIGURES, LABEL, RESULT_KEY
@@ -40,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
 
-    p.add_argument("--table", type=int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
+    p.add_argument("--table", type=positive_int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
     p.add_argument("--seeds", type=positive_int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
     p.add_argument("--first-seed", type=seed, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--case", action="append", metavar="EX", help="run only this case, e.g. 'Ex. 6' (repeatable)")
@@ -103,6 +104,11 @@ def plot_targets(args: argparse.Namespace) -> dict[str, Path]:
     directory: Path = args.plot
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--plot {directory}: exists and is not a directory")
+    prepare_output(directory, overwrite=True, flag="--plot", directory=True)  # the PNGs are checked below
+    try:
+        directory.mkdir(exist_ok=True)  # made now, so a run never ends unable to write its figures
+    except OSError as exc:
+        raise ConfigError(f"--plot {directory}: cannot make the directory ({exc.strerror or exc})") from None
     names = {c.example: directory / _gantt_name(c.example) for c in cases(args.table)
              if not args.case or c.example in args.case}
     if args.table in (5, 6):

@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _add_device_arguments(p: argparse.ArgumentParser, module_name: str) -> None:
     """The fault switches and the simulator's own options (its module is imported only now)."""
+    from m3lab.mocks.pty_device import add_link_arguments
+
     module = importlib.import_module(module_name)
     p.add_argument("--drop-byte-rate", type=probability, default=0.0, help="probability of dropping each byte sent")
     p.add_argument("--corrupt-byte-rate", type=probability, default=0.0, help="probability of flipping a bit in each byte sent")
@@ -39,19 +41,21 @@ def _add_device_arguments(p: argparse.ArgumentParser, module_name: str) -> None:
     p.add_argument("--no-reply", action="store_true", help="read commands but never answer")
     p.add_argument("--unplugged", action="store_true", help="behave as an unplugged cable")
     p.add_argument("--seed", type=seed, default=0, help="seed of the fault generator")
+    add_link_arguments(p, directory=module_name.endswith("fake_robot"))
     module.add_arguments(p)
     p.set_defaults(func=run, fake_module=module)
 
 
 def run(args: argparse.Namespace) -> int:
-    from m3lab.mocks.pty_device import Faults, PtyDevice
+    from m3lab.mocks.pty_device import Faults, PtyDevice, link_from_args
 
     faults = Faults(args.drop_byte_rate, args.corrupt_byte_rate, args.delay, args.no_reply, args.unplugged, args.seed)
     if hasattr(args.fake_module, "build_robot"):  # several ptys: their paths as one JSON line
         device = args.fake_module.build_robot(args, faults)
         print(json.dumps(device.paths), flush=True)
     else:
-        device = PtyDevice(args.fake_module.build_model(args), faults)
+        link, link_faults = link_from_args(args, args.device)
+        device = PtyDevice(args.fake_module.build_model(args), faults, link=link, link_faults=link_faults)
         print(device.path, flush=True)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -16,7 +16,6 @@ from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
-from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 
 
@@ -59,8 +58,6 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
     from m3lab.structure.loader import load_structure
 
-    if args.log:
-        prepare_output(args.log, overwrite=args.overwrite, flag="--log")
     nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
     if args.port is not None and args.port + nodes - 1 > 65535:
         raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
@@ -83,9 +80,15 @@ def run(args: argparse.Namespace) -> int:
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
     base = InspectorSettings()
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
-    record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
-                      record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
-                      inspector_settings=inspector, seed=args.seed, key=key)
+    log = _open_log(args)
+    try:
+        record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
+                          faults=replace(faults, scan_s=faults.scan_s / k), inspector_settings=inspector,
+                          seed=args.seed, key=key, sink=log)
+    except BaseException:
+        if log is not None:
+            log.close()
+        raise
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
     for placements in record.placements.values():
@@ -101,8 +104,9 @@ def run(args: argparse.Namespace) -> int:
               "makespan_scaled_s": max(ends.values(), default=0.0) * k,
               "run_id": record.run_id, "messages_accepted": record.intake.accepted,
               "messages_rejected": {kind: n for kind, n in record.intake.rejected.items() if n}}
-    if args.log:
-        _write_log(Path(args.log), args, record, plan.owner, result)
+    if log is not None:
+        log.summary(result)
+        log.close()
     if args.json:
         print_json(result)
     else:
@@ -115,10 +119,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_log(path: Path, args: argparse.Namespace, record, planned_owner: dict[int, int], result: dict) -> None:
+def _open_log(args: argparse.Namespace):
+    """The run log, opened before the team starts and written as it goes (None without --log)."""
     from m3lab.cli.commands.sim import run_settings
-    from m3lab.sim.runlog import RunLog
+    from m3lab.sim.runlog import RunLogWriter
 
+    if not args.log:
+        return None
     settings = {"runner": "team", **run_settings(args, TEAM_SETTINGS)}
-    placements = ((robot, tile, start, end) for tile, ps in record.placements.items() for robot, start, end in ps)
-    RunLog.recorded(settings, result, record.log, placements, planned_owner, record.missed).write(path)
+    return RunLogWriter(args.log, settings, overwrite=getattr(args, "overwrite", False))

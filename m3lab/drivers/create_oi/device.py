@@ -83,6 +83,8 @@ def _mm(value_m: float) -> int:
 class Create:
     """An iRobot Create 1 or 2. Use as a context manager so that the wheels stop on any exit."""
 
+    make_safe_first = True  # m3lab.runtime.safety stops the wheels before it holds the arm
+
     def __init__(self, url: str, model: str = "create1", *, baudrate: int | None = None, timeout_s: float = 0.5,
                  watchdog_s: float | None = 0.5, max_speed_m_s: float = MAX_WHEEL_SPEED_M_S,
                  max_accel_m_s2: float | None = None, reconnect_s: float = 10.0) -> None:
@@ -155,12 +157,12 @@ class Create:
         if self._closed:
             return
         try:
-            self._send(codec.drive_direct(0, 0))
+            self._send(codec.drive_direct(0, 0), reopen=False)  # on the way out: no waiting for a lost port
             self._commanded = (0.0, 0.0)
             if self._reader is not None:
-                self._send(codec.pause_stream())
+                self._send(codec.pause_stream(), reopen=False)
             if self._left_passive:  # a session that only read sensors never left passive
-                self._send(codec.start())
+                self._send(codec.start(), reopen=False)
                 self.mode = "passive"
         except DeviceError as exc:
             log.warning("could not stop the Create on %s: %s", self.url, exc)
@@ -595,7 +597,7 @@ class Create:
         return self._commanded
 
     # -- bytes ----------------------------------------------------------------------------------
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, reopen: bool = True) -> None:
         """Write a command; a port that fails under it is reopened (see _reopen) and it is sent again."""
         while True:
             if self._closed:
@@ -607,6 +609,8 @@ class Create:
                     return
                 except PORT_ERRORS as exc:
                     why = f"writing failed: {exc}"
+            if not reopen or self.motion_refused:  # closing, or made safe (maybe in a signal handler): no waiting
+                raise PortGone(f"{self.url}: {why}")
             self._reopen(generation, why)
 
     def _reopen(self, generation: int, why: str) -> None:
@@ -642,6 +646,9 @@ class Create:
                 self._parser.reset()  # the bytes before the outage end no frame
             self._rx_since_frame = 0
             self._generation += 1
+            if self._stream_ids is None:
+                self.link.back()  # nothing streams to show it back: the port that took the writes has to do
+            # else the first frame on the reopened port ends the outage (in _read_chunk)
 
     def _read_exact(self, n: int, what: str) -> bytes:
         deadline = time.monotonic() + self.timeout_s
