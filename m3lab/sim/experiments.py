@@ -24,6 +24,7 @@ from functools import partial
 import networkx as nx
 
 from m3lab.errors import ConfigError, StructureError
+from m3lab.ids import robot_id
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.forest import Forest
 from m3lab.planning.plan import Plan
@@ -33,6 +34,7 @@ from m3lab.planning.sequence import sequence
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
+from m3lab.sim.results import public_result
 from m3lab.coordinator.methods import method_settings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.admissibility import check_admissible
@@ -41,8 +43,11 @@ from m3lab.structure.loader import load_structure
 from m3lab.structure.model import Structure
 
 METHODS = ("trading", "no_trading", "m3lab")
-METHOD_LABEL = {"central": "central list", "no_trading": "no trading", "trading": "paper (trading)",
-                "m3lab": "m3lab (split, asks, notices by 2)"}
+#: column and legend names: m3lab's runs of each method, never to be confused with the paper's
+#: printed figures, which the reports call PAPER_PRINTED
+METHOD_LABEL = {"central": "ideal central list", "no_trading": "no trading (m3lab run)",
+                "trading": "paper's method (m3lab run)", "m3lab": "m3lab's method"}
+PAPER_PRINTED = "paper (printed)"
 
 # Ex. 13: the paper's rows y = 4 and y = 5, counted from 1; our cube coordinates count from 0.
 EX13_BEFORE_ROW, EX13_AFTER_ROW = 3, 4
@@ -91,7 +96,7 @@ def cases(table: int) -> list[Case]:
     if table == 1:
         return [
             Case(1, "Ex. 11", "example11", 4, partial(load_structure, "example11")),
-            Case(1, "Ex. 12", "cube:8, robot 0 starts with its root only", 7, partial(cube, 8),
+            Case(1, "Ex. 12", "cube:8, robot 1 starts with its root only", 7, partial(cube, 8),
                  lopsided_robot=EX12_ROBOT),
             Case(1, "Ex. 13", f"cube:8 + rows y={EX13_BEFORE_ROW}->{EX13_AFTER_ROW} constraints", 7, _ex13),
         ]
@@ -240,6 +245,9 @@ class SeedRun:
     base: SimConfig
     keep_gantt: bool = False
 
+    def __str__(self) -> str:
+        return f"{self.case.example} seed {self.seed}"
+
 
 _PREPARED: dict[tuple, Prepared | str] = {}  # per process: each case planned once (or refused once), not per seed
 
@@ -361,8 +369,8 @@ def summarize_method(runs: list[dict]) -> dict:
 def summarize_case(result: CaseResult) -> dict:
     case = result.case
     out: dict = {
-        "table": case.table, "example": case.example, "structure": case.spec, "robots": case.robots,
-        "seeds": result.seeds, "paper": case.paper.as_dict(),
+        "table": case.table, "example": case.example, "structure": case.spec, "robot_count": case.robots,
+        "seeds": result.seeds, "paper": public_result(case.paper.as_dict()),
         "paper_completion_over_work": case.paper.completion_over_work(), "error": result.error,
         "failures": result.failures,
     }
@@ -384,7 +392,7 @@ def summarize_case(result: CaseResult) -> dict:
     out["nodes_built_sorted"] = {m: [sorted(r["nodes_built"], reverse=True) for r in runs]
                                  for m, runs in result.runs.items()}
     if case.lopsided_robot is not None:
-        out["lopsided_robot"] = case.lopsided_robot
+        out["lopsided_robot"] = robot_id(case.lopsided_robot)
         out["lopsided_robot_built"] = {m: spread(r["nodes_built"][case.lopsided_robot] for r in runs)
                                        for m, runs in result.runs.items()}
     out["runs"] = {m: [_slim(r) for r in runs] for m, runs in result.runs.items()}
@@ -397,4 +405,5 @@ def work_per_robot(structure: Structure, cfg: SimConfig) -> float:
 
 
 def _slim(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k not in ("events",)}
+    """A run as --json shows it: robot ids and counts named as counts, without the event count."""
+    return {k: v for k, v in public_result(result).items() if k not in ("events",)}

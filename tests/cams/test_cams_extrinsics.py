@@ -81,7 +81,7 @@ def test_survey_file_errors(tmp_path):
         load_survey(path)
 
 
-def test_cli_writes_pose_into_calibration_and_keeps_old(tmp_path, scene, capsys):
+def test_cli_writes_pose_into_calibration_with_overwrite(tmp_path, scene, capsys):
     truth, intrinsics, image = scene
     cam = tmp_path / "north.yaml"
     save_calibration(cam, intrinsics)
@@ -90,13 +90,33 @@ def test_cli_writes_pose_into_calibration_and_keeps_old(tmp_path, scene, capsys)
     survey = [{"id": t.tag_id, "x": t.x, "y": t.y, "yaw": t.yaw} for t in SURVEY]
     (tmp_path / "survey.yaml").write_text(yaml.safe_dump(survey))
     argv = ["calibrate", "extrinsics", "--image", str(tmp_path / "north.png"), "--intrinsics", str(cam),
-            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15", "--draw", str(tmp_path / "seen.png"), "--json"]
-    assert main(argv) == 0
+            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15", "--plot", str(tmp_path / "seen.png"), "--json"]
+    assert main(argv) == 2  # the pose goes into the intrinsics file: that is overwriting it
+    assert "use --overwrite" in capsys.readouterr().err and cam.read_text() == before
+    assert main([*argv, "--overwrite"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert (tmp_path / "north.yaml.1").read_text() == before
     assert sorted(report["tags"]) == ["0", "1", "2", "3", "4"]
     assert max(t["floor_error_m"] for t in report["tags"].values()) <= POSITION_BOUND_M
     written = load_calibration(cam)
     np.testing.assert_allclose(written.camera_matrix, intrinsics.camera_matrix)
     np.testing.assert_allclose(written.require_pose()[:3, 3], truth.require_pose()[:3, 3], atol=0.03)
     assert cv2.imread(str(tmp_path / "seen.png")).shape[:2] == image.shape
+
+
+@pytest.mark.parametrize("kind", ["white", "black", "noise"])
+def test_an_image_without_tags_is_refused_in_one_line(tmp_path, scene, capsys, kind):
+    """White, black and noise images crashed in the edge refinement's remap with a traceback."""
+    _, intrinsics, image = scene
+    h, w = image.shape[:2]
+    blank = {"white": np.full((h, w), 255, np.uint8), "black": np.zeros((h, w), np.uint8),
+             "noise": np.random.default_rng(0).integers(0, 256, (h, w)).astype(np.uint8)}[kind]
+    assert TagDetector().detect(blank) == []
+    cam = tmp_path / "north.yaml"
+    save_calibration(cam, intrinsics)
+    cv2.imwrite(str(tmp_path / "floor.png"), blank)
+    (tmp_path / "survey.yaml").write_text(yaml.safe_dump([{"id": t.tag_id, "x": t.x, "y": t.y, "yaw": t.yaw} for t in SURVEY]))
+    argv = ["calibrate", "extrinsics", "--image", str(tmp_path / "floor.png"), "--intrinsics", str(cam),
+            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "0 surveyed tag(s) seen" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

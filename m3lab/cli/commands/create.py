@@ -14,16 +14,18 @@ import math
 import os
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import positive_float, positive_int, wheel_velocity
 from m3lab.cli.output import print_json, print_table
-from m3lab.drivers.create_oi import codec
-from m3lab.drivers.create_oi.device import OI_MODES, Create
 from m3lab.errors import ConfigError
 from m3lab.runtime.motion import MotionLimits, require_motion
 from m3lab.runtime.safety import Safeguard
 
-SPECIAL_RADII = {"straight": codec.RADIUS_STRAIGHT, "cw": codec.RADIUS_SPIN_CW, "ccw": codec.RADIUS_SPIN_CCW}
+if TYPE_CHECKING:
+    from m3lab.drivers.create_oi.device import Create
+
+SPECIAL_RADII = ("straight", "cw", "ccw")  # the OI's special radius values, by name
 KEEPALIVE_S = 0.1  # resend the drive command this often, well inside the driver's 0.5 s watchdog
 
 
@@ -49,15 +51,18 @@ def _add(cmds: argparse._SubParsersAction, name: str, text: str, func) -> argpar
                    help="pyserial URL or device of the Create (default: $M3LAB_PORT_CREATE)")
     p.add_argument("--model", choices=("create1", "create2"), default="create1", help="which Create (sets the baud rate)")
     p.add_argument("--baud", type=positive_int, help="baud rate (default: 57600 for the Create 1, 115200 for the Create 2)")
-    p.add_argument("--timeout", type=positive_float, default=0.5, metavar="S", help="how long to wait for an answer")
+    p.add_argument("--timeout-s", type=positive_float, default=0.5, metavar="S", help="how long to wait for an answer, s (default 0.5)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=func)
     return p
 
 
 def _radius(text: str) -> int:
-    if text.lower() in SPECIAL_RADII:
-        return SPECIAL_RADII[text.lower()]
+    from m3lab.drivers.create_oi import codec
+
+    special = {"straight": codec.RADIUS_STRAIGHT, "cw": codec.RADIUS_SPIN_CW, "ccw": codec.RADIUS_SPIN_CCW}
+    if text.lower() in special:
+        return special[text.lower()]
     try:
         return int(text)
     except ValueError:
@@ -65,13 +70,17 @@ def _radius(text: str) -> int:
 
 
 def _open(args: argparse.Namespace, limits: MotionLimits | None = None) -> Create:
+    from m3lab.drivers.create_oi.device import Create
+
     if not args.port:
         raise ConfigError("no port: give --port URL or set M3LAB_PORT_CREATE")
-    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout,
+    return Create(args.port, args.model, baudrate=args.baud, timeout_s=args.timeout_s,
                   **(limits or MotionLimits()).create_kwargs())
 
 
 def cmd_sensors(args: argparse.Namespace) -> int:
+    from m3lab.drivers.create_oi.device import OI_MODES
+
     with _open(args) as create:
         values = dict(create.read_all())
     values["oi_mode_name"] = OI_MODES.get(values["oi_mode"], "unknown")
@@ -89,6 +98,8 @@ def _follow_stream(create: Create, until: float, timeout_s: float) -> None:
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
+    from m3lab.drivers.create_oi import codec
+
     codec.drive(args.velocity, args.radius)  # checks the ranges before anything moves
     if args.duration < 0 or not math.isfinite(args.duration):
         raise ConfigError(f"--duration {args.duration} must be a finite number of seconds >= 0")
@@ -101,9 +112,9 @@ def cmd_drive(args: argparse.Namespace) -> int:
         print(f"driving {args.velocity} mm/s, radius {args.radius} mm, for {args.duration} s", file=sys.stderr)
         while time.monotonic() < end:
             create.drive_oi(args.velocity, args.radius)
-            _follow_stream(create, min(end, time.monotonic() + KEEPALIVE_S), args.timeout)
+            _follow_stream(create, min(end, time.monotonic() + KEEPALIVE_S), args.timeout_s)
         create.stop()
-        _follow_stream(create, time.monotonic() + 0.1, args.timeout)
+        _follow_stream(create, time.monotonic() + 0.1, args.timeout_s)
         pose, stats = create.pose, create.stream_stats
     result = {
         "velocity_mm_s": args.velocity,

@@ -1,22 +1,21 @@
-"""`m3lab experiments`: the paper's simulation tables (5, 6 and 1), ours beside the paper's."""
+"""`m3lab experiments`: the paper's simulation tables (5, 6 and 1), its printed figures beside m3lab's runs."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from m3lab.cli.argtypes import positive_int, probability, seed
 from m3lab.cli.output import print_json, print_table
 from m3lab.cli.paths import prepare_output
 from m3lab.cli.sweep import add_sweep_flags, sweep_options
 from m3lab.errors import ConfigError
-from m3lab.sim.experiments import METHOD_LABEL, CaseResult, run_table, summarize_case
 from m3lab.sim.paper import EX12_LOPSIDED_ROBOT_BUILT, EX13_NODES_BUILT, FIGURES, LABEL, RESULT_KEY
-from m3lab.sim import plots
-from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution
-from m3lab.sim.network import NetworkSettings
-from m3lab.sim.run import SimConfig
+
+if TYPE_CHECKING:
+    from m3lab.sim.experiments import CaseResult
 
 TABLE_TITLE = {5: "Table 5: variable size cubes built with seven robots",
                6: "Table 6: variable numbers of robots on a structure with 512 nodes",
@@ -27,13 +26,21 @@ WITH_RANGE = {"wait_after_mean"}  # figures shown with [min, max] over the seeds
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "experiments",
-        help="run the paper's simulation tables (5, 6, 1) and print ours beside the paper's",
+        help="run the paper's simulation tables (5, 6, 1): its printed figures beside m3lab's runs",
         description="Run the paper's cases for every seed with the paper's method (trading), m3lab's method "
         "(trading with splits, asks for tiles that others wait on and placements told two at a time) and no "
         "trading, from the same build-time "
-        "draws, and print the paper's figures beside ours (means over the seeds) with makespan / lower bound "
-        "for the ideal central list schedule and each method. Progress goes to stderr.",
+        "draws, and print the paper's printed figures ('paper (printed)') beside m3lab's runs of the paper's method "
+        "('paper's method (m3lab run)') and of m3lab's ('m3lab's method'), means over the seeds, with makespan / "
+        "lower bound for the ideal central list schedule and each method. Progress goes to stderr.",
     )
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
+
     p.add_argument("--table", type=positive_int, required=True, metavar="5|6|1", help="which of the paper's tables to run")
     p.add_argument("--seeds", type=positive_int, default=10, metavar="K", help="seeds per case: 0..K-1 (default 10)")
     p.add_argument("--first-seed", type=seed, default=0, metavar="S", help="start the seeds at S (default 0)")
@@ -46,10 +53,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true", help="allow --plot to replace existing PNGs")
     p.add_argument("--json", action="store_true", help="print every figure, per seed too, as JSON")
     add_sweep_flags(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution
+    from m3lab.sim.experiments import run_table, summarize_case
+    from m3lab.sim.network import NetworkSettings
+    from m3lab.sim.run import SimConfig
+
     if args.table not in TABLE_TITLE:
         raise ConfigError(f"--table {args.table}: the paper's simulation tables are 5, 6 and 1")
     if args.seeds < 1:
@@ -110,6 +121,8 @@ def plot_targets(args: argparse.Namespace) -> dict[str, Path]:
 
 
 def write_plots(table: int, results: list[CaseResult], summaries: list[dict], targets: dict[str, Path]) -> list[Path]:
+    from m3lab.sim import plots
+
     next(iter(targets.values())).parent.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     if table in (5, 6) and any(not s["error"] for s in summaries):
@@ -119,7 +132,7 @@ def write_plots(table: int, results: list[CaseResult], summaries: list[dict], ta
         if result.gantt:
             case = result.case
             title = (f"{case.example}: {case.spec}, {case.robots} robots, seed {result.seeds[0]}, "
-                     f"paper's method (trading)")
+                     f"paper's method (m3lab run)")
             written.append(plots.gantt(result.gantt, case.robots, title, targets[case.example]))
     return written
 
@@ -144,27 +157,31 @@ def left_aligned(rows: list[list]) -> list[list]:
 
 def print_node_spread(s: dict) -> None:
     """Table 1's cases are about how the work spreads: show it as section 5 describes it."""
+    from m3lab.sim.experiments import METHOD_LABEL, PAPER_PRINTED
+
     for m, counts in s["nodes_built_sorted"].items():
         print(f"nodes built per robot, {METHOD_LABEL[m]}, seed {s['seeds'][0]} (sorted): {counts[0]}")
     if "lopsided_robot_built" in s:
-        paper = f"paper: {EX12_LOPSIDED_ROBOT_BUILT}"
+        paper = f"{PAPER_PRINTED}: {EX12_LOPSIDED_ROBOT_BUILT}"
         for m, stat in s["lopsided_robot_built"].items():
             print(f"robot {s['lopsided_robot']} (started with its root only) built, {METHOD_LABEL[m]}: "
                   f"{_stat(stat, 1, True)} ({paper})")
     if s["example"] == "Ex. 13":
-        print(f"paper: {EX13_NODES_BUILT}")
+        print(f"{PAPER_PRINTED}: {EX13_NODES_BUILT}")
 
 
 def print_report(table: int, summaries: list[dict]) -> None:
+    from m3lab.sim.experiments import METHOD_LABEL, PAPER_PRINTED
+
     print(TABLE_TITLE[table])
     for s in summaries:
         print()
-        print(f"{s['example']}: {s['structure']}, {s['robots']} robots, seeds {s['seeds'][0]}..{s['seeds'][-1]}")
+        print(f"{s['example']}: {s['structure']}, {s['robot_count']} robots, seeds {s['seeds'][0]}..{s['seeds'][-1]}")
         if s["error"]:
             print(f"  not run: {s['error']}")
             continue
         methods = list(s["methods"])
-        headers = ["criterion", "paper"] + [METHOD_LABEL[m] for m in methods]
+        headers = ["criterion", PAPER_PRINTED] + [METHOD_LABEL[m] for m in methods]
         rows = []
         for fig in FIGURES:
             digits = 2 if fig == "nodes_std" else 1
@@ -183,14 +200,15 @@ def print_report(table: int, summaries: list[dict]) -> None:
         if table == 1:
             print_node_spread(s)
     print()
-    print("makespan / lower bound, mean [min, max] over the seeds (lower bound = max(W/m, longest chain), same draws)")
+    print("makespan / lower bound, mean [min, max] over the seeds (lower bound = max(W/m, longest chain), same draws); "
+          "every column is an m3lab run except the paper's printed message count")
     ran = [s for s in summaries if not s["error"]]
     if not ran:
         return
     methods = list(ran[0]["methods"])
     print_table(["case", "tiles", "robots", "central list"] + [METHOD_LABEL[m] for m in methods]
-                + ["wait after (trading)", "messages: ours / paper"],
-                left_aligned([[s["example"], s["structure_size"], s["robots"], _stat(s["central"]["makespan_over_lb"], 3, True)]
+                + ["wait after: paper's method (m3lab run)", "messages: paper's method (m3lab run) / paper (printed)"],
+                left_aligned([[s["example"], s["structure_size"], s["robot_count"], _stat(s["central"]["makespan_over_lb"], 3, True)]
                               + [_stat(s["methods"][m]["makespan_over_lb"], 3, True) for m in methods]
                               + [_stat(s["methods"]["trading"]["wait_after_mean"], 1, True),
                                  f"{s['methods']['trading']['messages_sent']['mean']:.0f} / {s['paper']['messages_sent']}"]

@@ -9,25 +9,30 @@ from pathlib import Path
 
 from m3lab.cli.argtypes import positive_int
 from m3lab.cli.output import print_json
+from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
-from m3lab.planning.context import PlanningContext
-from m3lab.planning.planner import PlannerSettings, make_plan
-from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, BuildTimeDistribution, expected_times
-from m3lab.structure.loader import load_structure
+from m3lab.ids import RobotIds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="partition a structure into one task tree per robot (section 3.1)",
                        description="Phase I multi-root Dijkstra, Phase II balancing trades, then sequencing. "
                                    "Prints each robot's tiles in build order, as the paper's Table 2.")
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
     p.add_argument("--no-balance", action="store_true", help="skip Phase II (show the Phase I partition)")
     p.add_argument("--plot", metavar="FILE.png", help="draw each robot's tiles in its own colour")
+    p.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=run)
 
 
 def add_structure_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
+
     p.add_argument("--structure", required=True, metavar="S", help="cube:N, testbed, example11, or a structure YAML file")
     p.add_argument("--robots", type=positive_int, required=True, metavar="N", help="number of assembly robots")
     p.add_argument("--build-time", default=str(PAPER_DISTRIBUTION), metavar="SPEC",
@@ -35,6 +40,15 @@ def add_structure_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import PlannerSettings, make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.structure.loader import load_structure
+
+    if args.plot:
+        if Path(args.plot).suffix.lower() != ".png":
+            raise ConfigError(f"--plot {args.plot}: the plot is a PNG file, name it FILE.png")
+        prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     t0 = time.perf_counter()
     structure = load_structure(args.structure)
     dist = BuildTimeDistribution.parse(args.build_time)
@@ -43,10 +57,11 @@ def run(args: argparse.Namespace) -> int:
     result = make_plan(ctx, args.robots, PlannerSettings(balance=not args.no_balance))
     t2 = time.perf_counter()
     plan = result.plan
+    ids = RobotIds.default(plan.robots)
     loads = plan.workloads(ctx.expected)
     first = result.phase1.workloads(ctx.expected)
     robots = [
-        {"robot": r + 1, "root": plan.roots[r], "build_order": plan.order[r],
+        {"robot": ids.name(r), "root": plan.roots[r], "build_order": plan.order[r],
          "types": [structure.tiles[t].type for t in plan.order[r]],
          "workload_s": loads[r], "phase1_workload_s": first[r]}
         for r in range(plan.robots)
@@ -54,13 +69,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from m3lab.structure.plot import plot_allocation
 
-        if Path(args.plot).suffix.lower() != ".png":
-            raise ConfigError(f"--plot {args.plot}: the plot is a PNG file, name it FILE.png")
-        plot_allocation(structure, {t: r + 1 for t, r in plan.owner.items()}, args.plot,
-                        order={r + 1: o for r, o in plan.order.items()},
+        plot_allocation(structure, plan.owner, args.plot, order=plan.order, robot_ids=ids,
                         title=f"{structure.name}: {plan.robots} robots", overwrite=True)
     if args.json:
-        print_json({"structure": structure.name, "structure_size": len(ctx.to_build), "robots": robots,
+        print_json({"structure": structure.name, "structure_size": len(ctx.to_build), "robot_count": plan.robots,
+                    "robots": robots,
                     "phase2_trades": len(result.trades), "load_s": t1 - t0, "plan_s": t2 - t1,
                     "plot": args.plot})
         return 0

@@ -17,10 +17,6 @@ from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
-from m3lab.planning.context import PlanningContext
-from m3lab.planning.planner import make_plan
-from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
-from m3lab.structure.loader import load_structure
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,20 +24,24 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Each robot gets its own Zenoh session (peer mode, explicit endpoints, "
                                    "no multicast) and its own thread; placements take the drawn build time "
                                    "divided by --speedup. This is the network path of the real testbed.")
+    p.set_defaults(func=run)
+    p.defer(_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_structure_arguments(p)
-    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--seed", type=seed, default=0, help="seed of the build-time draws (default 0)")
     p.add_argument("--speedup", type=positive_float, default=100.0, help="divide every build time by this (default 100)")
     p.add_argument("--port", type=tcp_port, default=None, help="first TCP port on 127.0.0.1, one per robot (default: free ports)")
-    p.add_argument("--timeout", type=positive_float, default=300.0, help="give up after this many seconds")
+    p.add_argument("--timeout-s", type=positive_float, default=300.0, metavar="S", help="give up after this long, s (default 300)")
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_fault_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing --log file")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=run)
+    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
 #: the options of `m3lab team` that a run log records
@@ -53,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.auth import load_lab_key
     from m3lab.coordinator.inspector import InspectorSettings
     from m3lab.coordinator.team import run_team
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
+    from m3lab.structure.loader import load_structure
 
     nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
     if args.port is not None and args.port + nodes - 1 > 65535:
@@ -78,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
     log = _open_log(args)
     try:
-        record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
+        record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
                           faults=replace(faults, scan_s=faults.scan_s / k), inspector_settings=inspector,
                           seed=args.seed, key=key, sink=log)
     except BaseException:
@@ -90,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     for placements in record.placements.values():
         for robot, _, end in placements:
             ends[robot] = max(ends.get(robot, 0.0), end)
-    result = {"structure": structure.name, "robots": args.robots, "tiles": len(ctx.to_build),
+    result = {"structure": structure.name, "robot_count": args.robots, "tiles": len(ctx.to_build),
               "placed": sum(len(p) for p in record.placements.values()),
               "built_once": all(len(p) == 1 + misses.get(t, 0) for t, p in record.placements.items())
                             and len(record.placements) == len(ctx.to_build),
