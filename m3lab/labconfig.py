@@ -22,9 +22,10 @@ every section; a part of the project that needs its own section adds it there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from m3lab.config import load_config
@@ -65,6 +66,9 @@ class LabConfig:
     cameras: list[CameraConfig]
     robots: list[RobotConfig]
     floor: FloorConfig
+    allow_motion: bool = False
+    #: the motion_limits section, as given (m3lab.runtime.motion reads it)
+    motion_limits: dict = field(default_factory=dict)
 
     def robot_by_tag(self) -> dict[int, RobotConfig]:
         return {r.tag_id: r for r in self.robots}
@@ -80,7 +84,9 @@ def load_lab_config(path: str | Path) -> LabConfig:
     _unique([c.name for c in cameras], f"{where}.cameras", "name")
     _unique([r.id for r in robots], f"{where}.robots", "id")
     _unique([r.tag_id for r in robots], f"{where}.robots", "tag_id")
-    return LabConfig(path, cameras, robots, FloorConfig(tuple(spec.floor.structure_pose)))
+    limits = {} if spec.motion_limits is None else {
+        k: v for k, v in msgspec.structs.asdict(spec.motion_limits).items() if v is not None}
+    return LabConfig(path, cameras, robots, FloorConfig(tuple(spec.floor.structure_pose)), spec.allow_motion, limits)
 
 
 def _camera(c: CameraSpec, base: Path) -> CameraConfig:

@@ -62,8 +62,8 @@ def motion_settings(lab: str | Path | None = None, environ: dict[str, str] | Non
         from m3lab.labconfig import load_lab_config
 
         config = load_lab_config(lab)
-        allowed_by_lab = _flag(config.extra.get("allow_motion", False), f"{lab}.allow_motion")
-        section = config.extra.get("motion_limits") or {}
+        allowed_by_lab = _flag(config.allow_motion, f"{lab}.allow_motion")
+        section = config.motion_limits
         if not isinstance(section, dict):
             raise ConfigError(f"{lab}.motion_limits: expected a mapping of {', '.join(LIMIT_KEYS)}")
     limits = _limits(section, f"{lab}.motion_limits")

@@ -40,7 +40,17 @@ class FloorSpec(Schema):
     structure_pose: Vector3 = (0.0, 0.0, 0.0)
 
 
+class MotionLimitsSpec(Schema):
+    """Limits the drivers enforce on every motion command (m3lab.runtime.motion)."""
+
+    wheel_speed_mps: Annotated[float, msgspec.Meta(gt=0.0, le=0.5, description="> 0, at most the Create's 0.5 m/s")] | None = None
+    wheel_accel_mps2: Positive | None = None
+    arm_speed_radps: Positive | None = None
+
+
 class LabFile(Schema):
     cameras: Annotated[list[CameraSpec], msgspec.Meta(min_length=1)]
     robots: Annotated[list[RobotSpec], msgspec.Meta(min_length=1)]
     floor: FloorSpec
+    allow_motion: bool = False
+    motion_limits: MotionLimitsSpec | None = None
