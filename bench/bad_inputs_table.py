@@ -12,7 +12,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tests.cli.bad_inputs import CASES  # noqa: E402
-from tests.cli.test_bad_inputs import run_main, scratch  # noqa: E402
+from tests.cli.test_bad_inputs import NOT_THE_CASE, run_main, scratch  # noqa: E402
 
 
 def main() -> int:
@@ -32,7 +32,7 @@ def main() -> int:
                 outcome = "hang"
             elif "Traceback" in err:
                 outcome = "traceback"
-            elif code == 2 and len(lines) == 1:
+            elif code == 2 and len(lines) == 1 and not any(w in err for w in NOT_THE_CASE):
                 outcome = "refused: one line, exit 2"
             else:
                 outcome = "other"

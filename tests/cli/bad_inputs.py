@@ -86,7 +86,7 @@ CASES: list[tuple[str, list[str]]] = [
     ("team --port 0", ["team", *S, "--port", "0"]),
     ("team --port 65535", ["team", *S, "--port", "65535"]),
     ("team --port 70000", ["team", *S, "--port", "70000"]),
-    ("team --timeout -1", ["team", *S, "--timeout", "-1"]),
+    ("team --timeout-s -1", ["team", *S, "--timeout-s", "-1"]),
     ("team --seed -1", ["team", *S, "--seed", "-1"]),
     ("team --log into a missing folder", ["team", *S, "--log", "{dir}/missing/team.jsonl"]),
     # replay

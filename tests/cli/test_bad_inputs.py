@@ -17,6 +17,8 @@ from m3lab.cli.main import main
 from tests.cli.bad_inputs import CASES, FILES
 
 GUARD_S = 30.0
+#: argparse's errors that mean the row no longer reaches the input it tries
+NOT_THE_CASE = ("unrecognized arguments", "invalid choice", "the following arguments are required")
 
 
 @pytest.fixture(scope="module")
@@ -66,3 +68,5 @@ def test_bad_input_is_one_line_and_exit_2(scratch, name, argv):
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err
     assert len(lines[0]) < 400
+    for wrong in NOT_THE_CASE:  # refused for another reason than the input tried: the row is stale
+        assert wrong not in err, f"{name}: {err}"
