@@ -33,6 +33,7 @@ from m3lab.planning.sequence import sequence
 from m3lab.sim.buildtimes import actual_times, expected_times
 from m3lab.sim.engine import SimulationError
 from m3lab.sim.paper import TABLES, PaperCase, paper_case
+from m3lab.sim.pool import map_runs
 from m3lab.coordinator.methods import method_settings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.admissibility import check_admissible
@@ -288,8 +289,6 @@ def run_cases(chosen: Sequence[Case], seeds: Sequence[int], methods: Iterable[st
     A refused case or a failed run records its error; the results are the same whatever the
     workers, since each run depends on its case, seed and method only.
     """
-    from m3lab.sim.pool import map_runs
-
     base = base or SimConfig()
     methods = tuple(methods)
     seeds = list(seeds)
