@@ -31,6 +31,7 @@ import numpy as np
 
 from m3lab.cli.commands.experiments import left_aligned
 from m3lab.cli.output import print_table
+from m3lab.errors import M3labError
 from m3lab.sim.baselines import wait_after_floor, window_pass_rate
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION
 from m3lab.cli.sweep import add_sweep_flags, sweep_options
@@ -343,4 +344,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except M3labError as exc:  # a missing extra, a bad --workers or --ray: one line, as the CLI says it
+        print(f"bench_sim: error: {exc}", file=sys.stderr)
+        sys.exit(2)

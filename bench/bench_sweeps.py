@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_sim import WIDE_CASES, wide_runs  # noqa: E402  (the bench's own sweep, not a copy of it)
 
-from m3lab.cli.output import print_table  # noqa: E402
+from m3lab.cli.output import print_table
+from m3lab.errors import M3labError  # noqa: E402
 
 ENGINES = {  # name -> map_runs options
     "1 worker (in-process)": {"workers": 1},
@@ -90,4 +91,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except M3labError as exc:  # a missing extra, a bad --workers or --ray: one line, as the CLI says it
+        print(f"bench_sweeps: error: {exc}", file=sys.stderr)
+        sys.exit(2)
