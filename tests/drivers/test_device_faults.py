@@ -231,3 +231,12 @@ def test_arm_one_bad_byte_in_a_packet_gives_no_wrong_reading_and_random_1pct_is_
         polls = [arm.poll() for _ in range(100)]
         assert arm.stats.corrupt + arm.stats.timeouts > 0
     assert sum(not np.array_equal(p, truth) for p in polls) == 0  # 2.5e-5 per packet get past the checksum
+
+
+def test_create_query_is_asked_again_after_an_unplug(tmp_path: Path) -> None:
+    with PtyDevice(FakeCreate(), link=tmp_path / "create") as device, Create(device.path, watchdog_s=None) as create:
+        assert create.query([35])["oi_mode"] == 1
+        device.unplug_for(0.3)
+        time.sleep(0.05)
+        assert create.query([35])["oi_mode"] == 1
+        assert create.link.reopens == 1

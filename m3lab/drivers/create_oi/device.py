@@ -30,7 +30,7 @@ from m3lab.drivers.create_oi.codec import FrameLayout, Layout, SensorValues
 from m3lab.drivers.create_oi.models import ModelSpec, model_spec
 from m3lab.drivers.create_oi.odometry import Create1Odometry, Create2Odometry, Pose
 from m3lab.drivers.create_oi.stream import StreamParser, StreamStats
-from m3lab.errors import DeviceError, M3labError, ProtocolError
+from m3lab.errors import DeviceError, M3labError, ProtocolError, ReplayMismatch
 from m3lab.serialio import PORT_ERRORS, PortGone, Reconnector, descriptor, open_port, read_descriptor
 
 log = logging.getLogger(__name__)
@@ -332,18 +332,42 @@ class Create:
     # -- sensors on request ---------------------------------------------------------------------
     def query(self, ids: Sequence[int]) -> SensorValues:
         """Query List: one reply of bare data for `ids` (no checksum on the wire)."""
-        if self._reader is not None:
-            raise DeviceError("the stream is running; pause_stream() before a query")
-        layout = Layout.of(self.spec, ids)
-        self._send(codec.query_list(self.spec, ids))
-        return layout.decode(self._read_exact(layout.size, f"a Query List of packets {list(ids)}"))
+        return self._request(codec.query_list(self.spec, ids), Layout.of(self.spec, ids),
+                             f"a Query List of packets {list(ids)}")
 
     def sensors(self, packet_id: int) -> SensorValues:
+        return self._request(codec.sensors(self.spec, packet_id), Layout.of(self.spec, [packet_id]),
+                             f"Sensors packet {packet_id}")
+
+    def _request(self, command: bytes, layout: Layout, what: str, retries: int = 1) -> SensorValues:
+        """Send a query and decode its bare reply, checked by its length and ranges only. A reply
+        that fails them is asked for again (`retries`), after the line has gone quiet, and so is
+        one lost to a port that went away (reopened first). A transcript (replay://) holds no
+        second try: there, the first outcome stands."""
         if self._reader is not None:
             raise DeviceError("the stream is running; pause_stream() before a query")
-        layout = Layout.of(self.spec, [packet_id])
-        self._send(codec.sensors(self.spec, packet_id))
-        return layout.decode(self._read_exact(layout.size, f"Sensors packet {packet_id}"))
+        last: M3labError | None = None
+        for attempt in range(retries + 1):
+            generation = self._generation
+            try:
+                if last is not None and not isinstance(last, PortGone):
+                    self._drain(0.02)  # the rest of a reply that came longer than it should
+                self._send(command)
+                return layout.decode(self._read_exact(layout.size, what))
+            except ReplayMismatch:
+                if last is None:
+                    raise
+                raise last from None
+            except PortGone as exc:
+                last = exc
+                if attempt == retries:
+                    raise
+                self._reopen(generation, str(exc))
+            except ProtocolError as exc:
+                last = exc
+                if attempt == retries:
+                    raise
+        raise AssertionError("not reached")
 
     def read_all(self) -> SensorValues:
         """Every sensor in one checksummed stream frame (group 6, or 100 on the Create 2)."""
