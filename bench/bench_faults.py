@@ -13,7 +13,7 @@ For the URG, the Create and the arm:
 3. **One bad byte in `--one-bad-share` of frames** (URG, whose reading path changed here: a
    damaged data line now costs its readings, not the scan): wrong readings used.
 
-    .venv/bin/python bench/bench_faults.py [--json]     # about 2 minutes
+    .venv/bin/python bench/bench_faults.py [--json]     # about 3 minutes
 """
 
 from __future__ import annotations

@@ -136,7 +136,13 @@ class UrgStats:
 
 
 class Urg:
-    """A URG sensor on a pyserial URL. Use as a context manager, or call open() and close()."""
+    """A URG sensor on a pyserial URL. Use as a context manager, or call open() and close().
+
+    Faults: a damaged GD/GS reply is asked for again `retries` times; a stream skips bad frames
+    and reconnects after `max_consecutive_errors` of them in a row or a stall; a port that fails
+    under a read or a write is reopened. Reconnecting goes on every `reconnect_wait_s` for up to
+    `reconnect_s` (and `max_reconnects` tries, if given), then a DeviceGone. `link` tells
+    listeners when the port is lost and back (see docs/device_faults.md)."""
 
     def __init__(
         self,
