@@ -171,7 +171,8 @@ def main() -> int:
 
     rng = np.random.default_rng(2026)
     frames = [scene(rng, images) for _ in range(n_frames)]
-    detector = TagDetector()
+    detector = TagDetector()  # the default: AprilTag 3 (pupil-apriltags), edges refined
+    opencv_detector = TagDetector(backend="opencv")
 
     # 1. localization error
     errors = {"plane": ([], []), "pnp": ([], [])}
@@ -199,8 +200,10 @@ def main() -> int:
         "opencv subpix": OpenCVRaw(cv2.aruco.CORNER_REFINE_SUBPIX),
         "opencv contour": OpenCVRaw(cv2.aruco.CORNER_REFINE_CONTOUR),
         "opencv apriltag": OpenCVRaw(cv2.aruco.CORNER_REFINE_APRILTAG),
-        "m3lab: + edge fit": lambda im, cam: {d.tag_id: d.corners for d in detector.detect(im)},
-        "m3lab: + undistorted edge fit": lambda im, cam: {d.tag_id: d.corners for d in detector.detect(im, cam)},
+        "m3lab opencv: + edge fit": lambda im, cam: {d.tag_id: d.corners for d in opencv_detector.detect(im)},
+        "m3lab opencv: + undist. edge fit": lambda im, cam: {d.tag_id: d.corners for d in opencv_detector.detect(im, cam)},
+        "m3lab apriltag: + edge fit": lambda im, cam: {d.tag_id: d.corners for d in detector.detect(im)},
+        "m3lab apriltag: + undist. edge fit": lambda im, cam: {d.tag_id: d.corners for d in detector.detect(im, cam)},
     }
     compared = [
         (camera, image, {i: true_tag_corners(camera, T, TAG) for i, T in poses.items()})

@@ -87,3 +87,30 @@ def test_pupil_apriltags_order_is_bl_br_tr_tl(official_tags, tmp_path):
 def test_opencv_major_version_is_the_measured_one():
     """The 180° turn was measured on OpenCV 5; pyproject pins >=5,<6 and this says so if it drifts."""
     assert cv2.__version__.split(".")[0] == "5"
+
+
+@pytest.mark.parametrize("backend,refine", [("opencv", "none"), ("opencv", "subpix"), ("opencv", "contour"), ("opencv", "apriltag"),
+                                            ("opencv", "edges"), ("apriltag", "none"), ("apriltag", "edges")])
+def test_every_refinement_agrees_on_the_pixel_convention(backend, refine):
+    """Pixel centres at integers for every detector and refinement. The mean corner error over a
+    tag's four corners cancels an inward (radial) bias and leaves the convention's offset:
+    CORNER_REFINE_APRILTAG and pupil-apriltags put the first pixel's centre at (0.5, 0.5)."""
+    if backend == "apriltag":
+        pytest.importorskip("pupil_apriltags")
+    from m3lab.perception.render_overhead import floor_pose, overhead_camera, render, tag_patch, true_tag_corners
+
+    K = np.array([[1000.0, 0, 640], [0, 1000, 360], [0, 0, 1]])
+    camera = overhead_camera(K, np.zeros(5), (1280, 720), (0.0, 0.0, 2.5))
+    truths = {i: floor_pose(-0.6 + 0.3 * (i % 5), -0.25 + 0.25 * (i // 5), 0.4 * i) for i in range(10)}
+    image = render(camera, [tag_patch(official_tag_image(i), 0.16, T) for i, T in truths.items()], rng=np.random.default_rng(1))
+    found = {d.tag_id: d.corners for d in TagDetector(refine=refine, backend=backend).detect(image)}
+    assert sorted(found) == sorted(truths)
+    offsets = np.array([(found[i] - true_tag_corners(camera, T, 0.16)).mean(axis=0) for i, T in truths.items()])
+    np.testing.assert_allclose(offsets.mean(axis=0), 0.0, atol=0.1)
+
+
+def test_unknown_backends_and_mixes_are_refused():
+    with pytest.raises(ValueError, match="unknown tag detector"):
+        TagDetector(backend="zbar")
+    with pytest.raises(ValueError, match="OpenCV's own"):
+        TagDetector(refine="apriltag", backend="apriltag")

@@ -66,35 +66,87 @@ REFINEMENTS = {
 }
 
 
-class TagDetector:
-    """OpenCV's ArucoDetector on tag36h11, corners refined by fitting the tag's straight edges.
+#: AprilTag 3's corners are refined by the edge fit only on tags at least this many px across.
+EDGE_FIT_MIN_PX = 24.0
+#: Detectors: OpenCV's ArucoDetector, AprilTag 3 itself (pupil-apriltags, quad_decimate = 1), or both.
+BACKENDS = ("opencv", "apriltag", "both")
 
-    Chosen over pupil-apriltags because it is about three times faster here at 1280×720, within
-    the frame budget, and with the edge refinement as accurate (see `bench/bench_overhead.py`).
+
+class TagDetector:
+    """tag36h11 corners in the official order and OpenCV's pixel convention (pixel centres at
+    integers), refined by fitting the tag's straight edges.
+
+    `backend`: "opencv" (OpenCV's ArucoDetector: fast, misses small and degraded tags),
+    "apriltag" (the reference AprilTag 3 library through pupil-apriltags, full resolution) or
+    "both" (AprilTag 3's tags, then OpenCV's for any id it did not report). The figures of
+    `bench/bench_tags_hard.py` chose the default.
+
+    `refine`: "edges" (the default: line fits to the black square's outer edges), "none", or
+    OpenCV's own "subpix", "contour" or "apriltag" (opencv backend only). AprilTag's corners
+    (pupil-apriltags', and OpenCV's with CORNER_REFINE_APRILTAG) put the first pixel's centre at
+    (0.5, 0.5); they are moved by -0.5 px so that every refinement agrees.
     """
 
-    def __init__(self, refine: str = "edges") -> None:
-        params = cv2.aruco.DetectorParameters()
-        self._edges = refine == "edges"
-        # Two adaptive-threshold windows (13 and 23 px) instead of OpenCV's default three (3, 13,
-        # 23): the 3 px window only adds noise candidates and took two thirds of the time here.
-        params.adaptiveThreshWinSizeMin = 13
-        params.adaptiveThreshWinSizeMax = 23
-        params.adaptiveThreshWinSizeStep = 10
+    def __init__(self, refine: str = "edges", backend: str = "apriltag") -> None:
         if refine not in REFINEMENTS:
             raise ValueError(f"unknown corner refinement {refine!r}; expected one of {sorted(REFINEMENTS)}")
-        params.cornerRefinementMethod = REFINEMENTS[refine]
-        self._detector = cv2.aruco.ArucoDetector(dictionary(), params)
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown tag detector {backend!r}; expected one of {', '.join(BACKENDS)}")
+        if backend != "opencv" and refine not in ("edges", "none"):
+            raise ValueError(f"corner refinement {refine!r} is OpenCV's own: use backend='opencv'")
+        self._edges = refine == "edges"
+        self._half_pixel = 0.5 if refine == "apriltag" else 0.0
+        self._opencv = self._apriltag = None
+        if backend in ("opencv", "both"):
+            params = cv2.aruco.DetectorParameters()
+            # Two adaptive-threshold windows (13 and 23 px) instead of OpenCV's default three (3, 13,
+            # 23): the 3 px window only adds noise candidates and took two thirds of the time here.
+            params.adaptiveThreshWinSizeMin = 13
+            params.adaptiveThreshWinSizeMax = 23
+            params.adaptiveThreshWinSizeStep = 10
+            params.cornerRefinementMethod = REFINEMENTS[refine]
+            self._opencv = cv2.aruco.ArucoDetector(dictionary(), params)
+        if backend in ("apriltag", "both"):
+            self._apriltag = _apriltag_detector()
 
     def detect(self, image: np.ndarray, camera: CameraCalibration | None = None) -> list[TagDetection]:
         """The tags in an image, corners in the official order; give the camera to fit its edges undistorted."""
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        corners, ids, _rejected = self._detector.detectMarkers(gray)
-        if ids is None or len(ids) == 0:  # OpenCV 5 gives an empty array, not None, on some images without tags
+        gray = np.ascontiguousarray(gray, dtype=np.uint8)
+        found: dict[int, np.ndarray] = {}
+        opencv_ids: set[int] = set()
+        if self._apriltag is not None:
+            for d in self._apriltag.detect(gray):  # corners BL, BR, TR, TL
+                found.setdefault(int(d.tag_id), np.asarray(d.corners, np.float64)[[3, 2, 1, 0]] - 0.5)
+        if self._opencv is not None:
+            corners, ids, _rejected = self._opencv.detectMarkers(gray)
+            if ids is not None:  # OpenCV 5 gives an empty array, not None, on some images without tags
+                for c, i in zip(corners, ids.ravel()):
+                    if int(i) not in found:
+                        found[int(i)] = c.reshape(4, 2)[list(OPENCV_TO_OFFICIAL)].astype(np.float64) - self._half_pixel
+                        opencv_ids.add(int(i))
+        if not found:
             return []
-        official = np.array([c.reshape(4, 2)[list(OPENCV_TO_OFFICIAL)] for c in corners], np.float64)
+        ids = sorted(found)
+        official = np.array([found[i] for i in ids])
         if self._edges:
-            lens = (camera.camera_matrix, camera.dist_coeffs) if camera is not None else None
-            official = refine_corners(gray, official, lens)
-        found = [TagDetection(int(i), c) for c, i in zip(official, ids.ravel())]
-        return sorted(found, key=lambda d: d.tag_id)
+            side = np.linalg.norm(official - np.roll(official, -1, axis=1), axis=2).mean(axis=1)
+            # AprilTag's own quad fit is the better one on small tags (hard set: corner error p95
+            # 0.53 px against 0.60 px refined); OpenCV's corners always need the fit
+            fit = np.array([i in opencv_ids or side[k] >= EDGE_FIT_MIN_PX for k, i in enumerate(ids)])
+            if fit.any():
+                lens = (camera.camera_matrix, camera.dist_coeffs) if camera is not None else None
+                official[fit] = refine_corners(gray, official[fit], lens)
+        return [TagDetection(i, c) for i, c in zip(ids, official)]
+
+
+def _apriltag_detector():
+    """AprilTag 3's detector at full resolution (quad_decimate = 1: small tags are the hard ones)."""
+    try:
+        import pupil_apriltags
+    except ImportError:
+        from m3lab.errors import ConfigError
+
+        raise ConfigError("the AprilTag 3 detector needs pupil-apriltags: pip install 'm3lab[cams]' "
+                          "(or use TagDetector(backend='opencv'))") from None
+    return pupil_apriltags.Detector(families="tag36h11", quad_decimate=1.0, refine_edges=True, decode_sharpening=0.25)
