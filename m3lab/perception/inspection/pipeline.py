@@ -60,9 +60,9 @@ class InspectionSettings:
     icp_stages: tuple[tuple[float, int], ...] = ((0.03, 6), (0.015, 4))  # their ICP: (max correspondence m, iterations)
     score_distance_m: float = 0.006     # ... and the one that puts most readings this close to S_a wins
     neighbourhood_m: float = 0.02       # C_1 for the final ICP: the readings this close to S_a at the search's pose
-    final_voxel_m: float = 0.005        # ... thinned to one per voxel
+    final_voxel_m: float = 0.002        # ... thinned to one per voxel (coarser costs accuracy: p95 0.95 mm at 5 mm)
     final_icp: tuple[float, int] = (0.02, 1)   # the final ICP in x, y, yaw on C_1 (closest points from the grid)
-    final_exact_iterations: int = 2     # ... then with exact closest points
+    final_exact_iterations: int = 3     # ... then with exact closest points
     min_candidates: int = 200
     min_alignment: float = 0.8          # a view that puts fewer of C_1 within score_distance_m of S_a is not trusted
     min_explained: float = 0.5          # ... or fewer of the readings in S_a's box (grown by 1 cm) within neighbourhood_m of it
