@@ -98,7 +98,7 @@ def probe_arm(url: str, config: ArmConfig) -> dict[str, Any]:
     from m3lab.drivers.crustcrawler.arm import Arm
 
     servos = []
-    with Arm(url, config, reconnect_s=RECONNECT_S) as arm:
+    with Arm(url, config, retries=3, reconnect_s=RECONNECT_S) as arm:  # a check is patient: a busy host answers late
         models = arm.check_servos()
         for joint in (*config.joints, config.gripper):
             fields = arm.read_state_raw(joint.servo_id)
