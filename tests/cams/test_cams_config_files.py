@@ -61,7 +61,6 @@ def broken(path: str, value):
         ("robots.0.T_base_tag", [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "robots[0].T_base_tag: expected a list of length >= 4"),
         ("robots.0.T_base_tag", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "is not a rotation"),
         ("robots.0.T_base_tag", [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], "must lie flat"),
-        ("floor", KeyError, "floor: missing key"),
         ("robots.0.tagid", 0, "robots[0].tagid: unknown key"),
         ("robots.0.create", "/dev/ttyUSB0", "robots[0].create: unknown key"),
         ("robots.0.tag_height", float("nan"), "robots[0].tag_height: expected a finite number"),

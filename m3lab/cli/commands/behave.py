@@ -160,7 +160,8 @@ def _add_start(p: argparse.ArgumentParser) -> None:
                        help="take the world pose of --robot from `m3lab localize --live --zenoh` (the overhead cameras): "
                             "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
                             "$M3LAB_LAB_KEY) and checked")
-    p.add_argument("--robot", metavar="ID", help="with --start-from-localizer: this robot's id in the lab file")
+    if "--robot" not in p._option_string_actions:  # the device flags add it too (with --lab)
+        p.add_argument("--robot", metavar="ID", help="with --start-from-localizer: this robot's id in the lab file")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
@@ -279,8 +280,9 @@ def _ports(p: argparse.ArgumentParser, urg: bool = True, arm: bool = False) -> N
     p.add_argument("--model", choices=("create1", "create2"), help="which Create (default: the lab file's, else create1)")
     p.add_argument("--lab", metavar="FILE", help="the lab file: its allow_motion and motion_limits, and with --robot "
                                                   "the defaults of the device, mount and cache flags")
-    p.add_argument("--robot", metavar="ID", help="this robot's id in the lab file (and the one --start-from-localizer "
-                                                  "asks the cameras for)")
+    if "--robot" not in p._option_string_actions:  # the start flags add it too
+        p.add_argument("--robot", metavar="ID", help="this robot's id in the lab file (and the one "
+                                                      "--start-from-localizer asks the cameras for)")
 
 
 def _builtin_defaults() -> dict[str, str]:
