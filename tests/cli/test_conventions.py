@@ -81,14 +81,20 @@ def test_every_device_command_takes_a_port_from_the_environment() -> None:
 
 
 def test_behave_takes_each_device_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A device flag left unset is filled when the command runs: the lab file's, else M3LAB_PORT_*."""
+    from m3lab.cli.lab_defaults import fill_from_lab
+
     for device in BEHAVE_DEVICE_FLAGS.values():
         monkeypatch.setenv(f"M3LAB_PORT_{device}", f"/dev/{device.lower()}")
     for p in leaf_parsers():
         if not p.prog.startswith("m3lab behave "):
             continue
-        for a in options(p):
-            for flag in set(a.option_strings) & set(BEHAVE_DEVICE_FLAGS):
-                assert a.default == f"/dev/{BEHAVE_DEVICE_FLAGS[flag].lower()}", f"{p.prog} {flag}"
+        flags = [(flag, a.dest) for a in options(p) for flag in set(a.option_strings) & set(BEHAVE_DEVICE_FLAGS)]
+        args = argparse.Namespace(**{dest: None for _, dest in flags}, lab=None, robot=None)
+        fill_from_lab(args)
+        for flag, dest in flags:
+            assert getattr(args, dest) == f"/dev/{BEHAVE_DEVICE_FLAGS[flag].lower()}", f"{p.prog} {flag}"
+            assert f"M3LAB_PORT_{BEHAVE_DEVICE_FLAGS[flag]}" in next(a.help for a in options(p) if a.dest == dest)
 
 
 def test_urg_honours_its_port_variable(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:

@@ -160,7 +160,6 @@ def _add_start(p: argparse.ArgumentParser) -> None:
                        help="take the world pose of --robot from `m3lab localize --live --zenoh` (the overhead cameras): "
                             "three agreeing poses, each signed under the lab's key ($M3LAB_LAB_KEY_FILE or "
                             "$M3LAB_LAB_KEY) and checked")
-    p.add_argument("--robot", metavar="ID", help="with --start-from-localizer: this robot's id in the lab file")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="with --start-from-localizer: the zenoh session's config")
 
 
