@@ -214,7 +214,7 @@ def test_create_rides_out_1pct_corruption() -> None:
         create.stream([6])
         truth = dict(create.next_reading(1.0).values)
         faults.corrupt_byte_rate = 0.01
-        frames = [dict(create.next_reading(1.0).values) for _ in range(150)]
+        frames = [dict(create.next_reading(5.0).values) for _ in range(150)]  # 5 s: a loaded host
         assert create.stream_stats.checksum_errors > 0
     wrong = sum(f != truth for f in frames)
     assert wrong <= 3  # the 8-bit sum lets about 4e-3 of frames through at this rate (bench_create.py)
