@@ -61,6 +61,8 @@ def broken(path: str, value):
         ("robots.0.T_base_tag", [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "robots[0].T_base_tag: expected a list of length >= 4"),
         ("robots.0.T_base_tag", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "is not a rotation"),
         ("robots.0.T_base_tag", [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], "must lie flat"),
+        ("robots.0.devices", {"create": "/dev/ttyUSB0"}, "robots[0].devices.create: expected object | null, got a string"),
+        ("robots.0.role", "builder", "robots[0].role: invalid enum value 'builder'"),
         ("robots.0.tagid", 0, "robots[0].tagid: unknown key"),
         ("robots.0.create", "/dev/ttyUSB0", "robots[0].create: unknown key"),
         ("robots.0.tag_height", float("nan"), "robots[0].tag_height: expected a finite number"),

@@ -464,7 +464,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
     from m3lab.structure.loader import load_structure
 
     if not args.kinect:
-        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, or set M3LAB_PORT_KINECT")
+        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, --lab LAB --robot ID, or set M3LAB_PORT_KINECT")
     structure = load_structure(args.structure)
     tiles = parse_id_ranges(args.tiles, "--tiles", "3-14")
     seen = parse_id_ranges(args.seen, "--seen", "3,4")
@@ -473,8 +473,6 @@ def cmd_scan(args: argparse.Namespace) -> int:
         raise ConfigError(f"--tiles/--seen {unknown}: not tiles of {structure.name!r}")
     if not tiles:
         raise ConfigError("--tiles: give at least one tile reported placed")
-    if not args.kinect:
-        raise ConfigError("no Kinect: give --kinect kinect://N or a recording, --lab LAB --robot ID, or set M3LAB_PORT_KINECT")
     mount = KinectMount() if args.kinect_mount is None else KinectMount.parse(args.kinect_mount)
     plan = _patrol_plan(args, structure)
     start = _start_pose(args)
