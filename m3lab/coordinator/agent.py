@@ -141,6 +141,7 @@ class AssemblyAgent:
         self.seen_present: set[int] = set(ctx.structure.prebuilt)
         self.bids_out: set[int] = set()   # missing tiles I bid for, whose award I have not heard yet
         self.auction_round: dict[int, int] = {}  # per tile, the latest auction I have heard of
+        self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -182,6 +183,36 @@ class AssemblyAgent:
                     n2.add(o)
         return (set(self.n1) | n2) - {self.me}
 
+    def check_invariants(self) -> None:
+        """Raise AssertionError if my state is inconsistent: a counter below zero or off its
+        definition, a tile of mine that my model gives another owner, a loop in my tree.
+        The chaos runs call this after every event."""
+        f, me = self.forest, self.me
+        self.link.check_invariants()
+        assert all(n >= 0 for n in self.unbuilt_children.values()), f"robot {me}: unbuilt_children below 0"
+        assert all(n >= 0 for n in self.unbuilt_supports.values()), f"robot {me}: unbuilt_supports below 0"
+        for t, r in f.owner.items():
+            assert r is None or t in f.members[r], f"robot {me}: tile {t} owned by {r} but not among its members"
+        for r, members in enumerate(f.members):
+            assert all(f.owner.get(t) == r for t in members), f"robot {me}: members of {r} owned elsewhere"
+        assert self.building is None or (f.owner.get(self.building) == me and self.building not in f.built), \
+            f"robot {me}: placing {self.building}, which is not an unbuilt tile of mine"
+        for t in f.members[me]:
+            if t in f.built or t in self.in_auction:
+                continue  # a tile up for auction is counted again when its award comes
+            assert self.unbuilt_children.get(t) == self._waiting_children(t), \
+                f"robot {me}: unbuilt_children[{t}] = {self.unbuilt_children.get(t)}, its tree says {self._waiting_children(t)}"
+            waiting = sum(1 for s in self.ctx.cons_pred[t] if s not in f.built)
+            assert self.unbuilt_supports.get(t) == waiting, \
+                f"robot {me}: unbuilt_supports[{t}] = {self.unbuilt_supports.get(t)}, my model says {waiting}"
+            for c in f.children[t]:
+                assert c in f.built or f.owner.get(c) == me, f"robot {me}: unbuilt {c} of robot {f.owner.get(c)} hangs under my {t}"
+            node, steps = t, 0
+            while node is not None:
+                steps += 1
+                assert steps <= len(f.owner) + 1, f"robot {me}: a loop in my tree through {t}"
+                node = f.parent.get(node)
+
     # ---- bookkeeping of my own tree --------------------------------------------------------
 
     def _count(self, t: int) -> None:
@@ -200,19 +231,19 @@ class AssemblyAgent:
 
     def _push_if_ready(self, t: int) -> None:
         if (self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and t not in self.forest.built
-                and self._supports_seen(t)):
+                and t not in self.in_auction and self._supports_seen(t)):
             p = heap_priority(self.ctx, t, self.last_cross_support.get(t, 0.0), self.settings.w)
             heapq.heappush(self.heap, (p, t))
 
     def _is_ready(self, t: int) -> bool:
         f = self.forest
-        return (f.owner.get(t) == self.me and t not in f.built and t != self.building
+        return (f.owner.get(t) == self.me and t not in f.built and t != self.building and t not in self.in_auction
                 and self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and self._supports_seen(t))
 
     def _learn_built(self, tile: int, by: int, now: float, out: Output) -> None:
         """Someone built `tile`: update my model and the counters of my tiles it unblocks."""
         f = self.forest
-        if tile in f.built:
+        if tile in f.built or self._stale_claim(tile, by):
             return
         f.mark_built(tile)
         self.builder_of[tile] = by
@@ -233,6 +264,15 @@ class AssemblyAgent:
                 new = self.traded_to[s]
                 if new != by and new not in self.n1_of.get(by, ()):
                     self._send(new, MsgType.SUPPORT_BUILT, (tile, s), out)
+
+    def _stale_claim(self, tile: int, by: int) -> bool:
+        """A claim from another assembly robot that it built `tile`, which the order of one sender's
+        messages cannot settle: a tile I own and have not built is placed by me alone (the claim
+        predates a miss that gave it to me), and once a tile has been found missing, only the
+        scanning robot's sighting (type 12) or my own placement says that it stands again."""
+        if by == self.me or by == self.inspector:
+            return False
+        return self.forest.owner.get(tile) == self.me or self.auction_round.get(tile, 0) > 0
 
     # ---- events ---------------------------------------------------------------------------
 
@@ -267,16 +307,17 @@ class AssemblyAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            self.link.resend_into(out, token[1])
+            self.link.resend_into(out, token[1], token[2])
         elif kind == "stuck":
             self.stuck_timer_set = False
             self._ask_for_confirmations(now, out)
         elif kind == "end":
-            if self.finished and len(self.known_finished) < self.robots:
-                if now - self.last_end_news > self.settings.end_give_up_s:
-                    self.stopped = True  # nobody has told me anything for this long: they have all stopped
+            if self.finished:
+                if len(self.known_finished) < self.robots and now - self.last_end_news > self.settings.end_give_up_s:
+                    self.stopped = True  # nobody has told me anything new for this long: they have all stopped
                     self.gave_up = True
                     return
+                # repeated through the grace time too, for a neighbour (or the scanning robot) still waiting
                 self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
                 self.end_repeat = min(2 * self.end_repeat, 2 * self.settings.end_repeat_s)
                 out.timers.append((self.end_repeat, ("end",)))
@@ -306,12 +347,10 @@ class AssemblyAgent:
             self._on_end(msg, now, out)
             return
         out.messages.append(self.link.ack_for(msg))
-        if self.link.is_duplicate(msg):
-            return
-        if not self.started:  # any trading message means the experiment has started
-            self._start(now, out)
-        handler = _HANDLERS[msg.type]
-        handler(self, msg, now, out)
+        for m in self.link.accept(msg):  # each sender's messages once, in the order it sent them
+            if not self.started:  # any trading message means the experiment has started
+                self._start(now, out)
+            _HANDLERS[m.type](self, m, now, out)
 
     def _tell_built(self, robot: int, out: Output) -> None:
         """Send `robot` (an N1 neighbour) the placements I have not told it of: type 1 for one,
@@ -390,6 +429,10 @@ class AssemblyAgent:
     def _learn_missing(self, tile: int, rnd: int) -> None:
         f = self.forest
         self.auction_round[tile] = rnd
+        for untold in self.untold.values():  # a placement that left nothing is not news to tell
+            while tile in untold:
+                untold.remove(tile)
+        self.in_auction.add(tile)
         f.mark_unbuilt(tile)
         self.seen_present.discard(tile)
         self.version += 1
@@ -402,6 +445,7 @@ class AssemblyAgent:
         if rnd > self.auction_round.get(tile, 0):
             self._learn_missing(tile, rnd)  # the award overtook the news of the miss
         self.bids_out.discard(tile)
+        self.in_auction.discard(tile)
         f = self.forest
         old_parent = f.parent.get(tile)
         f.assign(tile, winner, None)  # a tree of its own: it is placed again wherever it stands in the order
@@ -496,7 +540,7 @@ class AssemblyAgent:
             self._give(tiles, msg.src, out, as_root=True)
             return
         pending = self.pending_split
-        if pending is None or pending[0] != msg.data[1]:
+        if pending is None or pending != (msg.data[1], msg.src):  # seqs number each channel: match the peer too
             return
         self.pending_split = None
         self.urgent_ask = None
@@ -513,9 +557,7 @@ class AssemblyAgent:
         parents = {t: (None if p == NO_PARENT else p) for t, p in zip(body[0::2], body[1::2])}
         m = msg.data[2 + 2 * k]
         for s_ in msg.data[3 + 2 * k:3 + 2 * k + m]:
-            if s_ not in self.forest.built:
-                self.forest.mark_built(s_)
-                self.builder_of[s_] = msg.src
+            self._learn_built(s_, msg.src, now, out)  # counts of my other tiles it supports go down too
         self._receive(tiles, None, out, as_root=True, parents=parents, giver_knows=msg.src)
 
     def _may_split_later(self) -> bool:
@@ -657,7 +699,7 @@ class AssemblyAgent:
     def _on_trade_answer(self, msg: Message, now: float, out: Output) -> None:
         yes, seq = msg.data
         pending = self.pending
-        if pending is None or pending.seq != seq:
+        if pending is None or pending.seq != seq or pending.trade.giver != msg.src:
             return
         self.pending = None
         self.version += 1
@@ -737,9 +779,9 @@ class AssemblyAgent:
                 self.routing_hint[t] = msg.src
 
     def _on_end(self, msg: Message, now: float, out: Output) -> None:
-        self.last_end_news = now
         theirs = set(msg.data)
         if not theirs <= self.known_finished:
+            self.last_end_news = now  # only news resets the give-up clock: repeats of what I know do not
             self.known_finished |= theirs
             self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out, exclude=msg.src)
         elif self.known_finished > theirs:  # the sender knows less: tell it what I know
@@ -925,6 +967,13 @@ class AssemblyAgent:
     def _maybe_stop(self, out: Output) -> None:
         if len(self.known_finished) == self.robots and self.finished and not self.stop_scheduled:
             self.stop_scheduled = True
+            # every robot has finished building: nothing point to point is needed any more, and a
+            # peer may stop (after its grace time) before it acknowledges; I stop resending
+            for r in range(self.robots):
+                if r != self.me:
+                    self.link.forget(r)
+            if self.inspector is not None:
+                self.link.forget(self.inspector)
             out.timers.append((self.settings.grace_s, ("stop",)))
 
     def _ask_for_confirmations(self, now: float, out: Output) -> None:
@@ -955,14 +1004,15 @@ class AssemblyAgent:
         return self.link.send_into(out, dst, mtype, data)
 
     def _broadcast(self, mtype: MsgType, flag: int, data: tuple[int, ...], out: Output, exclude: int | None = None) -> None:
-        for r in sorted(self.neighbours()):
-            if r != exclude:
-                self.link.stats.broadcasts += 1
-                out.messages.append(Message(self.me, r, mtype, self.link.next_seq(), data))
+        to = self.neighbours()
+        if mtype == MsgType.END and self.inspector is not None:
+            to.add(self.inspector)  # the scanning robot stops resending to robots that have finished
+        for r in sorted(to):
+            if r != exclude and r not in self.link.forgotten:
+                out.messages.append(self.link.unsequenced(r, mtype, data))
 
     def _direct_broadcast(self, dst: int, out: Output) -> None:
-        self.link.stats.broadcasts += 1
-        out.messages.append(Message(self.me, dst, MsgType.END, self.link.next_seq(), tuple(sorted(self.known_finished))))
+        out.messages.append(self.link.unsequenced(dst, MsgType.END, tuple(sorted(self.known_finished))))
 
 
 _HANDLERS = {

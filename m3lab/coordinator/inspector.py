@@ -12,7 +12,11 @@ world's answer after the scan time) and receives the sensing vector q^s back (`S
   has finished does not bid; the tile's owner has not finished (it waits for its tiles to be
   seen), so someone always bids.
 - q^s_i = 0 (undetermined): the tile is scanned again.
-It stops once every tile is seen in place and every message of its own is acknowledged.
+It stops once every tile is seen in place, no auction is open and every message of its own is
+acknowledged by, or addressed to, a robot that has finished: the robots' end broadcasts reach
+it too, and a robot that has finished needs nothing more from it (its own tiles are all seen,
+and it bids for nothing), so it stops resending to it and counts it as not bidding. With every
+tile seen and nothing new heard for `give_up_s` it stops too (`gave_up`), so it always ends.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ class InspectorSettings:
     bid_timeout_s: float = 5.0     # award among the bids in by then (a robot's bid may be lost for a while)
     rescan_s: float = 2.0          # undetermined tiles are scanned again after this
     retry: RetrySettings = field(default_factory=RetrySettings)
+    give_up_s: float = 900.0       # with every tile seen, stop after hearing nothing new for this long
 
 
 @dataclass
@@ -68,6 +73,10 @@ class InspectorAgent:
         self.rounds: dict[int, int] = {}
         self.missing_found: list[tuple[float, int]] = []   # (time, tile)
         self.awards: list[tuple[float, int, int]] = []     # (time, tile, winner)
+        self.finished_robots: set[int] = set()              # from the robots' end broadcasts
+        self.last_news = 0.0
+        self.give_up_timer = False
+        self.gave_up = False
         self.stopped = False
 
     def handle(self, event: object, now: float) -> Output:
@@ -85,10 +94,19 @@ class InspectorAgent:
         else:
             raise TypeError(f"unknown event {event!r}")
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.link.unacked:
-            self.stopped = True
+        if self.present >= set(self.ctx.to_build) and not self.auctions:
+            if not self.link.unacked:
+                self.stopped = True
+            elif not self.give_up_timer:
+                self.give_up_timer = True
+                out.timers.append((self.settings.give_up_s, ("give_up",)))
         out.stopped = self.stopped
         return out
+
+    def check_invariants(self) -> None:
+        self.link.check_invariants()
+        assert not (self.reported & self.present), "inspector: a tile both awaiting a scan and seen"
+        assert all(a.tile not in self.present for a in self.auctions.values()), "inspector: auction of a tile seen in place"
 
     # ---- events -----------------------------------------------------------------------------
 
@@ -96,11 +114,32 @@ class InspectorAgent:
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
-        if msg.type in (MsgType.START, MsgType.END):
-            return  # the assembly robots' broadcasts: nothing for the inspector to do
-        out.messages.append(self.link.ack_for(msg))
-        if self.link.is_duplicate(msg):
+        if msg.type == MsgType.START:
             return
+        if msg.type == MsgType.END:
+            self._on_end(msg, now, out)
+            return
+        out.messages.append(self.link.ack_for(msg))
+        for m in self.link.accept(msg):
+            self.last_news = now
+            self._on_sequenced(m, now, out)
+
+    def _on_end(self, msg: Message, now: float, out: Output) -> None:
+        new = set(msg.data) - self.finished_robots
+        if not new:
+            return
+        self.last_news = now
+        self.finished_robots |= new
+        for r in new:
+            if 0 <= r < self.robots:
+                self.link.forget(r)
+        for auction in list(self.auctions.values()):
+            for r in new:
+                auction.bids.setdefault(r, None)
+            if len(auction.bids) >= self.robots:
+                self._award(auction, now, out)
+
+    def _on_sequenced(self, msg: Message, now: float, out: Output) -> None:
         if msg.type == MsgType.PLACED_REPORT:
             tile = msg.data[0]
             if tile not in self.present:
@@ -109,7 +148,7 @@ class InspectorAgent:
             auction = self.auctions.get(msg.data[0])
             if auction is not None and auction.round == msg.data[1]:
                 auction.bids[msg.src] = msg.data[2] if len(msg.data) > 2 else None
-                if len(auction.bids) == self.robots:
+                if len(auction.bids) >= self.robots:
                     self._award(auction, now, out)
 
     def _on_scan(self, event: ScanDone, now: float, out: Output) -> None:
@@ -135,7 +174,14 @@ class InspectorAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            self.link.resend_into(out, token[1])
+            self.link.resend_into(out, token[1], token[2])
+        elif kind == "give_up":
+            self.give_up_timer = False
+            if now - self.last_news >= self.settings.give_up_s:
+                self.stopped = self.gave_up = True  # every tile seen; whoever has not acknowledged has stopped
+            elif self.link.unacked:
+                self.give_up_timer = True
+                out.timers.append((self.last_news + self.settings.give_up_s - now, ("give_up",)))
         elif kind == "rescan":
             self.rescan_timer = False
         elif kind == "auction":
@@ -156,7 +202,7 @@ class InspectorAgent:
     def _open_auction(self, tile: int, now: float, out: Output) -> None:
         self.missing_found.append((now, tile))
         self.rounds[tile] = self.rounds.get(tile, 0) + 1
-        self.auctions[tile] = Auction(tile, self.rounds[tile])
+        self.auctions[tile] = Auction(tile, self.rounds[tile], {r: None for r in self.finished_robots})
         for r in range(self.robots):
             self._send(r, MsgType.MISSING, (tile, self.rounds[tile]), out)
         out.timers.append((self.settings.bid_timeout_s, ("auction", tile)))

@@ -6,9 +6,12 @@ Types 11 to 15 are the error correction of section 3.5, between the assembly rob
 scanning robot (the VI robot): placement reports, confirmations, and the auction of a missing
 tile.
 
-Every message carries {src, dst, type, seq, data}; seq is the sender's own counter, and an
-acknowledgement (type 7) names the (src, seq) it acknowledges through its dst and data.
-The start and end broadcasts use special flags in place of the destination robot.
+Every message carries {src, dst, type, seq, data}, and optionally the sender's boot `epoch`.
+seq numbers the channel from src to dst (1, 2, 3, ...: `m3lab.coordinator.reliable`); an
+acknowledgement (type 7) names the seq it acknowledges in its data, and it and the start and
+end broadcasts carry seq 0 (UNSEQUENCED): they are repeated, not retransmitted. A signature is
+the transport's (it wraps the encoded message), so the envelope here needs no field for it; the
+epoch is left out of `to_dict` when unset, so logs written before it read the same.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class MsgType(IntEnum):
     END = 101             # broadcast: the robots known to have finished: (ids...)
 
 
+UNSEQUENCED = 0
 BROADCAST_START = -1
 BROADCAST_END = -2
 NO_PARENT = -1
@@ -56,14 +60,20 @@ class Message:
     type: MsgType
     seq: int
     data: tuple[int, ...] = ()
+    epoch: int | None = None   # the sender's boot epoch, when its runtime stamps one
 
     @property
     def is_broadcast(self) -> bool:
         return self.type in (MsgType.START, MsgType.END)
 
     def to_dict(self) -> dict:
-        return {"src": self.src, "dst": self.dst, "type": int(self.type), "seq": self.seq, "data": list(self.data)}
+        d = {"src": self.src, "dst": self.dst, "type": int(self.type), "seq": self.seq, "data": list(self.data)}
+        if self.epoch is not None:
+            d["epoch"] = self.epoch
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Message":
-        return cls(int(d["src"]), int(d["dst"]), MsgType(int(d["type"])), int(d["seq"]), tuple(int(x) for x in d["data"]))
+        epoch = d.get("epoch")
+        return cls(int(d["src"]), int(d["dst"]), MsgType(int(d["type"])), int(d["seq"]), tuple(int(x) for x in d["data"]),
+                   None if epoch is None else int(epoch))

@@ -2,6 +2,13 @@
 
 The simulator owns the truth (which tiles are really placed, how long each placement takes);
 the agents see only their events. A run is deterministic for a given seed.
+
+It checks every constraint the plan encodes against the truth, at the moment each placement
+starts: the tile's supports stand (`violations`), and every tile that hangs under it in the
+placing robot's current tree has been placed (`order_violations`; a placement that left
+nothing counts as placed here, the supports check is the one that sees what stands). And a run
+always ends: once every tile stands, every robot must stop within `ending_bound_s`, or the run
+fails naming each robot still running and what it waits for.
 """
 
 from __future__ import annotations
@@ -80,10 +87,46 @@ class RunTrace:
     log: list[dict] = field(default_factory=list)
     inspector: InspectorAgent | None = None
     failed: list[int] = field(default_factory=list)   # tiles whose placement left nothing, once per miss
+    order_violations: int = 0
+    all_standing_at: float | None = None   # when the last tile came to stand
 
 
 class SimulationError(M3labError):
     """A run could not complete (a deadlock, or the time limit was reached)."""
+
+
+def ending_bound_s(settings: AgentSettings, robots: int, faults: PlacementFaults | None = None) -> float:
+    """How long after the last tile stands every robot has stopped, at the latest.
+
+    The robot that placed it finishes once the scanning robot has seen it (a scan, perhaps a
+    rescan, and the sighting's retransmissions, each within `retry.max_timeout_s`); a finished
+    robot stops `grace_s` after it knows that every robot has finished, or `end_give_up_s`
+    after the last news of a robot finishing (each robot's news can come at most robots - 1
+    times, and every news resets that clock, hence the product). The scanning robot stops
+    `give_up_s` after its last news at the latest, which the same product covers.
+    """
+    scan = 0.0
+    if settings.error_correction:
+        scan = (faults.scan_s if faults else 10.0) + 2.0 + 4 * settings.retry.max_timeout_s
+    return scan + robots * settings.end_give_up_s + settings.grace_s + 2 * settings.end_repeat_s
+
+
+def _still_running(nodes: list) -> str:
+    """Which robots have not stopped, and what each waits for."""
+    parts = []
+    for node in nodes:
+        if node.stopped:
+            continue
+        if isinstance(node, InspectorAgent):
+            parts.append(f"scanning robot {node.me}: awaiting acks from {sorted(node.link.unacked_to())}, "
+                         f"finished robots known {sorted(node.finished_robots)}")
+        elif node.finished:
+            parts.append(f"robot {node.me}: finished, knows {sorted(node.known_finished)} finished")
+        else:
+            mine = node.own_unbuilt
+            parts.append(f"robot {node.me}: not finished, {len(mine)} tiles of its own unbuilt in its model "
+                         f"{mine[:6]}, placing {node.building}, unacked to {sorted(node.link.unacked_to())}")
+    return "; ".join(parts)
 
 
 def simulate(
@@ -97,12 +140,14 @@ def simulate(
     record_log: bool = False,
     slowdown: dict[int, float] | None = None,
     faults: PlacementFaults | None = None,
+    check_invariants: bool = False,
 ) -> RunTrace:
     """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
 
     With `faults`, some placements leave no tile, and the agents need error correction
     (AgentSettings.error_correction): the scanning robot runs as one more node, whose scans
-    the simulator answers from the tiles really in place after `faults.scan_s`.
+    the simulator answers from the tiles really in place after `faults.scan_s`. With
+    `check_invariants`, every agent's `check_invariants()` runs after each of its events.
     """
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
@@ -129,6 +174,11 @@ def simulate(
     finished_at: dict[int, float] = {t: 0.0 for t in ctx.structure.prebuilt}
     placements: list[Placement] = []
     violations = 0
+    order_violations = 0
+    placed_once: set[int] = set(ctx.structure.prebuilt)   # tiles with a placement finished (tree order)
+    unstanding = set(ctx.to_build)
+    all_standing_at: float | None = None
+    ending_deadline = math.inf
     counter = itertools.count()
     queue: list[tuple[float, int, int, object]] = [(0.0, next(counter), 0, StartSignal())]
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
@@ -141,16 +191,29 @@ def simulate(
         if now > limit:
             raise SimulationError(f"simulation passed its time limit of {limit:.0f} s with "
                                   f"{len(ctx.to_build) - len(finished_at) + len(ctx.structure.prebuilt)} tiles unplaced")
+        if now > ending_deadline:
+            raise SimulationError(f"every tile stood at {all_standing_at:.1f} s, yet {now - all_standing_at:.0f} s later "
+                                  f"not every robot has stopped: {_still_running(nodes)}")
         events += 1
         if record_log and isinstance(event, Message):
             log.append({"t": now, **event.to_dict()})
         out = nodes[robot].handle(event, now)
+        if check_invariants:
+            try:
+                nodes[robot].check_invariants()
+            except AssertionError as exc:
+                raise SimulationError(f"at {now:.3f} s, after {type(event).__name__} {event}: {exc}") from exc
         if isinstance(event, PlacementDone):
             tile = event.tile
+            placed_once.add(tile)
             if (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability:
                 failed.append(tile)  # the robot believes it placed it; nothing is there
             else:
                 finished_at[tile] = now
+                unstanding.discard(tile)
+                if not unstanding and all_standing_at is None:
+                    all_standing_at = now
+                    ending_deadline = now + ending_bound_s(agent_settings, plan.robots, faults)
         for msg in out.messages:
             for delay in net.delays():
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
@@ -165,6 +228,8 @@ def simulate(
                 placed[tile] = placed.get(tile, 0) + 1
                 if any(s not in finished_at for s in preds[tile]):
                     violations += 1
+                if any(c not in placed_once for c in agents[robot].forest.children.get(tile, ())):
+                    order_violations += 1
                 end = now + actual[tile] * (slowdown.get(robot, 1.0) if slowdown else 1.0)
                 placements.append(Placement(robot, tile, now, end))
                 heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
@@ -176,4 +241,5 @@ def simulate(
         raise SimulationError(
             f"run ended with {len(unplaced)} tiles never placed (a deadlock): {unplaced[:12]}"
         )
-    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed)
+    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed,
+                    order_violations, all_standing_at)

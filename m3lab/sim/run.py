@@ -28,6 +28,7 @@ class SimConfig:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     slowdown: dict[int, float] = field(default_factory=dict)  # robot -> factor on its placement times
     faults: PlacementFaults = field(default_factory=PlacementFaults)  # missed placements (error correction)
+    check_invariants: bool = False  # every agent's check_invariants() after each event (the chaos runs)
 
 
 def prepare(structure: Structure, cfg: SimConfig) -> tuple[PlanningContext, Plan]:
@@ -40,7 +41,7 @@ def run(structure: Structure, cfg: SimConfig, prepared: tuple[PlanningContext, P
     ctx, plan = prepared or prepare(structure, cfg)
     actual = actual_times(structure, cfg.distribution, cfg.seed)
     trace = simulate(ctx, plan, actual, cfg.seed, cfg.agent, cfg.network, record_log=record_log,
-                     slowdown=cfg.slowdown, faults=cfg.faults)
+                     slowdown=cfg.slowdown, faults=cfg.faults, check_invariants=cfg.check_invariants)
     return summarize(structure, ctx, cfg, actual, trace), trace
 
 
@@ -104,6 +105,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "error_correction_messages": correction_sent,
         "robots_gave_up_ending": sum(1 for a in trace.agents if a.gave_up),
         "violations": trace.violations,
+        "order_violations": trace.order_violations,
         # every tile in place at the end, placed once besides the placements that failed
         "built_once": set(ctx.to_build) <= present and len(trace.placed_count) == len(ctx.to_build)
                       and all(c == 1 + misses.get(t, 0) for t, c in trace.placed_count.items()),

@@ -46,12 +46,12 @@ def test_every_point_to_point_message_is_acked_and_duplicates_are_not_reprocesse
     a.handle(StartSignal(), 0.0)
     other = a.n1[0]
     tile = next(t for t, r in plan.owner.items() if r == other)
-    msg = Message(other, 1, MsgType.BUILT, 7, (tile,))
+    msg = Message(other, 1, MsgType.BUILT, 1, (tile,))
     out1 = a.handle(msg, 1.0)
     out2 = a.handle(msg, 1.5)
     for out in (out1, out2):
         acks = [m for m in out.messages if m.type == MsgType.ACK]
-        assert [(m.dst, m.data) for m in acks] == [(other, (7,))]
+        assert [(m.dst, m.data) for m in acks] == [(other, (1,))]
     assert a.link.stats.duplicates_dropped == 1
     assert tile in a.forest.built
 
@@ -66,14 +66,14 @@ def test_unacked_message_is_retransmitted_with_backoff_until_acked():
     assert {m.dst for m in built} == set(a.n1)
     msg = built[0]
     delays = []
-    token = ("rtx", msg.seq)
+    token = ("rtx", msg.dst, msg.seq)
     for _ in range(3):
         out = a.handle(TimerFired(token), 10.0)
         resent = [m for m in out.messages if m.seq == msg.seq]
         assert resent == [msg]
         delays.append(next(d for d, t in out.timers if t == token))
     assert delays == sorted(delays) and delays[-1] <= a.settings.retry.max_timeout_s
-    a.handle(Message(msg.dst, 0, MsgType.ACK, 99, (msg.seq,)), 11.0)
+    a.handle(Message(msg.dst, 0, MsgType.ACK, 0, (msg.seq,)), 11.0)
     out = a.handle(TimerFired(token), 20.0)
     assert not [m for m in out.messages if m.seq == msg.seq]
 
@@ -97,9 +97,9 @@ def test_trade_request_for_a_tile_being_built_is_refused():
     out = giver.handle(StartSignal(), 0.0)
     building = out.actions[0].tile
     receiver = giver.n1[0]
-    out = giver.handle(Message(receiver, 0, MsgType.TRADE_REQUEST, 5, (1, building)), 1.0)
+    out = giver.handle(Message(receiver, 0, MsgType.TRADE_REQUEST, 1, (1, building)), 1.0)
     answers = [m for m in out.messages if m.type == MsgType.TRADE_ANSWER]
-    assert [(m.dst, m.data) for m in answers] == [(receiver, (0, 5))]
+    assert [(m.dst, m.data) for m in answers] == [(receiver, (0, 1))]
     assert giver.forest.owner[building] == 0
 
 
@@ -112,14 +112,14 @@ def test_accepted_trade_moves_the_subtree_and_forwards_later_support_messages():
                 and f.unbuilt_subtree(t) and giver.building not in f.unbuilt_subtree(t)
                 and any(s not in f.built for s in ctx.cons_pred[t]))
     tiles = f.unbuilt_subtree(head)
-    out = giver.handle(Message(receiver_id, 0, MsgType.TRADE_REQUEST, 9, (len(tiles), *tiles)), 1.0)
-    assert [(m.dst, m.data) for m in out.messages if m.type == MsgType.TRADE_ANSWER] == [(receiver_id, (1, 9))]
+    out = giver.handle(Message(receiver_id, 0, MsgType.TRADE_REQUEST, 1, (len(tiles), *tiles)), 1.0)
+    assert [(m.dst, m.data) for m in out.messages if m.type == MsgType.TRADE_ANSWER] == [(receiver_id, (1, 1))]
     lost = [m for m in out.messages if m.type == MsgType.NODES_LOST]
     assert {m.dst for m in lost} == set(giver.n1) - {receiver_id}
     assert all(f.owner[t] == receiver_id for t in tiles)
     # a robot outside the giver's knowledge builds a support of the traded head: the giver forwards it
     support = next(s for s in ctx.cons_pred[head] if s not in f.built)
-    out = giver.handle(Message(3, 0, MsgType.SUPPORT_BUILT, 4, (support, head)), 2.0)
+    out = giver.handle(Message(3, 0, MsgType.SUPPORT_BUILT, 2 if receiver_id == 3 else 1, (support, head)), 2.0)
     fwd = [m for m in out.messages if m.type == MsgType.SUPPORT_BUILT]
     assert [(m.dst, m.data) for m in fwd] == [(receiver_id, (support, head))]
 
@@ -142,13 +142,14 @@ def test_a_trade_is_told_with_type_4_to_every_n1_neighbour_the_giver_included():
         and not f.creates_cycle(head, parent)
     )
     giver = agents[trade.giver]
-    request = Message(0, trade.giver, MsgType.TRADE_REQUEST, 7, (len(trade.tiles), *trade.tiles))
+    request, _ = receiver.link.send(trade.giver, MsgType.TRADE_REQUEST, (len(trade.tiles), *trade.tiles))
     out = giver.handle(request, 1.0)
-    assert next(m for m in out.messages if m.type == MsgType.TRADE_ANSWER).data == (1, 7)
+    answer = next(m for m in out.messages if m.type == MsgType.TRADE_ANSWER)
+    assert answer.data == (1, 1)
     assert all(giver.forest.owner[t] == 0 for t in trade.tiles)
     assert giver.forest.parent[trade.head] is None  # not known yet
-    receiver.pending = PendingTrade(7, trade)
-    out = receiver.handle(Message(trade.giver, 0, MsgType.TRADE_ANSWER, 3, (1, 7)), 1.1)
+    receiver.pending = PendingTrade(1, trade)
+    out = receiver.handle(answer, 1.1)
     told = [m for m in out.messages if m.type == MsgType.NODES_RECEIVED]
     assert {m.dst for m in told} == set(receiver.n1)
     assert receiver.forest.parent[trade.head] == trade.parent
@@ -202,9 +203,9 @@ def test_with_built_batch_a_neighbour_hears_the_untold_placements_before_it_gets
     head = next(t for t in sorted(f.members[0], reverse=True) if t != f.roots[0] and t != agent.building
                 and f.unbuilt_subtree(t) and agent.building not in f.unbuilt_subtree(t))
     tiles = f.unbuilt_subtree(head)
-    out = agent.handle(Message(receiver, 0, MsgType.TRADE_REQUEST, 3, (len(tiles), *tiles)), 2.0)
+    out = agent.handle(Message(receiver, 0, MsgType.TRADE_REQUEST, 1, (len(tiles), *tiles)), 2.0)
     to_receiver = [m for m in out.messages if m.dst == receiver and m.type != MsgType.ACK]
-    assert [(m.type, m.data) for m in to_receiver][:2] == [(MsgType.TRADE_ANSWER, (1, 3)), (MsgType.BUILT, (tile,))]
+    assert [(m.type, m.data) for m in to_receiver][:2] == [(MsgType.TRADE_ANSWER, (1, 1)), (MsgType.BUILT, (tile,))]
     assert agent.untold[receiver] == []
 
 
@@ -240,13 +241,13 @@ def _placing_a_lower_tile_under_my_root(cut_columns: bool):
     for t in sorted(f.members[1]):
         f.mark_built(t)
     giver.started, giver.building = True, 18
-    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 7, (0,)), 1.0)
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 1, (0,)), 1.0)
     return giver, [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
 
 
 def test_a_split_may_cut_off_the_column_being_placed_to_hand_over_the_root():
     giver, replies = _placing_a_lower_tile_under_my_root(cut_columns=True)
-    assert replies == [(1, 7, 1, 24, 1, 15)]      # offer: the root alone, and 15 under it is built
+    assert replies == [(1, 1, 1, 24, 1, 15)]      # offer: the root alone, and 15 under it is built
     f = giver.forest
     assert f.owner[24] == 1 and f.parent[27] is None and f.roots[0] == 27
     assert sorted(giver.own_unbuilt) == [18, 27]  # the column stays, under its own valid root
@@ -255,7 +256,7 @@ def test_a_split_may_cut_off_the_column_being_placed_to_hand_over_the_root():
 
 def test_without_column_cuts_that_split_is_declined():
     giver, replies = _placing_a_lower_tile_under_my_root(cut_columns=False)
-    assert replies == [(2, 7, 1)]                 # declined, still busy
+    assert replies == [(2, 1, 1)]                 # declined, still busy
     assert giver.forest.owner[24] == 0
 
 
@@ -278,10 +279,10 @@ def _backlog(steal_urgent=True):
 def test_a_kind_3_ask_gets_a_waited_on_ready_tile_that_the_giver_would_not_place_next():
     ctx, agents, giver = _backlog()
     mine_next = giver._peek_ready()
-    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 7, (3, 0)), 1.0)
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 1, (3, 0)), 1.0)
     (offer,) = [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
     kind, seq, k, head = offer[:4]
-    assert (kind, seq, k) == (1, 7, 2)
+    assert (kind, seq, k) == (1, 1, 2)
     tile, parent = offer[4:6]
     assert parent == head and head in ctx.structure.root_candidates and giver.forest.parent[tile] == head
     assert tile in (12, 15, 18) and tile != mine_next and ctx.supported_count[tile] == 1
@@ -303,9 +304,9 @@ def test_a_kind_3_ask_may_take_the_givers_root_when_the_rest_of_its_top_can_be_c
     giver.heap = [(p - 10.0 if t == 12 else p, t) for p, t in giver.heap]
     heapq.heapify(giver.heap)     # suppose its heap puts 12 first: what can go is 15, under the root 24
     assert giver._peek_ready() == 12
-    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 8, (3, 0)), 1.0)
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 1, (3, 0)), 1.0)
     (offer,) = [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST]
-    assert offer[:6] == (1, 8, 2, 24, 15, 24)
+    assert offer[:6] == (1, 1, 2, 24, 15, 24)
     assert f.owner[24] == 1 and f.parent[21] is None and f.parent[27] is None
     assert f.roots[0] == 21       # the larger of the two top branches cut off is its root now
 
@@ -316,8 +317,8 @@ def test_a_kind_3_ask_is_declined_when_the_only_waited_on_ready_tile_is_the_give
     for t in (15, 18):
         f.mark_built(t)
     giver.heap = [(p, t) for p, t in giver.heap if t not in (15, 18)]
-    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 9, (3, 0)), 1.0)
-    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 9, 1)]
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 1, (3, 0)), 1.0)
+    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 1, 1)]
     assert f.owner[12] == 0
 
 
@@ -367,8 +368,8 @@ def test_a_split_ask_is_declined_for_good_by_a_robot_with_under_two_mean_build_t
     for t in sorted(f.members[0] - {24}, key=lambda t: ctx.height[t]):
         f.mark_built(t)
     giver.started, giver.building = True, 24
-    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 5, (0,)), 1.0)
-    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 5, 0)]
+    out = giver.handle(Message(1, 0, MsgType.SPLIT_REQUEST, 1, (0,)), 1.0)
+    assert [m.data for m in out.messages if m.type == MsgType.SPLIT_REQUEST] == [(2, 1, 0)]
 
 
 def test_news_that_closes_a_loop_in_a_stale_model_of_a_tree_makes_the_tile_below_a_root():
@@ -377,6 +378,6 @@ def test_news_that_closes_a_loop_in_a_stale_model_of_a_tree_makes_the_tile_below
     f = me.forest
     assert f.parent[27] == 24 and f.owner[24] == 0
     # robot 0 cut 27 off as a root of its own and now reports 24 hanging under 27
-    me.handle(Message(0, 1, MsgType.NODES_RECEIVED, 3, (24, 27)), 1.0)
+    me.handle(Message(0, 1, MsgType.NODES_RECEIVED, 1, (24, 27)), 1.0)
     assert f.parent[24] == 27 and f.parent[27] is None
     assert 27 not in f.unbuilt_subtree(24) or 24 not in f.unbuilt_subtree(27)

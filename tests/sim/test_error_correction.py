@@ -130,10 +130,10 @@ def test_inspector_auctions_a_missing_tile_to_the_lowest_bid(inspector) -> None:
     out = inspector.handle(ScanDone(((2, -1),)), 10.0)
     assert sorted((m.dst, m.data) for m in sent(out, MsgType.MISSING)) == [(0, (2, 1)), (1, (2, 1)), (2, (2, 1))]
     inspector.handle(msg(0, MsgType.BID, (2, 1, 9000), seq=2), 10.1)
-    inspector.handle(msg(1, MsgType.BID, (2, 1), seq=2), 10.1)           # finished: no bid
-    inspector.handle(msg(2, MsgType.BID, (2, 0, 1), seq=2), 10.1)        # a stale round: ignored
+    inspector.handle(msg(1, MsgType.BID, (2, 1), seq=1), 10.1)           # finished: no bid
+    inspector.handle(msg(2, MsgType.BID, (2, 0, 1), seq=1), 10.1)        # a stale round: ignored
     assert 2 in inspector.auctions
-    out = inspector.handle(msg(2, MsgType.BID, (2, 1, 4000), seq=3), 10.2)
+    out = inspector.handle(msg(2, MsgType.BID, (2, 1, 4000), seq=2), 10.2)
     assert sorted((m.dst, m.data) for m in sent(out, MsgType.AWARD)) == [(0, (2, 1, 2)), (1, (2, 1, 2)), (2, (2, 1, 2))]
     assert inspector.awards[-1][1:] == (2, 2)
 
@@ -141,7 +141,7 @@ def test_inspector_auctions_a_missing_tile_to_the_lowest_bid(inspector) -> None:
 def test_inspector_awards_at_the_timeout_among_the_bids_in(inspector) -> None:
     inspector.handle(msg(0, MsgType.PLACED_REPORT, (3,)), 0.0)
     inspector.handle(ScanDone(((3, -1),)), 10.0)
-    inspector.handle(msg(1, MsgType.BID, (3, 1, 500), seq=2), 10.1)
+    inspector.handle(msg(1, MsgType.BID, (3, 1, 500), seq=1), 10.1)
     from m3lab.coordinator.agent import TimerFired
 
     out = inspector.handle(TimerFired(("auction", 3)), 15.0)
