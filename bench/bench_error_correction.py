@@ -9,6 +9,10 @@
    0, 0.05, 0.1 and 0.2, seeds 0..K-1: misses, misses found, makespan against the run without
    misses from the same draws, the delay from a miss to its detection, error-correction
    messages per tile, violations and whether every tile stands at the end.
+3. Error correction with node trading: Ex. 3 with 5, 10 and 20 % of placements missed, the
+   default method (m3lab's trading) against the preplanned plan, from the same build-time draws
+   and the same misses (a placement's miss depends on the seed, the tile and the attempt only),
+   seeds 0..K-1: makespan with trading / makespan preplanned, mean [min, max].
 The scanning robot takes 10 s per inspection (--scan-s).
 """
 
@@ -24,6 +28,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from m3lab.coordinator.methods import DEFAULT_METHOD, method_settings
 from m3lab.sim.engine import PlacementFaults
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.structure.loader import load_structure
@@ -34,6 +39,35 @@ TABLE3_REMOVED = (7, 4, 5, 8, 13)
 def config(robots: int, seed: int, scan_s: float, **faults) -> SimConfig:
     cfg = no_trading(SimConfig(robots=robots, seed=seed))
     return replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=PlacementFaults(scan_s=scan_s, **faults))
+
+
+def trading_config(robots: int, seed: int, scan_s: float, **faults) -> SimConfig:
+    agent = replace(method_settings(DEFAULT_METHOD), error_correction=True)
+    return SimConfig(robots=robots, seed=seed, agent=agent, faults=PlacementFaults(scan_s=scan_s, **faults))
+
+
+def with_trading(seeds: int, scan_s: float) -> list[dict]:
+    """Makespan of the default method over the preplanned plan's, same draws and misses."""
+    structure = load_structure("cube:5")
+    out = []
+    for p in (0.05, 0.1, 0.2):
+        ratios, runs = [], []
+        for s in range(seeds):
+            pre, _ = run(structure, config(7, s, scan_s, probability=p))
+            tr, _ = run(structure, trading_config(7, s, scan_s, probability=p))
+            ratios.append(tr["makespan"] / pre["makespan"])
+            runs.append((pre, tr))
+        out.append({
+            "p": p,
+            "ratio": [statistics.fmean(ratios), min(ratios), max(ratios)],
+            "makespan_preplanned": statistics.fmean(pre["makespan"] for pre, _ in runs),
+            "makespan_trading": statistics.fmean(tr["makespan"] for _, tr in runs),
+            "misses_preplanned": statistics.fmean(pre["placements_failed"] for pre, _ in runs),
+            "misses_trading": statistics.fmean(tr["placements_failed"] for _, tr in runs),
+            "violations": sum(pre["violations"] + tr["violations"] + tr["order_violations"] for pre, tr in runs),
+            "all_stand": all(pre["built_once"] and tr["built_once"] for pre, tr in runs),
+        })
+    return out
 
 
 def detection_delays(trace) -> list[float]:
@@ -87,9 +121,10 @@ def main() -> int:
     parser.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    t3, rows = table3(args.scan_s), sweep(args.seeds, args.scan_s)
+    t3, rows, traded = table3(args.scan_s), sweep(args.seeds, args.scan_s), with_trading(args.seeds, args.scan_s)
     if args.json:
-        print(json.dumps({"table3": {k: v for k, v in t3.items() if k != "result"}, "ex3": rows}, indent=2))
+        print(json.dumps({"table3": {k: v for k, v in t3.items() if k != "result"}, "ex3": rows,
+                          "ex3_trading": traded}, indent=2))
         return 0
     print(f"1. The testbed, 2 robots, preplanned plan, tiles {', '.join(map(str, TABLE3_REMOVED))} removed once (Table 3)")
     r = t3["result"]
@@ -105,6 +140,16 @@ def main() -> int:
         det = f"{row['detection_s']:.1f}" if row["detection_s"] is not None else "-"
         print(f"   {row['p']:>7.2f} {row['misses']:>7.1f} {row['found']:>6.1f} {f'{ratio[0]:.3f} [{ratio[1]:.3f}, {ratio[2]:.3f}]':>38s}"
               f" {det:>19s} {row['messages_per_tile']:>15.2f} {row['violations']:>10d} {row['all_stand']!s:>9s}")
+    print(f"\n3. Ex. 3 with trading ({DEFAULT_METHOD}'s method) against the preplanned plan, same draws and misses, "
+          f"seeds 0-{args.seeds - 1}")
+    print(f"   {'p(miss)':>7s} {'trading / preplanned, mean [min, max]':>38s} {'makespan pre / trading (s)':>27s}"
+          f" {'misses pre / trading':>21s} {'violations':>10s} {'all stand':>9s} {'bar (mean <= 1)':>15s}")
+    for row in traded:
+        ratio = row["ratio"]
+        print(f"   {row['p']:>7.2f} {f'{ratio[0]:.3f} [{ratio[1]:.3f}, {ratio[2]:.3f}]':>38s}"
+              f" {row['makespan_preplanned']:>13.1f} / {row['makespan_trading']:<11.1f}"
+              f" {row['misses_preplanned']:>10.1f} / {row['misses_trading']:<8.1f} {row['violations']:>10d}"
+              f" {row['all_stand']!s:>9s} {'ok' if ratio[0] <= 1.0 else 'FAIL':>15s}")
     return 0
 
 

@@ -16,6 +16,7 @@ import heapq
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from m3lab.coordinator.correction import detach
 from m3lab.coordinator.messages import (
     BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, NO_PARENT, POINT_TO_POINT, Message, MsgType,
 )
@@ -377,8 +378,12 @@ class AssemblyAgent:
         if self.forest.owner.get(supported) == self.me or supported not in self.traded_to:
             self._learn_built(built, msg.src, now, out)
         else:  # traded away: the sender, outside my N1, could not know; forward to the new owner
-            self.forest.mark_built(built)
-            self._send(self.traded_to[supported], MsgType.SUPPORT_BUILT, msg.data, out)
+            new = self.traded_to[supported]
+            before = len(out.messages)
+            self._learn_built(built, msg.src, now, out)  # my own tiles that it supports count it too
+            if not any(m.dst == new and m.type == MsgType.SUPPORT_BUILT and m.data == msg.data
+                       for m in out.messages[before:]):
+                self._send(new, MsgType.SUPPORT_BUILT, msg.data, out)
 
     def _on_confirm_request(self, msg: Message, now: float, out: Output) -> None:
         tile, asker = msg.data
@@ -436,7 +441,10 @@ class AssemblyAgent:
         f.mark_unbuilt(tile)
         self.seen_present.discard(tile)
         self.version += 1
-        self._recount_around(tile, f.parent.get(tile))
+        self.unbuilt_children.pop(tile, None)
+        self.unbuilt_supports.pop(tile, None)
+        self.traded_to.pop(tile, None)
+        self._recount_around(tile, detach(f, tile))  # it stands alone now (m3lab.coordinator.correction)
 
     def _on_award(self, msg: Message, now: float, out: Output) -> None:
         tile, rnd, winner = msg.data
@@ -448,6 +456,8 @@ class AssemblyAgent:
         self.in_auction.discard(tile)
         f = self.forest
         old_parent = f.parent.get(tile)
+        if old_parent is not None or f.children.get(tile):
+            detach(f, tile)  # the award overtook the miss (m3lab.coordinator.correction)
         f.assign(tile, winner, None)  # a tree of its own: it is placed again wherever it stands in the order
         self.version += 1
         if winner == self.me:
@@ -481,6 +491,7 @@ class AssemblyAgent:
             and sorted(f.unbuilt_subtree(head)) == sorted(tiles)
             and not (self.pending is not None and self.pending.trade.parent in tiles)
             and head != f.roots[self.me]
+            and not any(t in self.auction_round for t in tiles)  # correction work is never traded
         )
         self._send(msg.src, MsgType.TRADE_ANSWER, (1 if ok else 0, msg.seq), out)
         if ok:
@@ -584,10 +595,15 @@ class AssemblyAgent:
             return None
         roots_ok = self.root_candidates
         building = self.building
-        blocked = {building, self.pending.trade.parent if self.pending else None}
+        blocked = {building}
+        if self.pending is not None:  # the tile a trade I asked for hangs under stays, and so do the tiles above it
+            node = self.pending.trade.parent
+            while node is not None and node not in blocked:
+                blocked.add(node)
+                node = f.parent.get(node)
         best: tuple[bool, float, int] | None = None
         for t in f.members[self.me]:
-            if t in f.built or t not in roots_ok or t in blocked:
+            if t in f.built or t not in roots_ok or t in blocked or t in self.auction_round:
                 continue
             work = f.work[t]
             inside, kept = self._branch_kept(t)
@@ -642,7 +658,7 @@ class AssemblyAgent:
             while path[-1] not in self.root_candidates and f.parent.get(path[-1]) is not None:
                 path.append(f.parent[path[-1]])
             head = path[-1]
-            if head not in self.root_candidates or any(p in f.built or p in blocked for p in path):
+            if head not in self.root_candidates or any(p in f.built or p in blocked or p in self.auction_round for p in path):
                 continue
             on_path = set(path)
             if mine_next in on_path:
@@ -748,8 +764,8 @@ class AssemblyAgent:
         self._tell_built(msg.src, out)  # it may now hold a tile that an untold placement supports
         for i in range(0, len(d), 2):
             t, p = d[i], d[i + 1]
-            if f.owner.get(t) == self.me:
-                continue
+            if f.owner.get(t) == self.me or t in self.auction_round:
+                continue  # mine, or found missing since (stale: correction work stands alone)
             f.assign(t, msg.src, None if p == NO_PARENT else p)
             self._break_stale_loop(t)
             self.routing_hint.pop(t, None)
@@ -774,7 +790,7 @@ class AssemblyAgent:
         f = self.forest
         self.version += 1
         for t in msg.data[1:1 + msg.data[0]]:
-            if f.owner.get(t) == msg.src:
+            if f.owner.get(t) == msg.src and t not in self.auction_round:
                 f.assign(t, None, f.parent.get(t))
                 self.routing_hint[t] = msg.src
 
@@ -921,7 +937,8 @@ class AssemblyAgent:
         cooldown = self.settings.refused_cooldown_s
         unavailable = {t for t, when in self.refused.items() if now - when < cooldown}
         unavailable |= {t for g in self.n1 if (t := self._likely_building(g)) is not None}
-        attach = {t for t in f.members[self.me] if t not in f.built and t != self.building}
+        unavailable |= set(self.auction_round)  # correction work is never traded, nor hung under
+        attach = {t for t in f.members[self.me] if t not in f.built and t != self.building and t not in self.auction_round}
         trade = best_trade(f, self.n1, [self.me], self.settings.weights, attach_points=attach, unavailable=unavailable)
         if trade is None:
             return

@@ -6,7 +6,6 @@ each robot has its own Zenoh session, and nothing but messages passes between th
 
 from __future__ import annotations
 
-import random
 import socket
 import threading
 import time
@@ -60,19 +59,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     """
     import zenoh
 
-    from m3lab.sim.engine import (
-        ERROR_CORRECTION_WITH_TRADING,
-        PlacementFaults,
-        cache_positions,
-    )
+    from m3lab.sim.engine import PlacementFaults, cache_positions
 
     faults = faults or PlacementFaults()
     correcting = settings.error_correction
-    if correcting and settings.trading:
-        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
     if faults.any and not correcting:
         raise ConfigError("placements that fail need error correction in the agents (error_correction)")
-    fail_rng = random.Random(seed * 1_000_003 + 17)
     nodes = plan.robots + (1 if correcting else 0)
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
@@ -107,7 +99,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             def finish() -> None:
                 with record.lock:
                     earlier = len(record.placements.get(tile, []))
-                    if (tile in faults.first_fails and earlier == 0) or fail_rng.random() < faults.probability:
+                    if faults.leaves_nothing(seed, tile, earlier + 1):
                         record.failed.append(tile)  # the robot believes it placed it; nothing is there
                         record.missed.append((tile, start))
                     else:

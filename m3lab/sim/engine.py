@@ -30,12 +30,6 @@ from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
 
 
-ERROR_CORRECTION_WITH_TRADING = (
-    "error correction runs with the preplanned plan (--no-trading), as in the paper's own experiments "
-    "(section 6); together with node trading it is not supported yet: in stress runs trades and splits "
-    "of tiles waiting for the scanning robot deadlocked or built a tile twice")
-
-
 @dataclass(frozen=True)
 class PlacementFaults:
     """Missed placements for the error correction of section 3.5: a placement the robot believes
@@ -48,6 +42,18 @@ class PlacementFaults:
     @property
     def any(self) -> bool:
         return self.probability > 0 or bool(self.first_fails)
+
+    def leaves_nothing(self, seed: int, tile: int, attempt: int) -> bool:
+        """Whether placement number `attempt` (1, 2, ...) of `tile` leaves no tile.
+
+        A function of (seed, tile, attempt) alone, not of the order in which placements happen:
+        two methods run from one seed miss the same placements of the same tiles, so their
+        makespans compare on the same misses."""
+        if attempt == 1 and tile in self.first_fails:
+            return True
+        if self.probability <= 0:
+            return False
+        return random.Random(f"miss:{seed}:{tile}:{attempt}").random() < self.probability
 
 
 def cache_positions(ctx: PlanningContext, plan: Plan, margin_m: float = 1.0) -> list[tuple[float, float]]:
@@ -152,8 +158,6 @@ def simulate(
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
         raise SimulationError("placements that fail need error correction in the agents (error_correction)")
-    if agent_settings.error_correction and agent_settings.trading:
-        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
     n1 = ring_neighbours(ctx.structure, plan.roots)
     agents = [AssemblyAgent(r, ctx, plan, n1[r], agent_settings) for r in range(plan.robots)]
     for a in agents:
@@ -166,7 +170,6 @@ def simulate(
         for a, cache in zip(agents, cache_positions(ctx, plan)):
             a.inspector = inspector.me
             a.cache_xy = cache
-    fail_rng = random.Random(seed * 1_000_003 + 17)
     failed: list[int] = []
     net = Network(network, seed)
     preds = ctx.cons_pred
@@ -206,7 +209,7 @@ def simulate(
         if isinstance(event, PlacementDone):
             tile = event.tile
             placed_once.add(tile)
-            if (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability:
+            if faults.leaves_nothing(seed, tile, placed[tile]):
                 failed.append(tile)  # the robot believes it placed it; nothing is there
             else:
                 finished_at[tile] = now

@@ -15,7 +15,6 @@ from m3lab.cli.main import main
 from m3lab.coordinator.agent import Output
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message, MsgType
-from m3lab.errors import ConfigError
 from m3lab.planning.context import PlanningContext
 from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
 from m3lab.sim.engine import PlacementFaults
@@ -78,14 +77,37 @@ def test_without_misses_the_inspection_only_delays_the_build() -> None:
     assert checked["error_correction_messages"] > 0 and checked["messages_sent"] <= plain["messages_sent"] + 5
 
 
-def test_error_correction_with_trading_is_refused_with_the_reason(capsys) -> None:
-    cfg = SimConfig(robots=2)
-    cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=PlacementFaults(0.1))
-    with pytest.raises(ConfigError, match="--no-trading"):
-        run(load_structure("testbed"), cfg)
-    assert main(["sim", "--structure", "testbed", "--robots", "2", "--remove", "7"]) == 2
-    err = capsys.readouterr().err
-    assert "--no-trading" in err and len(err.strip().splitlines()) == 1
+@pytest.mark.parametrize("method,structure,robots,seed,loss", [
+    ("m3lab", "cube:4", 7, 1, 0.0), ("m3lab", "cube:4", 7, 5, 0.3), ("paper", "cube:4", 7, 2, 0.0),
+    ("paper", "cube:3", 7, 0, 0.3), ("m3lab", "example11", 4, 1, 0.3), ("m3lab", "testbed", 2, 0, 0.3),
+])
+def test_trading_and_error_correction_run_together(method: str, structure: str, robots: int, seed: int,
+                                                   loss: float) -> None:
+    """The default method (and the paper's) with missed placements: every tile stands once at the
+    end, nothing before its supports or before a tile that hangs under it, and every agent's
+    state stays consistent after every event. A tile found missing is never traded or split off
+    again: once a robot wins it, it places it itself."""
+    from m3lab.coordinator.methods import method_settings
+
+    agent = replace(method_settings(method), error_correction=True)
+    cfg = SimConfig(robots=robots, seed=seed, agent=agent, check_invariants=True,
+                    network=NetworkSettings(loss=loss, duplication=loss, jitter_s=0.5 if loss else 0.005),
+                    faults=PlacementFaults(probability=0.2))
+    result, trace = run(load_structure(structure), cfg)
+    assert result["placements_failed"] > 0 and result["missing_detected"] == result["placements_failed"]
+    assert result["violations"] == 0 and result["order_violations"] == 0 and result["built_once"]
+    for at, tile, winner in trace.inspector.awards:
+        again = [p for p in trace.placements if p.tile == tile and p.start >= at]
+        assert again and again[0].robot == winner, f"tile {tile} awarded to {winner}, placed by {again[0].robot}"
+
+
+def test_the_default_method_takes_missed_placements_and_removals(capsys) -> None:
+    import json
+
+    assert main(["sim", "--structure", "testbed", "--robots", "2", "--remove", "7,13", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["trading"] and out["placements_failed"] == 2 and out["missing_detected"] == 2
+    assert out["built_once"] and out["violations"] == 0
     assert main(["sim", "--structure", "testbed", "--robots", "2", "--no-trading", "--remove", "99"]) == 2
     assert "[99]" in capsys.readouterr().err
 
@@ -167,5 +189,7 @@ def test_team_command_corrects_over_zenoh_and_its_log_checks(tmp_path, capsys) -
     assert out["placements_failed"] == out["missing_detected"] == 1 and out["built_once"] and out["violations"] == 0
     assert main(["replay", str(log), "--verify"]) == 0
     assert "every tile once" in capsys.readouterr().out
-    assert main(["team", "--structure", "testbed", "--robots", "2", "--remove", "7"]) == 2
-    assert "--no-trading" in capsys.readouterr().err
+    # the default method (trading, splits) with error correction, over Zenoh too
+    assert main(["team", "--structure", "testbed", "--robots", "2", "--remove", "7,13", "--speedup", "50", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["placements_failed"] == out["missing_detected"] == 2 and out["built_once"] and out["violations"] == 0

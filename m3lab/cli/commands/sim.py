@@ -13,7 +13,7 @@ from m3lab.cli.output import print_json
 from m3lab.coordinator.agent import AgentSettings
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
-from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING, PlacementFaults, RunTrace
+from m3lab.sim.engine import PlacementFaults, RunTrace
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.sim.runlog import RunLog
@@ -127,18 +127,17 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
 
 
 def correcting(settings: AgentSettings) -> AgentSettings:
-    """The agents' settings with error correction on; refused with the reason when they trade."""
-    if settings.trading:
-        raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
+    """The agents' settings with error correction on, with or without node trading
+    (m3lab.coordinator.correction says how the two run together)."""
     return replace(settings, error_correction=True)
 
 
 def add_fault_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
                    help="error correction (section 3.5): each placement leaves no tile with probability P; the "
-                        "scanning robot finds it and auctions it (needs --no-trading)")
+                        "scanning robot finds it and auctions it")
     p.add_argument("--remove", default="", metavar="IDS",
-                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
+                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5")
     p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
                    help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
 
