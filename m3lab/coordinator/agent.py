@@ -16,9 +16,9 @@ import heapq
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from m3lab.coordinator.correction import detach
+from m3lab.coordinator.correction import Check, Checked, CheckStats, detach
 from m3lab.coordinator.messages import (
-    BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, NO_PARENT, POINT_TO_POINT, Message, MsgType,
+    BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, LOOK_AGAIN, NO_PARENT, POINT_TO_POINT, Message, MsgType,
 )
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
@@ -84,6 +84,7 @@ class AgentSettings:
     error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
+    check_before_placing: bool = False  # with error correction, look at every spot first (rebuilds always are)
 
 
 @dataclass
@@ -142,6 +143,9 @@ class AssemblyAgent:
         self.seen_present: set[int] = set(ctx.structure.prebuilt)
         self.bids_out: set[int] = set()   # missing tiles I bid for, whose award I have not heard yet
         self.auction_round: dict[int, int] = {}  # per tile, the latest auction I have heard of
+        self.structure_complete = False   # the scanning robot's type 16: every tile seen; I may finish
+        self.checking: int | None = None  # the tile whose spot I am looking at before placing it
+        self.checks = CheckStats()
         self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         for t in self.forest.members[me]:
             self._count(t)
@@ -161,6 +165,8 @@ class AssemblyAgent:
             self._on_timer(event.token, now, out)
         elif isinstance(event, StartSignal):
             self._start(now, out)
+        elif isinstance(event, Checked):
+            self._on_checked(event, now, out)
         else:
             raise TypeError(f"unknown event {event!r}")
         if self.started and not self.stopped:
@@ -398,6 +404,8 @@ class AssemblyAgent:
         """With error correction I am not done until the VI robot has seen every tile I placed."""
         if not self.settings.error_correction:
             return False
+        if self.inspector is not None and not self.structure_complete:
+            return True  # a tile may yet be found missing (or taken away): I stay to bid and rebuild
         if self.bids_out:
             return True  # I may win: finishing now would leave the tile to a robot that has stopped
         return any(t not in self.seen_present for t in self.forest.members[self.me] if t in self.ctx.expected)
@@ -413,6 +421,10 @@ class AssemblyAgent:
             for s in self.ctx.cons_succ[tile]:
                 if f.owner.get(s) == self.me:
                     self._push_if_ready(s)
+
+    def _on_complete(self, msg: Message, now: float, out: Output) -> None:
+        """Type 16: the scanning robot has seen every tile in place; I may finish."""
+        self.structure_complete = True
 
     def _on_missing(self, msg: Message, now: float, out: Output) -> None:
         """A tile believed built is missing: it is work again, and I bid for it (equation (2))."""
@@ -901,7 +913,33 @@ class AssemblyAgent:
 
     def _begin(self, tile: int, out: Output) -> None:
         self.building = tile
-        out.actions.append(Build(tile))
+        if self.settings.error_correction and (tile in self.auction_round or self.settings.check_before_placing):
+            self.checking = tile  # a rebuild (or, with check_before_placing, any placement) looks first
+            self.checks.made += 1
+            out.actions.append(Check(tile))
+        else:
+            out.actions.append(Build(tile))
+
+    def _on_checked(self, event: Checked, now: float, out: Output) -> None:
+        """The look before placing: place, or not put a second tile onto a standing one, or wait
+        for a support that seems gone to be scanned again."""
+        tile = event.tile
+        assert tile == self.checking == self.building, f"robot {self.me}: check of {tile}, checking {self.checking}"
+        self.checking = None
+        if event.standing:
+            self.checks.found_standing += 1
+            self._on_placed(tile, now, out)  # it stands (the "missing" was false): report it as placed
+        elif event.missing_supports:
+            self.checks.found_support_missing += 1
+            self.building = None
+            if not self.settings.trading and tile not in self.order:
+                self.order.insert(0, tile)  # still next in my list, once its supports are seen again
+            for s_ in event.missing_supports:  # the scanning robot looks again; I wait for its word
+                self.seen_present.discard(s_)
+                if self.inspector is not None:
+                    self._send(self.inspector, MsgType.PLACED_REPORT, (s_, LOOK_AGAIN), out)
+        else:
+            out.actions.append(Build(tile))
 
     def _below_average(self) -> bool:
         rem = self._estimated_remaining()
@@ -1045,5 +1083,6 @@ _HANDLERS = {
     MsgType.SENSED_PRESENT: AssemblyAgent._on_sensed_present,
     MsgType.MISSING: AssemblyAgent._on_missing,
     MsgType.AWARD: AssemblyAgent._on_award,
+    MsgType.COMPLETE: AssemblyAgent._on_complete,
 }
 assert set(_HANDLERS) == POINT_TO_POINT | ERROR_CORRECTION - {MsgType.PLACED_REPORT, MsgType.BID}

@@ -20,6 +20,8 @@ so every model agrees on this without one more message.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from m3lab.planning.forest import Forest
 
 
@@ -30,3 +32,36 @@ def detach(forest: Forest, tile: int) -> int | None:
     forest.prune_children(tile, set())
     forest.assign(tile, None, None)
     return parent
+
+
+# ---- the check before placing ---------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class Check:
+    """Action: look at the spot of `tile` before placing it (the robot's own short look, not
+    the scanning robot's patrol), and answer with Checked.
+
+    A robot makes it before every rebuild (a false "missing" must never put a second tile onto
+    a standing one) and, with `AgentSettings.check_before_placing`, before every placement (a
+    support taken away since the scanning robot last saw it)."""
+
+    tile: int
+
+
+@dataclass(frozen=True, slots=True)
+class Checked:
+    """The check's answer: whether `tile` already stands, and which of its supports do not."""
+
+    tile: int
+    standing: bool
+    missing_supports: tuple[int, ...] = ()
+
+
+@dataclass
+class CheckStats:
+    """How often the checks before placing fired: what they cost and what they caught."""
+
+    made: int = 0
+    found_standing: int = 0          # a rebuild found its tile standing (a false "missing")
+    found_support_missing: int = 0   # a placement found a support gone
+

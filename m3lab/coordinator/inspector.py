@@ -8,10 +8,14 @@ world's answer after the scan time) and receives the sensing vector q^s back (`S
   they build on it.
 - q_i q^s_i = -1: a tile a robot placed is missing. q_i goes back to 0 and the tile goes to
   auction: every assembly robot is told (type 13) and bids b = w - A c + B d (equation (2));
-  the lowest bid wins (ties to the lower id), and everyone hears who (type 15). A robot that
-  has finished does not bid; the tile's owner has not finished (it waits for its tiles to be
-  seen), so someone always bids.
+  the lowest bid wins (ties to the lower id), and everyone hears who (type 15). No robot has
+  finished before type 16, so someone always bids.
 - q^s_i = 0 (undetermined): the tile is scanned again.
+- It patrols: every `patrol_s` one scan covers every tile seen before, so a tile taken away
+  after it was seen is found and auctioned like a missed placement; a robot whose look before
+  placing finds a support gone reports it (type 11 for a tile seen), and it is scanned again.
+- Once every tile is seen and no auction is open it tells every robot (type 16): until then no
+  assembly robot finishes, so every robot is there to bid for a tile found missing late.
 It stops once every tile is seen in place, no auction is open and every message of its own is
 acknowledged by, or addressed to, a robot that has finished: the robots' end broadcasts reach
 it too, and a robot that has finished needs nothing more from it (its own tiles are all seen,
@@ -24,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import Output, StartSignal, TimerFired
-from m3lab.coordinator.messages import Message, MsgType
+from m3lab.coordinator.messages import LOOK_AGAIN, Message, MsgType
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
 
@@ -49,6 +53,7 @@ class InspectorSettings:
     rescan_s: float = 2.0          # undetermined tiles are scanned again after this
     retry: RetrySettings = field(default_factory=RetrySettings)
     give_up_s: float = 900.0       # with every tile seen, stop after hearing nothing new for this long
+    patrol_s: float = 30.0         # every this often, the next scan covers every tile seen before (0: never)
 
 
 @dataclass
@@ -77,6 +82,11 @@ class InspectorAgent:
         self.last_news = 0.0
         self.give_up_timer = False
         self.gave_up = False
+        self.recheck: set[int] = set()     # seen before, to scan again: a robot's check found it gone
+        self.patrol_due = False            # the next scan covers every tile seen before
+        self.patrol_timer = False
+        self.patrols = 0                   # scans that covered every tile seen before
+        self.complete_sent = False         # type 16: every tile seen, robots may finish
         self.stopped = False
 
     def handle(self, event: object, now: float) -> Output:
@@ -93,8 +103,13 @@ class InspectorAgent:
             pass
         else:
             raise TypeError(f"unknown event {event!r}")
+        self._maybe_patrol(out)
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions:
+        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning:
+            if not self.complete_sent:
+                self.complete_sent = True
+                for r in range(self.robots):
+                    self._send(r, MsgType.COMPLETE, (), out)
             if not self.link.unacked:
                 self.stopped = True
             elif not self.give_up_timer:
@@ -141,9 +156,12 @@ class InspectorAgent:
 
     def _on_sequenced(self, msg: Message, now: float, out: Output) -> None:
         if msg.type == MsgType.PLACED_REPORT:
-            tile = msg.data[0]
-            if tile not in self.present:
-                self.reported.add(tile)
+            tile, look_again = msg.data[0], len(msg.data) > 1 and msg.data[1] == LOOK_AGAIN
+            if not look_again:
+                if tile not in self.present:
+                    self.reported.add(tile)
+            elif tile in self.present and not self.complete_sent:
+                self.recheck.add(tile)  # a robot's look found it gone: scan it again (else it is known gone)
         elif msg.type == MsgType.BID:
             auction = self.auctions.get(msg.data[0])
             if auction is not None and auction.round == msg.data[1]:
@@ -155,6 +173,17 @@ class InspectorAgent:
         self.scanning = False
         seen = []
         for tile, q in event.sensed:
+            if self.complete_sent:
+                break  # the structure is complete: the robots may have finished
+            if tile in self.present:  # seen before: a patrol or a robot's check looks again
+                asked = tile in self.recheck
+                self.recheck.discard(tile)
+                if q == -1:
+                    self.present.discard(tile)  # taken away (or a false "missing": whoever rebuilds looks first)
+                    self._open_auction(tile, now, out)
+                elif q == 1 and asked:
+                    seen.append(tile)  # the robot that asked waits for this
+                continue
             if tile not in self.reported:
                 continue
             if q == 1:
@@ -184,6 +213,9 @@ class InspectorAgent:
                 out.timers.append((self.last_news + self.settings.give_up_s - now, ("give_up",)))
         elif kind == "rescan":
             self.rescan_timer = False
+        elif kind == "patrol":
+            self.patrol_timer = False
+            self.patrol_due = True
         elif kind == "auction":
             auction = self.auctions.get(token[1])
             if auction is not None:
@@ -194,10 +226,26 @@ class InspectorAgent:
 
     # ---- scanning and the auction ----------------------------------------------------------------
 
+    def _maybe_patrol(self, out: Output) -> None:
+        """The patrol schedule: every `patrol_s`, one scan covers every tile seen before, so a
+        tile taken away after it was seen is found within about patrol_s + one scan."""
+        if self.settings.patrol_s > 0 and not self.patrol_timer and not self.complete_sent and self.present:
+            self.patrol_timer = True
+            out.timers.append((self.settings.patrol_s, ("patrol",)))
+
     def _maybe_scan(self, out: Output) -> None:
-        if self.reported and not self.scanning and not self.rescan_timer:
+        if self.scanning or self.complete_sent:
+            return
+        tiles = set(self.recheck)
+        if self.reported and not self.rescan_timer:
+            tiles |= self.reported
+        if self.patrol_due and self.present:
+            tiles |= self.present
+            self.patrol_due = False
+            self.patrols += 1
+        if tiles:
             self.scanning = True
-            out.actions.append(Scan(tuple(sorted(self.reported))))  # type: ignore[arg-type]
+            out.actions.append(Scan(tuple(sorted(tiles))))  # type: ignore[arg-type]
 
     def _open_auction(self, tile: int, now: float, out: Output) -> None:
         self.missing_found.append((now, tile))

@@ -31,11 +31,12 @@ class MsgType(IntEnum):
     CONFIRM_REQUEST = 8   # is this node built? then resend type 1: (node, asking robot)
     SPLIT_REQUEST = 9     # split: (0,) ask; (3, c) ask for a tile with more than c above it; (1, seq, k, head, (node, parent) x k-1, m, built supports...) offer; (2, seq, busy) no
     BUILT_LIST = 10       # m3lab's: sender built these nodes (node, node, ...), with built_batch > 1
-    PLACED_REPORT = 11    # section 3.5, robot -> VI: I placed this node: (node,)
+    PLACED_REPORT = 11    # section 3.5, robot -> VI: I placed this node: (node,); (node, LOOK_AGAIN): it seems gone, look again
     SENSED_PRESENT = 12   # VI -> every robot: these nodes are seen in place (q^s = 1): (nodes...)
     MISSING = 13          # VI -> every robot: this node is missing (q_i q^s_i = -1); bid for it: (node, round)
     BID = 14              # robot -> VI: (node, round, bid in ms) or (node, round) for no bid (I have finished)
     AWARD = 15            # VI -> every robot: (node, round, winning robot)
+    COMPLETE = 16         # VI -> every robot: every tile is seen in place; robots may finish: ()
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
 
@@ -44,13 +45,15 @@ UNSEQUENCED = 0
 BROADCAST_START = -1
 BROADCAST_END = -2
 NO_PARENT = -1
+LOOK_AGAIN = 1   # a type 11's second field: not a placement, a robot's look found the tile gone
 
 #: types sent point to point and acknowledged; these are the ones counted in messages_sent
 POINT_TO_POINT = frozenset({MsgType.BUILT, MsgType.TRADE_REQUEST, MsgType.TRADE_ANSWER, MsgType.NODES_RECEIVED,
                             MsgType.NODES_LOST, MsgType.SUPPORT_BUILT, MsgType.CONFIRM_REQUEST,
                             MsgType.SPLIT_REQUEST, MsgType.BUILT_LIST})
 #: section 3.5's error correction: sent point to point and acknowledged, counted apart
-ERROR_CORRECTION = frozenset({MsgType.PLACED_REPORT, MsgType.SENSED_PRESENT, MsgType.MISSING, MsgType.BID, MsgType.AWARD})
+ERROR_CORRECTION = frozenset({MsgType.PLACED_REPORT, MsgType.SENSED_PRESENT, MsgType.MISSING, MsgType.BID, MsgType.AWARD,
+                              MsgType.COMPLETE})
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from m3lab.coordinator.agent import AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.correction import Check, Checked
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
 
@@ -91,7 +92,8 @@ class WallClockRunner:
     def __init__(self, agent: AssemblyAgent | InspectorAgent, placer: Callable[[int, Callable[[], None]], None] | None,
                  clock: Callable[[], float] | None = None,
                  on_delivery: Callable[[Message, float], None] | None = None,
-                 scanner: Callable[[tuple[int, ...], Callable[[tuple[tuple[int, int], ...]], None]], None] | None = None) -> None:
+                 scanner: Callable[[tuple[int, ...], Callable[[tuple[tuple[int, int], ...]], None]], None] | None = None,
+                 checker: Callable[[int, Callable[[Checked], None]], None] | None = None) -> None:
         """`clock` (default: seconds since this runner was made) is the agent's `now`; a team
         shares one so that its robots' times compare. `on_delivery(msg, now)` sees each message
         as the agent gets it: what a run log records. The scanning robot's runner has a
@@ -99,6 +101,7 @@ class WallClockRunner:
         self.agent = agent
         self.placer = placer
         self.scanner = scanner
+        self.checker = checker  # the robot's look at a spot before placing: checker(tile, done(Checked))
         self.transport: Transport | None = None
         self.events: queue.Queue = queue.Queue()
         self._timers: list[tuple[float, int, tuple]] = []
@@ -157,6 +160,9 @@ class WallClockRunner:
                 assert self.placer is not None, "an agent without a placer asked to build"
                 tile = action.tile
                 self.placer(tile, lambda tile=tile: self.events.put(PlacementDone(tile)))
+            elif isinstance(action, Check):
+                assert self.checker is not None, "an agent without a checker asked to look before placing"
+                self.checker(action.tile, self.events.put)
             elif isinstance(action, Scan):
                 assert self.scanner is not None, "an agent without a scanner asked to scan"
                 self.scanner(action.tiles, lambda sensed: self.events.put(ScanDone(tuple(sensed))))

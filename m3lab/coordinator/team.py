@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
+from m3lab.coordinator.correction import Checked
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
 from m3lab.coordinator.runtime import WallClockRunner, ZenohTransport, zenoh_config
 from m3lab.errors import ConfigError, M3labError
@@ -109,7 +110,16 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
             threading.Timer(durations[tile], finish).start()
 
-        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None)
+        def checker(tile: int, done) -> None:
+            def answer() -> None:
+                with record.lock:
+                    gone = tuple(s for s in ctx.cons_pred[tile] if s not in placed)
+                    checked = Checked(tile, tile in placed, gone)
+                done(checked)
+
+            threading.Timer(faults.check_s, answer).start()
+
+        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log else None, checker=checker)
         runner.transport = ZenohTransport(r, sessions[r], runner.deliver)
         runners.append(runner)
     if correcting:

@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.correction import Check, Checked
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
 from m3lab.errors import ConfigError, M3labError
@@ -28,6 +29,7 @@ from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
+from m3lab.sim.takeaway import TakeAways, TakeAwaySpec
 
 
 @dataclass(frozen=True)
@@ -38,10 +40,12 @@ class PlacementFaults:
     probability: float = 0.0                 # each placement fails with this probability
     first_fails: frozenset[int] = frozenset()  # these tiles' first placements fail
     scan_s: float = 10.0                     # the scanning robot's time to inspect the tiles reported
+    take_away: TakeAwaySpec = TakeAwaySpec()  # tiles the world takes away during the run
+    check_s: float = 1.0                     # a robot's look at a spot before placing (rebuilds, or all)
 
     @property
     def any(self) -> bool:
-        return self.probability > 0 or bool(self.first_fails)
+        return self.probability > 0 or bool(self.first_fails) or self.take_away.any
 
     def leaves_nothing(self, seed: int, tile: int, attempt: int) -> bool:
         """Whether placement number `attempt` (1, 2, ...) of `tile` leaves no tile.
@@ -95,6 +99,12 @@ class RunTrace:
     failed: list[int] = field(default_factory=list)   # tiles whose placement left nothing, once per miss
     order_violations: int = 0
     all_standing_at: float | None = None   # when the last tile came to stand
+    taken: list[tuple[float, int]] = field(default_factory=list)   # (time, tile) the world took away
+    not_taken: list[int] = field(default_factory=list)   # named take-aways whose moment never came
+
+
+#: the queue's address for the world's own events (take-aways), which no agent handles
+WORLD = -1
 
 
 class SimulationError(M3labError):
@@ -184,6 +194,11 @@ def simulate(
     ending_deadline = math.inf
     counter = itertools.count()
     queue: list[tuple[float, int, int, object]] = [(0.0, next(counter), 0, StartSignal())]
+    takeaways = TakeAways(faults.take_away, ctx.structure, sum(actual.values()) / plan.robots, seed)
+    for when in takeaways.times():
+        queue.append((when, next(counter), WORLD, None))
+    heapq.heapify(queue)
+    being_placed: set[int] = set()
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
     events = 0
@@ -198,6 +213,13 @@ def simulate(
             raise SimulationError(f"every tile stood at {all_standing_at:.1f} s, yet {now - all_standing_at:.0f} s later "
                                   f"not every robot has stopped: {_still_running(nodes)}")
         events += 1
+        if takeaways.pending and not (inspector is not None and inspector.complete_sent):
+            for tile in takeaways.due(now, set(finished_at), being_placed):
+                del finished_at[tile]  # taken away: nothing stands there now
+                unstanding.add(tile)
+                all_standing_at, ending_deadline = None, math.inf
+        if robot == WORLD:
+            continue
         if record_log and isinstance(event, Message):
             log.append({"t": now, **event.to_dict()})
         out = nodes[robot].handle(event, now)
@@ -206,8 +228,11 @@ def simulate(
                 nodes[robot].check_invariants()
             except AssertionError as exc:
                 raise SimulationError(f"at {now:.3f} s, after {type(event).__name__} {event}: {exc}") from exc
+        if isinstance(event, Checked):
+            being_placed.discard(event.tile)  # placed now (a Build below) or not at all
         if isinstance(event, PlacementDone):
             tile = event.tile
+            being_placed.discard(tile)
             placed_once.add(tile)
             if faults.leaves_nothing(seed, tile, placed[tile]):
                 failed.append(tile)  # the robot believes it placed it; nothing is there
@@ -226,8 +251,15 @@ def simulate(
             if isinstance(action, Scan):
                 sensed = tuple((t, 1 if t in finished_at else -1) for t in action.tiles)
                 heapq.heappush(queue, (now + faults.scan_s, next(counter), robot, ScanDone(sensed)))
+            elif isinstance(action, Check):  # the robot's own look: the world answers
+                tile = action.tile
+                gone = tuple(s for s in preds[tile] if s not in finished_at)
+                answer = Checked(tile, tile in finished_at, gone)
+                being_placed.add(tile)  # the robot is at the spot: nothing under it is taken meanwhile
+                heapq.heappush(queue, (now + faults.check_s, next(counter), robot, answer))
             elif isinstance(action, Build):
                 tile = action.tile
+                being_placed.add(tile)
                 placed[tile] = placed.get(tile, 0) + 1
                 if any(s not in finished_at for s in preds[tile]):
                     violations += 1
@@ -245,4 +277,4 @@ def simulate(
             f"run ended with {len(unplaced)} tiles never placed (a deadlock): {unplaced[:12]}"
         )
     return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed,
-                    order_violations, all_standing_at)
+                    order_violations, all_standing_at, takeaways.taken, takeaways.not_taken())

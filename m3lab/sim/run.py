@@ -68,6 +68,8 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
     sent = sum(sum(v for k, v in s.sent.items() if k != int(MsgType.ACK) and k not in correction_types) for s in stats)
     correction_sent = sum(sum(v for k, v in s.sent.items() if k in correction_types) for s in stats)
     misses = {t: trace.failed.count(t) for t in set(trace.failed)}
+    for _, t in trace.taken:  # a tile taken away stands again only if placed once more
+        misses[t] = misses.get(t, 0) + 1
     present = set(ctx.structure.prebuilt) | {t for t, c in trace.placed_count.items() if c > misses.get(t, 0)}
     lb = lower_bound(ctx, actual, m)
     central = central_list_completions(ctx, actual, m)
@@ -103,10 +105,11 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "missing_detected": len(trace.inspector.missing_found) if trace.inspector else 0,
         "tiles_reawarded": len(trace.inspector.awards) if trace.inspector else 0,
         "error_correction_messages": correction_sent,
+        **correction_summary(trace),
         "robots_gave_up_ending": sum(1 for a in trace.agents if a.gave_up),
         "violations": trace.violations,
         "order_violations": trace.order_violations,
-        # every tile in place at the end, placed once besides the placements that failed
+        # every tile in place at the end, placed once besides the placements that failed or were taken away
         "built_once": set(ctx.to_build) <= present and len(trace.placed_count) == len(ctx.to_build)
                       and all(c == 1 + misses.get(t, 0) for t, c in trace.placed_count.items()),
         "nodes_built": built,
@@ -118,3 +121,24 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
 
 def no_trading(cfg: SimConfig) -> SimConfig:
     return replace(cfg, agent=replace(cfg.agent, trading=False, split=False))
+
+
+def correction_summary(trace: RunTrace) -> dict:
+    """Take-aways, the scanning robot's patrols and the robots' looks before placing."""
+    found = sorted(trace.inspector.missing_found) if trace.inspector else []
+    after = []
+    for at, tile in trace.taken:
+        later = [t for t, x in found if x == tile and t >= at]
+        if later:
+            after.append(later[0] - at)
+    checks = [a.checks for a in trace.agents]
+    return {
+        "taken_away": len(trace.taken),
+        "taken_away_ids": [tile for _, tile in trace.taken],
+        "not_taken_ids": list(trace.not_taken),
+        "taken_away_found_after_s": after,
+        "patrols": trace.inspector.patrols if trace.inspector else 0,
+        "checks_before_placing": sum(c.made for c in checks),
+        "checks_found_standing": sum(c.found_standing for c in checks),
+        "checks_found_support_missing": sum(c.found_support_missing for c in checks),
+    }

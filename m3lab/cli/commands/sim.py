@@ -16,6 +16,7 @@ from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.engine import PlacementFaults, RunTrace
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
+from m3lab.sim.takeaway import TakeAwaySpec
 from m3lab.sim.runlog import RunLog
 from m3lab.structure.loader import load_structure
 
@@ -87,7 +88,7 @@ def probability(text: str) -> float:
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
 RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
-                "missed_placements", "remove", "scan_s")
+                "missed_placements", "remove", "take_away", "scan_s")
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
@@ -123,7 +124,10 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
     faults = faults_from(args, structure)
     if not faults.any:
         return cfg
-    return replace(cfg, agent=correcting(cfg.agent), faults=faults)
+    agent = correcting(cfg.agent)
+    if faults.take_away.any:  # a support may go after it was seen: look before every placement
+        agent = replace(agent, check_before_placing=True)
+    return replace(cfg, agent=agent, faults=faults)
 
 
 def correcting(settings: AgentSettings) -> AgentSettings:
@@ -138,6 +142,10 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
                         "scanning robot finds it and auctions it")
     p.add_argument("--remove", default="", metavar="IDS",
                    help="error correction: the first placements of these tiles leave nothing, like 7,4,5")
+    p.add_argument("--take-away", default="", metavar="ID@T,...|random:N",
+                   help="error correction: the world takes tile ID away at the first moment from time T (s) on at "
+                        "which it stands with nothing on it; random:N takes N such tiles at random times (from the "
+                        "seed). The scanning robot patrols and finds them; robots look before every placement")
     p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
                    help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
 
@@ -155,7 +163,8 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     scan_s = getattr(args, "scan_s", PlacementFaults.scan_s)
     if not scan_s > 0:
         raise ConfigError(f"--scan-s {scan_s}: must be a positive number of seconds")
-    return PlacementFaults(probability_, frozenset(remove), scan_s)
+    take_away = TakeAwaySpec.parse(getattr(args, "take_away", "") or "", structure)
+    return PlacementFaults(probability_, frozenset(remove), scan_s, take_away)
 
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:

@@ -58,15 +58,19 @@ def run(args: argparse.Namespace) -> int:
     if args.no_trading:
         s = replace(s, trading=False, split=False)
     faults = faults_from(args, structure)
+    if faults.take_away.any:
+        raise ConfigError("--take-away: the world takes tiles away in the simulator only (m3lab sim); "
+                          "the team's timed stand-in world does not")
     if faults.any:
         s = correcting(s)
     retry = replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k)
     settings = replace(s, retry=retry, stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
     base = InspectorSettings()
-    inspector = InspectorSettings(base.bid_timeout_s / k, base.rescan_s / k, retry)
+    inspector = replace(base, bid_timeout_s=base.bid_timeout_s / k, rescan_s=base.rescan_s / k, retry=retry,
+                        patrol_s=base.patrol_s / k)
     record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout,
-                      record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k),
+                      record_log=bool(args.log), faults=replace(faults, scan_s=faults.scan_s / k, check_s=faults.check_s / k),
                       inspector_settings=inspector, seed=args.seed)
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
