@@ -206,7 +206,8 @@ class AssemblyAgent:
             assert self.unbuilt_supports.get(t) == waiting, \
                 f"robot {me}: unbuilt_supports[{t}] = {self.unbuilt_supports.get(t)}, my model says {waiting}"
             for c in f.children[t]:
-                assert c in f.built or f.owner.get(c) == me, f"robot {me}: unbuilt {c} of robot {f.owner.get(c)} hangs under my {t}"
+                assert c in f.built or f.owner.get(c) == me or c in self.in_auction, \
+                    f"robot {me}: unbuilt {c} of robot {f.owner.get(c)} hangs under my {t}"
             node, steps = t, 0
             while node is not None:
                 steps += 1
@@ -374,11 +375,17 @@ class AssemblyAgent:
 
     def _on_support_built(self, msg: Message, now: float, out: Output) -> None:
         built, supported = msg.data
-        if self.forest.owner.get(supported) == self.me or supported not in self.traded_to:
+        f = self.forest
+        if f.owner.get(supported) == self.me or supported not in self.traded_to:
             self._learn_built(built, msg.src, now, out)
-        else:  # traded away: the sender, outside my N1, could not know; forward to the new owner
-            self.forest.mark_built(built)
-            self._send(self.traded_to[supported], MsgType.SUPPORT_BUILT, msg.data, out)
+            return
+        # traded away: the sender, outside my N1, could not know; forward to the new owner (which
+        # _learn_built does already when it is news to me and the new owner does not hear the sender)
+        new = self.traded_to[supported]
+        fresh = built not in f.built
+        self._learn_built(built, msg.src, now, out)  # my own tiles it supports count it too
+        if not (fresh and built in f.built and new != msg.src and new not in self.n1_of.get(msg.src, ())):
+            self._send(new, MsgType.SUPPORT_BUILT, msg.data, out)
 
     def _on_confirm_request(self, msg: Message, now: float, out: Output) -> None:
         tile, asker = msg.data
