@@ -257,12 +257,15 @@ class AssemblyAgent:
         self.builder_of[tile] = by
         self.version += 1
         parent = f.parent.get(tile)
-        if parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children:
+        # a tile believed missing that stood all along (a false "missing") may carry built tiles:
+        # only unbuilt tiles of mine count it
+        if (parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children
+                and parent not in f.built):
             self.unbuilt_children[parent] -= 1
             self._push_if_ready(parent)
         for s in self.ctx.cons_succ[tile]:
             owner = f.owner.get(s)
-            if owner == self.me and s in self.unbuilt_supports:
+            if owner == self.me and s in self.unbuilt_supports and s not in f.built:
                 self.unbuilt_supports[s] -= 1
                 if by != self.me:
                     self.last_cross_support[s] = now

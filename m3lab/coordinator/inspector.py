@@ -12,7 +12,8 @@ world's answer after the scan time) and receives the sensing vector q^s back (`S
   finished before type 16, so someone always bids.
 - q^s_i = 0 (undetermined): the tile is scanned again.
 - It patrols: every `patrol_s` one scan covers every tile seen before, so a tile taken away
-  after it was seen is found and auctioned like a missed placement; a robot whose look before
+  after it was seen is found and auctioned like a missed placement (after a second scan that
+  also calls it missing: a false "missing" then needs two wrong answers in a row); a robot whose look before
   placing finds a support gone reports it (type 11 for a tile seen), and it is scanned again.
 - Once every tile is seen and no auction is open it tells every robot (type 16): until then no
   assembly robot finishes, so every robot is there to bid for a tile found missing late.
@@ -83,6 +84,7 @@ class InspectorAgent:
         self.give_up_timer = False
         self.gave_up = False
         self.recheck: set[int] = set()     # seen before, to scan again: a robot's check found it gone
+        self.suspect: set[int] = set()     # seen before, called missing once since: scanned again first
         self.patrol_due = False            # the next scan covers every tile seen before
         self.patrol_timer = False
         self.patrols = 0                   # scans that covered every tile seen before
@@ -178,11 +180,17 @@ class InspectorAgent:
             if tile in self.present:  # seen before: a patrol or a robot's check looks again
                 asked = tile in self.recheck
                 self.recheck.discard(tile)
-                if q == -1:
+                if q == -1 and tile not in self.suspect:
+                    self.suspect.add(tile)  # seen before, missing now: one more scan before an auction
+                    self.recheck.add(tile)
+                elif q == -1:
+                    self.suspect.discard(tile)
                     self.present.discard(tile)  # taken away (or a false "missing": whoever rebuilds looks first)
                     self._open_auction(tile, now, out)
-                elif q == 1 and asked:
-                    seen.append(tile)  # the robot that asked waits for this
+                elif q == 1:
+                    self.suspect.discard(tile)
+                    if asked:
+                        seen.append(tile)  # the robot that asked waits for this
                 continue
             if tile not in self.reported:
                 continue

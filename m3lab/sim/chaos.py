@@ -23,6 +23,8 @@ from m3lab.sim.engine import PlacementFaults, SimulationError
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.pool import is_failure, map_runs
 from m3lab.sim.run import SimConfig, no_trading, prepare, run
+from m3lab.sim.sensing import SensingModel
+from m3lab.sim.takeaway import TakeAwaySpec
 from m3lab.structure.loader import load_structure
 
 #: structures and the team sizes each can be planned for; small ones drawn more often (they are fast)
@@ -51,12 +53,16 @@ class ChaosSpec:
     loss: float = 0.0
     duplication: float = 0.0
     jitter_s: float = 0.005
-    missed: float = 0.0            # missed placements (error correction); with trading off for now
+    missed: float = 0.0            # missed placements (error correction)
+    take_away: int = 0             # tiles the world takes away at random times (error correction)
+    undetermined: float = 0.0      # the simulated inspection's rates (m3lab.sim.sensing)
+    false_missing: float = 0.0
 
     def label(self) -> str:
         mode = self.method if self.trading else f"{self.method}, no trading"
         return (f"#{self.index} {self.structure} x{self.robots} seed {self.seed} {mode} loss {self.loss:.2f} "
-                f"dup {self.duplication:.2f} jitter {self.jitter_s:.1f} s missed {self.missed:.2f}")
+                f"dup {self.duplication:.2f} jitter {self.jitter_s:.1f} s missed {self.missed:.2f}"
+                f" taken {self.take_away} undetermined {self.undetermined:.2f} false missing {self.false_missing:.2f}")
 
 
 def draw_spec(index: int, rng: random.Random, structures: tuple[str, ...] | None = None) -> ChaosSpec:
@@ -75,10 +81,21 @@ def draw_spec(index: int, rng: random.Random, structures: tuple[str, ...] | None
     )
 
 
+def with_correction_faults(spec: ChaosSpec) -> ChaosSpec:
+    """coordx's faults on a drawn spec, from their own stream (the first draws keep their meaning):
+    error correction with trading, tiles taken away, and a sensing model that is not the truth."""
+    if not spec.missed:
+        return spec
+    rng = random.Random(f"chaos-correction:{spec.index}:{spec.seed}")
+    return replace(spec, trading=rng.random() < 0.7, take_away=rng.choice((0, 0, 1, 2, 4)),
+                   undetermined=round(rng.choice((0.0, 0.015, 0.1)), 3),
+                   false_missing=round(rng.choice((0.0, 0.016, 0.05)), 3))
+
+
 def chaos_specs(count: int, seed: int = 0, structures: tuple[str, ...] | None = None) -> list[ChaosSpec]:
     """`count` specs drawn from `seed`: the same arguments always give the same suite."""
     rng = random.Random(seed)
-    return [draw_spec(i, rng, structures) for i in range(count)]
+    return [with_correction_faults(draw_spec(i, rng, structures)) for i in range(count)]
 
 
 def config_of(spec: ChaosSpec) -> SimConfig:
@@ -88,7 +105,11 @@ def config_of(spec: ChaosSpec) -> SimConfig:
     if not spec.trading:
         cfg = no_trading(cfg)
     if spec.missed:
-        cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True), faults=PlacementFaults(spec.missed))
+        take_away = TakeAwaySpec(random_count=spec.take_away)
+        faults = PlacementFaults(spec.missed, take_away=take_away,
+                                 sensing=SensingModel(spec.undetermined, spec.false_missing))
+        cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True, check_before_placing=take_away.any),
+                      faults=faults)
     return cfg
 
 
@@ -111,7 +132,8 @@ def check_run(spec: ChaosSpec) -> dict:
     return {**outcome, "outcome": "ok",
             **{k: result[k] for k in ("violations", "order_violations", "built_once", "makespan", "makespan_over_lb",
                                       "messages_sent", "retransmissions", "structure_size", "robots_gave_up_ending",
-                                      "placements_failed", "missing_detected")},
+                                      "placements_failed", "missing_detected", "taken_away", "checks_found_standing",
+                                      "placed_on_standing")},
             "end_after_last_tile_s": standing_to_end}
 
 
@@ -136,6 +158,7 @@ def tally(outcomes: list[dict]) -> dict:
         "violations": sum(o["violations"] for o in ok),
         "order_violations": sum(o["order_violations"] for o in ok),
         "not_built_once": sum(not o["built_once"] for o in ok),
+        "placed_on_standing": sum(o.get("placed_on_standing", 0) for o in ok),
         "robots_gave_up_ending": sum(o["robots_gave_up_ending"] for o in ok),
         "end_after_last_tile_max_s": max(ended, default=0.0),
         "failed_runs": [(o["spec"]["index"], o["outcome"], o.get("error", "")[:300])
@@ -146,4 +169,4 @@ def tally(outcomes: list[dict]) -> dict:
 
 def passed(counts: dict) -> bool:
     return (counts["completed"] == counts["runs"] and counts["violations"] == 0 and counts["order_violations"] == 0
-            and counts["not_built_once"] == 0)
+            and counts["not_built_once"] == 0 and counts["placed_on_standing"] == 0)

@@ -29,6 +29,7 @@ from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
+from m3lab.sim.sensing import PERFECT, SensingModel
 from m3lab.sim.takeaway import TakeAways, TakeAwaySpec
 
 
@@ -42,6 +43,7 @@ class PlacementFaults:
     scan_s: float = 10.0                     # the scanning robot's time to inspect the tiles reported
     take_away: TakeAwaySpec = TakeAwaySpec()  # tiles the world takes away during the run
     check_s: float = 1.0                     # a robot's look at a spot before placing (rebuilds, or all)
+    sensing: SensingModel = PERFECT          # the scanning robot's answers (m3lab.sim.sensing)
 
     @property
     def any(self) -> bool:
@@ -101,6 +103,7 @@ class RunTrace:
     all_standing_at: float | None = None   # when the last tile came to stand
     taken: list[tuple[float, int]] = field(default_factory=list)   # (time, tile) the world took away
     not_taken: list[int] = field(default_factory=list)   # named take-aways whose moment never came
+    placed_on_standing: int = 0   # placements onto a tile already standing (a second tile): must stay 0
 
 
 #: the queue's address for the world's own events (take-aways), which no agent handles
@@ -199,6 +202,8 @@ def simulate(
         queue.append((when, next(counter), WORLD, None))
     heapq.heapify(queue)
     being_placed: set[int] = set()
+    scans = 0
+    placed_on_standing = 0   # a placement onto a tile that stands: what the check before a rebuild prevents
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
     events = 0
@@ -249,7 +254,8 @@ def simulate(
             heapq.heappush(queue, (now + delay, next(counter), robot, TimerFired(token)))
         for action in out.actions:
             if isinstance(action, Scan):
-                sensed = tuple((t, 1 if t in finished_at else -1) for t in action.tiles)
+                scans += 1
+                sensed = tuple((t, faults.sensing.answer(seed, scans, t, t in finished_at)) for t in action.tiles)
                 heapq.heappush(queue, (now + faults.scan_s, next(counter), robot, ScanDone(sensed)))
             elif isinstance(action, Check):  # the robot's own look: the world answers
                 tile = action.tile
@@ -260,6 +266,8 @@ def simulate(
             elif isinstance(action, Build):
                 tile = action.tile
                 being_placed.add(tile)
+                if tile in finished_at:
+                    placed_on_standing += 1
                 placed[tile] = placed.get(tile, 0) + 1
                 if any(s not in finished_at for s in preds[tile]):
                     violations += 1
@@ -277,4 +285,4 @@ def simulate(
             f"run ended with {len(unplaced)} tiles never placed (a deadlock): {unplaced[:12]}"
         )
     return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed,
-                    order_violations, all_standing_at, takeaways.taken, takeaways.not_taken())
+                    order_violations, all_standing_at, takeaways.taken, takeaways.not_taken(), placed_on_standing)

@@ -141,4 +141,5 @@ def correction_summary(trace: RunTrace) -> dict:
         "checks_before_placing": sum(c.made for c in checks),
         "checks_found_standing": sum(c.found_standing for c in checks),
         "checks_found_support_missing": sum(c.found_support_missing for c in checks),
+        "placed_on_standing": trace.placed_on_standing,
     }

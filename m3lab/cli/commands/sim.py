@@ -16,6 +16,7 @@ from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.engine import PlacementFaults, RunTrace
 from m3lab.sim.network import NetworkSettings
 from m3lab.sim.run import SimConfig, no_trading, run
+from m3lab.sim.sensing import SensingModel
 from m3lab.sim.takeaway import TakeAwaySpec
 from m3lab.sim.runlog import RunLog
 from m3lab.structure.loader import load_structure
@@ -88,7 +89,8 @@ def probability(text: str) -> float:
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
 RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
-                "missed_placements", "remove", "take_away", "scan_s")
+                "missed_placements", "remove", "take_away", "sensing_undetermined", "sensing_false_missing",
+                "perception", "scan_s")
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
@@ -146,6 +148,16 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
                    help="error correction: the world takes tile ID away at the first moment from time T (s) on at "
                         "which it stands with nothing on it; random:N takes N such tiles at random times (from the "
                         "seed). The scanning robot patrols and finds them; robots look before every placement")
+    p.add_argument("--sensing-undetermined", type=probability, default=SensingModel.undetermined, metavar="P",
+                   help="error correction: the simulated inspection leaves a tile undetermined with probability P "
+                        f"(default {SensingModel.undetermined:g}, the 95 %% bound of bench_inspect's 0 of 203)")
+    p.add_argument("--sensing-false-missing", type=probability, default=SensingModel.false_missing, metavar="P",
+                   help="error correction: ... calls a standing tile missing with probability P "
+                        f"(default {SensingModel.false_missing:g}, the 95 %% bound of bench_inspect's 0 of 188); "
+                        "a false 'present' is held at 0")
+    p.add_argument("--perception", choices=("model", "render"), default="model",
+                   help="error correction: the scanning robot answers from the sensing model (default), or "
+                        "render: the real inspection on rendered views (not available in the simulator; says why)")
     p.add_argument("--scan-s", type=float, default=PlacementFaults.scan_s, metavar="S",
                    help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
 
@@ -164,7 +176,19 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     if not scan_s > 0:
         raise ConfigError(f"--scan-s {scan_s}: must be a positive number of seconds")
     take_away = TakeAwaySpec.parse(getattr(args, "take_away", "") or "", structure)
-    return PlacementFaults(probability_, frozenset(remove), scan_s, take_away)
+    if getattr(args, "perception", "model") == "render":
+        raise ConfigError(RENDER_REFUSED)
+    sensing = SensingModel(getattr(args, "sensing_undetermined", SensingModel.undetermined),
+                           getattr(args, "sensing_false_missing", SensingModel.false_missing))
+    return PlacementFaults(probability_, frozenset(remove), scan_s, take_away, sensing=sensing)
+
+
+#: why --perception render is refused in the simulator (measured, README "Inspection and error correction")
+RENDER_REFUSED = (
+    "--perception render: the real inspection on rendered views is not run inside the simulator: it takes "
+    "0.64 s of wall time per view (median, bench_inspect), six views a scan, and a 125-tile run makes 100-200 "
+    "scans, so one run would take 6-13 minutes against the simulator's 2000x-real-time bar; run it on saved "
+    "views with `m3lab inspect simulate` and `m3lab inspect views` instead")
 
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[SimConfig, dict, RunTrace]:
