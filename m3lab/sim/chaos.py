@@ -20,7 +20,8 @@ from m3lab.coordinator.methods import method_settings
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.sim.engine import PlacementFaults, SimulationError
-from m3lab.sim.network import NetworkSettings
+from m3lab.ids import RobotIds
+from m3lab.sim.network import NetworkSettings, parse_partitions
 from m3lab.sim.pool import is_failure, map_runs
 from m3lab.sim.run import SimConfig, no_trading, prepare, run
 from m3lab.sim.sensing import SensingModel
@@ -57,12 +58,14 @@ class ChaosSpec:
     take_away: int = 0             # tiles the world takes away at random times (error correction)
     undetermined: float = 0.0      # the simulated inspection's rates (m3lab.sim.sensing)
     false_missing: float = 0.0
+    partition: str = ""            # --partition's text: groups of robot ids cut apart for a while
 
     def label(self) -> str:
         mode = self.method if self.trading else f"{self.method}, no trading"
         return (f"#{self.index} {self.structure} x{self.robots} seed {self.seed} {mode} loss {self.loss:.2f} "
                 f"dup {self.duplication:.2f} jitter {self.jitter_s:.1f} s missed {self.missed:.2f}"
-                f" taken {self.take_away} undetermined {self.undetermined:.2f} false missing {self.false_missing:.2f}")
+                f" taken {self.take_away} undetermined {self.undetermined:.2f} false missing {self.false_missing:.2f}"
+                f"{' partition ' + self.partition if self.partition else ''}")
 
 
 def draw_spec(index: int, rng: random.Random, structures: tuple[str, ...] | None = None) -> ChaosSpec:
@@ -81,6 +84,19 @@ def draw_spec(index: int, rng: random.Random, structures: tuple[str, ...] | None
     )
 
 
+def with_partition(spec: ChaosSpec) -> ChaosSpec:
+    """A quarter of the specs cut the team in two for 10-200 s in the first 300 s (own stream)."""
+    rng = random.Random(f"chaos-partition:{spec.index}:{spec.seed}")
+    if spec.robots < 2 or rng.random() >= 0.25:
+        return spec
+    ids = [str(i + 1) for i in range(spec.robots)]
+    rng.shuffle(ids)
+    cut = rng.randrange(1, spec.robots)
+    start = round(rng.uniform(0.0, 300.0), 1)
+    end = round(start + rng.uniform(10.0, 200.0), 1)
+    return replace(spec, partition=f"{','.join(sorted(ids[:cut]))}|{','.join(sorted(ids[cut:]))}@{start}-{end}")
+
+
 def with_correction_faults(spec: ChaosSpec) -> ChaosSpec:
     """coordx's faults on a drawn spec, from their own stream (the first draws keep their meaning):
     error correction with trading, tiles taken away, and a sensing model that is not the truth."""
@@ -95,12 +111,13 @@ def with_correction_faults(spec: ChaosSpec) -> ChaosSpec:
 def chaos_specs(count: int, seed: int = 0, structures: tuple[str, ...] | None = None) -> list[ChaosSpec]:
     """`count` specs drawn from `seed`: the same arguments always give the same suite."""
     rng = random.Random(seed)
-    return [with_correction_faults(draw_spec(i, rng, structures)) for i in range(count)]
+    return [with_partition(with_correction_faults(draw_spec(i, rng, structures))) for i in range(count)]
 
 
 def config_of(spec: ChaosSpec) -> SimConfig:
     cfg = SimConfig(robots=spec.robots, seed=spec.seed, agent=method_settings(spec.method),
-                    network=NetworkSettings(NetworkSettings.latency_s, spec.jitter_s, spec.loss, spec.duplication),
+                    network=NetworkSettings(NetworkSettings.latency_s, spec.jitter_s, spec.loss, spec.duplication,
+                                            parse_partitions(spec.partition, RobotIds.default(spec.robots))),
                     check_invariants=True)
     if not spec.trading:
         cfg = no_trading(cfg)

@@ -248,7 +248,7 @@ def simulate(
                     all_standing_at = now
                     ending_deadline = now + ending_bound_s(agent_settings, plan.robots, faults)
         for msg in out.messages:
-            for delay in net.delays():
+            for delay in net.delays(msg.src, msg.dst, now):
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
         for delay, token in out.timers:
             heapq.heappush(queue, (now + delay, next(counter), robot, TimerFired(token)))

@@ -13,7 +13,7 @@ def test_fifty_seeded_runs_on_small_structures_all_end_with_every_tile_once_and_
     assert {s.structure for s in specs} == set(SMALL)
     assert any(s.missed for s in specs) and any(s.trading for s in specs) and any(s.jitter_s > 1 for s in specs)
     assert any(s.missed and s.trading for s in specs) and any(s.take_away for s in specs)
-    assert any(s.false_missing for s in specs)
+    assert any(s.false_missing for s in specs) and any(s.partition for s in specs)
     counts = tally(run_suite(specs, workers=1))
     assert passed(counts), counts["failed_runs"]
     assert counts["hangs"] == counts["invariant_breaks"] == counts["violations"] == counts["order_violations"] == 0

@@ -14,7 +14,8 @@ from m3lab.coordinator.agent import AgentSettings
 from m3lab.errors import ConfigError
 from m3lab.sim.buildtimes import BuildTimeDistribution
 from m3lab.sim.engine import PlacementFaults, RunTrace
-from m3lab.sim.network import NetworkSettings
+from m3lab.ids import RobotIds
+from m3lab.sim.network import NetworkSettings, parse_partitions
 from m3lab.sim.run import SimConfig, no_trading, run
 from m3lab.sim.sensing import SensingModel
 from m3lab.sim.takeaway import TakeAwaySpec
@@ -60,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duplication", type=probability, default=0.0, help="probability that a message arrives twice")
     p.add_argument("--latency", type=float, default=NetworkSettings.latency_s, help="network latency, s")
     p.add_argument("--jitter", type=float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
+    p.add_argument("--partition", default="", metavar="IDS|IDS@T1-T2",
+                   help="cut the team into groups from T1 to T2 (s), then heal, like 1,2,3|4,5,6,7@100-160; several "
+                        "separated by ';'; a robot in no group (the scanning robot unless named) reaches everyone")
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_method_arguments(p)
     p.add_argument("--trigger", choices=("average", "max"), default="average",
@@ -87,7 +91,7 @@ def probability(text: str) -> float:
 
 
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
-RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
+RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter", "partition",
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
                 "missed_placements", "remove", "take_away", "sensing_undetermined", "sensing_false_missing",
                 "perception", "scan_s")
@@ -195,7 +199,8 @@ def simulate_from(args: argparse.Namespace, record_log: bool = False) -> tuple[S
     """One run from `m3lab sim`'s options (also what `m3lab replay` runs again)."""
     structure = load_structure(args.structure)
     cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
-                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
+                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication,
+                                            parse_partitions(getattr(args, "partition", ""), RobotIds.default(args.robots))))
     if args.rto <= 0 or args.rto_max < args.rto:
         raise ConfigError(f"--rto {args.rto} / --rto-max {args.rto_max}: need 0 < rto <= rto-max")
     cfg.agent = replace(agent_settings(args), compare_with=args.trigger, below_average_factor=args.trigger_factor,
