@@ -248,7 +248,7 @@ class InspectorAgent:
         if self.reported and not self.rescan_timer:
             tiles |= self.reported
         if self.patrol_due and self.present:
-            tiles |= self.present
+            tiles |= self.present - self.ctx.structure.prebuilt  # tiles placed beforehand are not robots' work
             self.patrol_due = False
             self.patrols += 1
         if tiles:
