@@ -6,6 +6,7 @@ each robot has its own Zenoh session, and nothing but messages passes between th
 
 from __future__ import annotations
 
+import itertools
 import socket
 import threading
 import time
@@ -125,10 +126,13 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     if correcting:
         record.inspector = InspectorAgent(plan.robots, plan.robots, ctx, inspector_settings)
 
+        scans = itertools.count(1)
+
         def scanner(tiles: tuple[int, ...], done) -> None:
             def answer() -> None:
                 with record.lock:
-                    sensed = tuple((t, 1 if t in placed else -1) for t in tiles)
+                    scan = next(scans)  # the sensing model answers, as in the simulator
+                    sensed = tuple((t, faults.sensing.answer(seed, scan, t, t in placed)) for t in tiles)
                 done(sensed)
 
             threading.Timer(faults.scan_s, answer).start()

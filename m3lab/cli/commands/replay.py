@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
+from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, simulate_from
 from m3lab.cli.output import print_json
 from m3lab.coordinator.messages import MsgType
 from m3lab.errors import ConfigError
@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     log = read_run_log(args.log)
     team = log.settings.get("runner") == "team"
-    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings]
+    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings and k not in ADDED_SETTINGS]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         problems = check_placements(log, load_structure(log.settings["structure"]))
         report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
     elif args.verify:
-        settings = argparse.Namespace(**log.settings)
+        settings = argparse.Namespace(**{**ADDED_SETTINGS, **log.settings})
         _, result, trace = simulate_from(settings, record_log=True)
         difference = first_difference(log, RunLog.of(log.settings, result, trace))
         report["verify"] = {"checked": "ran again", "ok": difference is None,

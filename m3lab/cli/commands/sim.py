@@ -97,6 +97,12 @@ RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplicatio
                 "perception", "scan_s")
 
 
+#: settings added since logs were first written, with the value that reproduces a log without them
+#: (no partition, no take-away, the truth for scans)
+ADDED_SETTINGS = {"partition": "", "take_away": "", "sensing_undetermined": 0.0, "sensing_false_missing": 0.0,
+                  "perception": "model"}
+
+
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
     """The run-deciding options, with a structure file's path made absolute so a log replays anywhere."""
     settings = {key: getattr(args, key) for key in keys}

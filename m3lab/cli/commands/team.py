@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 #: the options of `m3lab team` that a run log records
 TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split", "built_batch", "speedup",
-                 "no_trading", "missed_placements", "remove", "scan_s")
+                 "no_trading", "missed_placements", "remove", "sensing_undetermined", "sensing_false_missing",
+                 "scan_s")
 
 
 def run(args: argparse.Namespace) -> int:
