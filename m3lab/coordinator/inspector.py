@@ -8,11 +8,20 @@ world's answer after the scan time) and receives the sensing vector q^s back (`S
   they build on it.
 - q_i q^s_i = -1: a tile a robot placed is missing. q_i goes back to 0 and the tile goes to
   auction: every assembly robot is told (type 13) and bids b = w - A c + B d (equation (2));
-  the lowest bid wins (ties to the lower id), and everyone hears who (type 15). A robot that
-  has finished does not bid; the tile's owner has not finished (it waits for its tiles to be
-  seen), so someone always bids.
+  the lowest bid wins (ties to the lower id), and everyone hears who (type 15). No robot has
+  finished before type 16, so someone always bids.
 - q^s_i = 0 (undetermined): the tile is scanned again.
-It stops once every tile is seen in place and every message of its own is acknowledged.
+- It patrols: every `patrol_s` one scan covers every tile seen before, so a tile taken away
+  after it was seen is found and auctioned like a missed placement (after a second scan that
+  also calls it missing: a false "missing" then needs two wrong answers in a row); a robot whose look before
+  placing finds a support gone reports it (type 11 for a tile seen), and it is scanned again.
+- Once every tile is seen and no auction is open it tells every robot (type 16): until then no
+  assembly robot finishes, so every robot is there to bid for a tile found missing late.
+It stops once every tile is seen in place, no auction is open and every message of its own is
+acknowledged by, or addressed to, a robot that has finished: the robots' end broadcasts reach
+it too, and a robot that has finished needs nothing more from it (its own tiles are all seen,
+and it bids for nothing), so it stops resending to it and counts it as not bidding. With every
+tile seen and nothing new heard for `give_up_s` it stops too (`gave_up`), so it always ends.
 """
 
 from __future__ import annotations
@@ -20,7 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import Output, StartSignal, TimerFired
-from m3lab.coordinator.messages import Message, MsgType
+from m3lab.coordinator.messages import LOOK_AGAIN, Message, MsgType
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
 
@@ -44,6 +53,8 @@ class InspectorSettings:
     bid_timeout_s: float = 5.0     # award among the bids in by then (a robot's bid may be lost for a while)
     rescan_s: float = 2.0          # undetermined tiles are scanned again after this
     retry: RetrySettings = field(default_factory=RetrySettings)
+    give_up_s: float = 900.0       # with every tile seen, stop after hearing nothing new for this long
+    patrol_s: float = 30.0         # every this often, the next scan covers every tile seen before (0: never)
 
 
 @dataclass
@@ -68,6 +79,16 @@ class InspectorAgent:
         self.rounds: dict[int, int] = {}
         self.missing_found: list[tuple[float, int]] = []   # (time, tile)
         self.awards: list[tuple[float, int, int]] = []     # (time, tile, winner)
+        self.finished_robots: set[int] = set()              # from the robots' end broadcasts
+        self.last_news = 0.0
+        self.give_up_timer = False
+        self.gave_up = False
+        self.recheck: set[int] = set()     # seen before, to scan again: a robot's check found it gone
+        self.suspect: set[int] = set()     # seen before, called missing once since: scanned again first
+        self.patrol_due = False            # the next scan covers every tile seen before
+        self.patrol_timer = False
+        self.patrols = 0                   # scans that covered every tile seen before
+        self.complete_sent = False         # type 16: every tile seen, robots may finish
         self.stopped = False
 
     def handle(self, event: object, now: float) -> Output:
@@ -84,11 +105,25 @@ class InspectorAgent:
             pass
         else:
             raise TypeError(f"unknown event {event!r}")
+        self._maybe_patrol(out)
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.link.unacked:
-            self.stopped = True
+        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning:
+            if not self.complete_sent:
+                self.complete_sent = True
+                for r in range(self.robots):
+                    self._send(r, MsgType.COMPLETE, (), out)
+            if not self.link.unacked:
+                self.stopped = True
+            elif not self.give_up_timer:
+                self.give_up_timer = True
+                out.timers.append((self.settings.give_up_s, ("give_up",)))
         out.stopped = self.stopped
         return out
+
+    def check_invariants(self) -> None:
+        self.link.check_invariants()
+        assert not (self.reported & self.present), "inspector: a tile both awaiting a scan and seen"
+        assert all(a.tile not in self.present for a in self.auctions.values()), "inspector: auction of a tile seen in place"
 
     # ---- events -----------------------------------------------------------------------------
 
@@ -96,26 +131,67 @@ class InspectorAgent:
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
-        if msg.type in (MsgType.START, MsgType.END):
-            return  # the assembly robots' broadcasts: nothing for the inspector to do
-        out.messages.append(self.link.ack_for(msg))
-        if self.link.is_duplicate(msg):
+        if msg.type == MsgType.START:
             return
+        if msg.type == MsgType.END:
+            self._on_end(msg, now, out)
+            return
+        out.messages.append(self.link.ack_for(msg))
+        for m in self.link.accept(msg):
+            self.last_news = now
+            self._on_sequenced(m, now, out)
+
+    def _on_end(self, msg: Message, now: float, out: Output) -> None:
+        new = set(msg.data) - self.finished_robots
+        if not new:
+            return
+        self.last_news = now
+        self.finished_robots |= new
+        for r in new:
+            if 0 <= r < self.robots:
+                self.link.forget(r)
+        for auction in list(self.auctions.values()):
+            for r in new:
+                auction.bids.setdefault(r, None)
+            if len(auction.bids) >= self.robots:
+                self._award(auction, now, out)
+
+    def _on_sequenced(self, msg: Message, now: float, out: Output) -> None:
         if msg.type == MsgType.PLACED_REPORT:
-            tile = msg.data[0]
-            if tile not in self.present:
-                self.reported.add(tile)
+            tile, look_again = msg.data[0], len(msg.data) > 1 and msg.data[1] == LOOK_AGAIN
+            if not look_again:
+                if tile not in self.present:
+                    self.reported.add(tile)
+            elif tile in self.present and not self.complete_sent:
+                self.recheck.add(tile)  # a robot's look found it gone: scan it again (else it is known gone)
         elif msg.type == MsgType.BID:
             auction = self.auctions.get(msg.data[0])
             if auction is not None and auction.round == msg.data[1]:
                 auction.bids[msg.src] = msg.data[2] if len(msg.data) > 2 else None
-                if len(auction.bids) == self.robots:
+                if len(auction.bids) >= self.robots:
                     self._award(auction, now, out)
 
     def _on_scan(self, event: ScanDone, now: float, out: Output) -> None:
         self.scanning = False
         seen = []
         for tile, q in event.sensed:
+            if self.complete_sent:
+                break  # the structure is complete: the robots may have finished
+            if tile in self.present:  # seen before: a patrol or a robot's check looks again
+                asked = tile in self.recheck
+                self.recheck.discard(tile)
+                if q == -1 and tile not in self.suspect:
+                    self.suspect.add(tile)  # seen before, missing now: one more scan before an auction
+                    self.recheck.add(tile)
+                elif q == -1:
+                    self.suspect.discard(tile)
+                    self.present.discard(tile)  # taken away (or a false "missing": whoever rebuilds looks first)
+                    self._open_auction(tile, now, out)
+                elif q == 1:
+                    self.suspect.discard(tile)
+                    if asked:
+                        seen.append(tile)  # the robot that asked waits for this
+                continue
             if tile not in self.reported:
                 continue
             if q == 1:
@@ -135,9 +211,19 @@ class InspectorAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            self.link.resend_into(out, token[1])
+            self.link.resend_into(out, token[1], token[2])
+        elif kind == "give_up":
+            self.give_up_timer = False
+            if now - self.last_news >= self.settings.give_up_s:
+                self.stopped = self.gave_up = True  # every tile seen; whoever has not acknowledged has stopped
+            elif self.link.unacked:
+                self.give_up_timer = True
+                out.timers.append((self.last_news + self.settings.give_up_s - now, ("give_up",)))
         elif kind == "rescan":
             self.rescan_timer = False
+        elif kind == "patrol":
+            self.patrol_timer = False
+            self.patrol_due = True
         elif kind == "auction":
             auction = self.auctions.get(token[1])
             if auction is not None:
@@ -148,15 +234,31 @@ class InspectorAgent:
 
     # ---- scanning and the auction ----------------------------------------------------------------
 
+    def _maybe_patrol(self, out: Output) -> None:
+        """The patrol schedule: every `patrol_s`, one scan covers every tile seen before, so a
+        tile taken away after it was seen is found within about patrol_s + one scan."""
+        if self.settings.patrol_s > 0 and not self.patrol_timer and not self.complete_sent and self.present:
+            self.patrol_timer = True
+            out.timers.append((self.settings.patrol_s, ("patrol",)))
+
     def _maybe_scan(self, out: Output) -> None:
-        if self.reported and not self.scanning and not self.rescan_timer:
+        if self.scanning or self.complete_sent:
+            return
+        tiles = set(self.recheck)
+        if self.reported and not self.rescan_timer:
+            tiles |= self.reported
+        if self.patrol_due and self.present:
+            tiles |= self.present - self.ctx.structure.prebuilt  # tiles placed beforehand are not robots' work
+            self.patrol_due = False
+            self.patrols += 1
+        if tiles:
             self.scanning = True
-            out.actions.append(Scan(tuple(sorted(self.reported))))  # type: ignore[arg-type]
+            out.actions.append(Scan(tuple(sorted(tiles))))  # type: ignore[arg-type]
 
     def _open_auction(self, tile: int, now: float, out: Output) -> None:
         self.missing_found.append((now, tile))
         self.rounds[tile] = self.rounds.get(tile, 0) + 1
-        self.auctions[tile] = Auction(tile, self.rounds[tile])
+        self.auctions[tile] = Auction(tile, self.rounds[tile], {r: None for r in self.finished_robots})
         for r in range(self.robots):
             self._send(r, MsgType.MISSING, (tile, self.rounds[tile]), out)
         out.timers.append((self.settings.bid_timeout_s, ("auction", tile)))

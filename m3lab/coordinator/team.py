@@ -7,7 +7,7 @@ signed under the lab's key (or, without one, a key made for this run) and checke
 
 from __future__ import annotations
 
-import random
+import itertools
 import secrets
 import socket
 import threading
@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
+from m3lab.coordinator.correction import Checked
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
 from m3lab.coordinator.auth import Signer, Verifier, envelope_limit, new_run_id
 from m3lab.coordinator.intake import (
@@ -79,19 +80,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     """
     import zenoh
 
-    from m3lab.sim.engine import (
-        ERROR_CORRECTION_WITH_TRADING,
-        PlacementFaults,
-        cache_positions,
-    )
+    from m3lab.sim.engine import PlacementFaults, cache_positions
 
     faults = faults or PlacementFaults()
     correcting = settings.error_correction
-    if correcting and settings.trading:
-        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
     if faults.any and not correcting:
         raise ConfigError("placements that fail need error correction in the agents (error_correction)")
-    fail_rng = random.Random(seed * 1_000_003 + 17)
     nodes = plan.robots + (1 if correcting else 0)
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
@@ -139,7 +133,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             def finish() -> None:
                 with record.lock:
                     earlier = len(record.placements.get(tile, []))
-                    left_no_tile = (tile in faults.first_fails and earlier == 0) or fail_rng.random() < faults.probability
+                    left_no_tile = faults.leaves_nothing(seed, tile, earlier + 1)
                     if left_no_tile:
                         record.failed.append(tile)  # the robot believes it placed it; nothing is there
                         record.missed.append((tile, start))
@@ -153,16 +147,28 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
 
             threading.Timer(durations[tile], finish).start()
 
-        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log or sink else None)
+        def checker(tile: int, done) -> None:
+            def answer() -> None:
+                with record.lock:
+                    gone = tuple(s for s in ctx.cons_pred[tile] if s not in placed)
+                    checked = Checked(tile, tile in placed, gone)
+                done(checked)
+
+            threading.Timer(faults.check_s, answer).start()
+
+        runner = WallClockRunner(agent, placer, clock, log_delivery if record_log or sink else None, checker=checker)
         runner.transport = link(runner, r, ASSEMBLY_ACCEPTS)
         runners.append(runner)
     if correcting:
         record.inspector = InspectorAgent(plan.robots, plan.robots, ctx, inspector_settings)
 
+        scans = itertools.count(1)
+
         def scanner(tiles: tuple[int, ...], done) -> None:
             def answer() -> None:
                 with record.lock:
-                    sensed = tuple((t, 1 if t in placed else -1) for t in tiles)
+                    scan = next(scans)  # the sensing model answers, as in the simulator
+                    sensed = tuple((t, faults.sensing.answer(seed, scan, t, t in placed)) for t in tiles)
                 done(sensed)
 
             threading.Timer(faults.scan_s, answer).start()

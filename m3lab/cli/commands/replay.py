@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from m3lab.cli.commands.sim import RUN_SETTINGS, simulate_from
+from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, simulate_from
 from m3lab.cli.commands.team import TEAM_SETTINGS
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     log = read_run_log(args.log)
     team = log.settings.get("runner") == "team"
-    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings]
+    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings and k not in ADDED_SETTINGS]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         problems = check_placements(log, load_structure(log.settings["structure"]))
         report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
     elif args.verify:
-        settings = argparse.Namespace(**log.settings)
+        settings = argparse.Namespace(**{**ADDED_SETTINGS, **log.settings})
         again = RunLogWriter(None, log.settings)
         _, result, _ = simulate_from(settings, sink=again)
         again.summary(result)
