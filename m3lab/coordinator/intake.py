@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.auth import REJECTION_KINDS, Rejected, Verifier, check_key_chunk
-from m3lab.coordinator.messages import NO_PARENT, Message, MsgType
+from m3lab.coordinator.messages import LOOK_AGAIN, NO_PARENT, Message, MsgType
 
 log = logging.getLogger(__name__)
 
@@ -142,9 +142,15 @@ def _layout(mtype: MsgType, data: list[int]) -> tuple[list[int], list[int]]:
         if not ok:
             raise _Bad("garbage", f"{mtype.name} data {data[:8]}{'...' if n > 8 else ''} is not {shape}")
 
-    if mtype in (MsgType.BUILT, MsgType.PLACED_REPORT):
+    if mtype == MsgType.BUILT:
         need(n == 1, "(tile,)")
         return data, []
+    if mtype == MsgType.PLACED_REPORT:
+        need(n == 1 or (n == 2 and data[1] == LOOK_AGAIN), "(tile,) or (tile, LOOK_AGAIN)")
+        return data[:1], []
+    if mtype == MsgType.COMPLETE:
+        need(n == 0, "()")
+        return [], []
     if mtype in (MsgType.BUILT_LIST, MsgType.SENSED_PRESENT):
         need(n >= 1, "(tile, ...)")
         return data, []
