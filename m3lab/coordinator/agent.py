@@ -16,8 +16,9 @@ import heapq
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from m3lab.coordinator.correction import Check, Checked, CheckStats, detach
 from m3lab.coordinator.messages import (
-    BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, NO_PARENT, POINT_TO_POINT, Message, MsgType,
+    BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, LOOK_AGAIN, NO_PARENT, POINT_TO_POINT, Message, MsgType,
 )
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
@@ -83,6 +84,7 @@ class AgentSettings:
     error_correction: bool = False  # section 3.5: report placements to the VI robot, build only on tiles it has seen
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
+    check_before_placing: bool = False  # with error correction, look at every spot first (rebuilds always are)
 
 
 @dataclass
@@ -141,6 +143,10 @@ class AssemblyAgent:
         self.seen_present: set[int] = set(ctx.structure.prebuilt)
         self.bids_out: set[int] = set()   # missing tiles I bid for, whose award I have not heard yet
         self.auction_round: dict[int, int] = {}  # per tile, the latest auction I have heard of
+        self.structure_complete = False   # the scanning robot's type 16: every tile seen; I may finish
+        self.checking: int | None = None  # the tile whose spot I am looking at before placing it
+        self.checks = CheckStats()
+        self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -159,6 +165,8 @@ class AssemblyAgent:
             self._on_timer(event.token, now, out)
         elif isinstance(event, StartSignal):
             self._start(now, out)
+        elif isinstance(event, Checked):
+            self._on_checked(event, now, out)
         else:
             raise TypeError(f"unknown event {event!r}")
         if self.started and not self.stopped:
@@ -182,6 +190,37 @@ class AssemblyAgent:
                     n2.add(o)
         return (set(self.n1) | n2) - {self.me}
 
+    def check_invariants(self) -> None:
+        """Raise AssertionError if my state is inconsistent: a counter below zero or off its
+        definition, a tile of mine that my model gives another owner, a loop in my tree.
+        The chaos runs call this after every event."""
+        f, me = self.forest, self.me
+        self.link.check_invariants()
+        assert all(n >= 0 for n in self.unbuilt_children.values()), f"robot {me}: unbuilt_children below 0"
+        assert all(n >= 0 for n in self.unbuilt_supports.values()), f"robot {me}: unbuilt_supports below 0"
+        for t, r in f.owner.items():
+            assert r is None or t in f.members[r], f"robot {me}: tile {t} owned by {r} but not among its members"
+        for r, members in enumerate(f.members):
+            assert all(f.owner.get(t) == r for t in members), f"robot {me}: members of {r} owned elsewhere"
+        assert self.building is None or (f.owner.get(self.building) == me and self.building not in f.built), \
+            f"robot {me}: placing {self.building}, which is not an unbuilt tile of mine"
+        for t in f.members[me]:
+            if t in f.built or t in self.in_auction:
+                continue  # a tile up for auction is counted again when its award comes
+            assert self.unbuilt_children.get(t) == self._waiting_children(t), \
+                f"robot {me}: unbuilt_children[{t}] = {self.unbuilt_children.get(t)}, its tree says {self._waiting_children(t)}"
+            waiting = sum(1 for s in self.ctx.cons_pred[t] if s not in f.built)
+            assert self.unbuilt_supports.get(t) == waiting, \
+                f"robot {me}: unbuilt_supports[{t}] = {self.unbuilt_supports.get(t)}, my model says {waiting}"
+            for c in f.children[t]:
+                assert c in f.built or f.owner.get(c) == me or c in self.in_auction, \
+                    f"robot {me}: unbuilt {c} of robot {f.owner.get(c)} hangs under my {t}"
+            node, steps = t, 0
+            while node is not None:
+                steps += 1
+                assert steps <= len(f.owner) + 1, f"robot {me}: a loop in my tree through {t}"
+                node = f.parent.get(node)
+
     # ---- bookkeeping of my own tree --------------------------------------------------------
 
     def _count(self, t: int) -> None:
@@ -200,30 +239,33 @@ class AssemblyAgent:
 
     def _push_if_ready(self, t: int) -> None:
         if (self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and t not in self.forest.built
-                and self._supports_seen(t)):
+                and t not in self.in_auction and self._supports_seen(t)):
             p = heap_priority(self.ctx, t, self.last_cross_support.get(t, 0.0), self.settings.w)
             heapq.heappush(self.heap, (p, t))
 
     def _is_ready(self, t: int) -> bool:
         f = self.forest
-        return (f.owner.get(t) == self.me and t not in f.built and t != self.building
+        return (f.owner.get(t) == self.me and t not in f.built and t != self.building and t not in self.in_auction
                 and self.unbuilt_children.get(t) == 0 and self.unbuilt_supports.get(t) == 0 and self._supports_seen(t))
 
     def _learn_built(self, tile: int, by: int, now: float, out: Output) -> None:
         """Someone built `tile`: update my model and the counters of my tiles it unblocks."""
         f = self.forest
-        if tile in f.built:
+        if tile in f.built or self._stale_claim(tile, by):
             return
         f.mark_built(tile)
         self.builder_of[tile] = by
         self.version += 1
         parent = f.parent.get(tile)
-        if parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children:
+        # a tile believed missing that stood all along (a false "missing") may carry built tiles:
+        # only unbuilt tiles of mine count it
+        if (parent is not None and f.owner.get(parent) == self.me and parent in self.unbuilt_children
+                and parent not in f.built):
             self.unbuilt_children[parent] -= 1
             self._push_if_ready(parent)
         for s in self.ctx.cons_succ[tile]:
             owner = f.owner.get(s)
-            if owner == self.me and s in self.unbuilt_supports:
+            if owner == self.me and s in self.unbuilt_supports and s not in f.built:
                 self.unbuilt_supports[s] -= 1
                 if by != self.me:
                     self.last_cross_support[s] = now
@@ -233,6 +275,15 @@ class AssemblyAgent:
                 new = self.traded_to[s]
                 if new != by and new not in self.n1_of.get(by, ()):
                     self._send(new, MsgType.SUPPORT_BUILT, (tile, s), out)
+
+    def _stale_claim(self, tile: int, by: int) -> bool:
+        """A claim from another assembly robot that it built `tile`, which the order of one sender's
+        messages cannot settle: a tile I own and have not built is placed by me alone (the claim
+        predates a miss that gave it to me), and once a tile has been found missing, only the
+        scanning robot's sighting (type 12) or my own placement says that it stands again."""
+        if by == self.me or by == self.inspector:
+            return False
+        return self.forest.owner.get(tile) == self.me or self.auction_round.get(tile, 0) > 0
 
     # ---- events ---------------------------------------------------------------------------
 
@@ -267,16 +318,17 @@ class AssemblyAgent:
     def _on_timer(self, token: tuple, now: float, out: Output) -> None:
         kind = token[0]
         if kind == "rtx":
-            self.link.resend_into(out, token[1])
+            self.link.resend_into(out, token[1], token[2])
         elif kind == "stuck":
             self.stuck_timer_set = False
             self._ask_for_confirmations(now, out)
         elif kind == "end":
-            if self.finished and len(self.known_finished) < self.robots:
-                if now - self.last_end_news > self.settings.end_give_up_s:
-                    self.stopped = True  # nobody has told me anything for this long: they have all stopped
+            if self.finished:
+                if len(self.known_finished) < self.robots and now - self.last_end_news > self.settings.end_give_up_s:
+                    self.stopped = True  # nobody has told me anything new for this long: they have all stopped
                     self.gave_up = True
                     return
+                # repeated through the grace time too, for a neighbour (or the scanning robot) still waiting
                 self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
                 self.end_repeat = min(2 * self.end_repeat, 2 * self.settings.end_repeat_s)
                 out.timers.append((self.end_repeat, ("end",)))
@@ -306,12 +358,10 @@ class AssemblyAgent:
             self._on_end(msg, now, out)
             return
         out.messages.append(self.link.ack_for(msg))
-        if self.link.is_duplicate(msg):
-            return
-        if not self.started:  # any trading message means the experiment has started
-            self._start(now, out)
-        handler = _HANDLERS[msg.type]
-        handler(self, msg, now, out)
+        for m in self.link.accept(msg):  # each sender's messages once, in the order it sent them
+            if not self.started:  # any trading message means the experiment has started
+                self._start(now, out)
+            _HANDLERS[m.type](self, m, now, out)
 
     def _tell_built(self, robot: int, out: Output) -> None:
         """Send `robot` (an N1 neighbour) the placements I have not told it of: type 1 for one,
@@ -335,11 +385,17 @@ class AssemblyAgent:
 
     def _on_support_built(self, msg: Message, now: float, out: Output) -> None:
         built, supported = msg.data
-        if self.forest.owner.get(supported) == self.me or supported not in self.traded_to:
+        f = self.forest
+        if f.owner.get(supported) == self.me or supported not in self.traded_to:
             self._learn_built(built, msg.src, now, out)
-        else:  # traded away: the sender, outside my N1, could not know; forward to the new owner
-            self.forest.mark_built(built)
-            self._send(self.traded_to[supported], MsgType.SUPPORT_BUILT, msg.data, out)
+            return
+        # traded away: the sender, outside my N1, could not know; forward to the new owner (which
+        # _learn_built does already when it is news to me and the new owner does not hear the sender)
+        new = self.traded_to[supported]
+        fresh = built not in f.built
+        self._learn_built(built, msg.src, now, out)  # my own tiles it supports count it too
+        if not (fresh and built in f.built and new != msg.src and new not in self.n1_of.get(msg.src, ())):
+            self._send(new, MsgType.SUPPORT_BUILT, msg.data, out)
 
     def _on_confirm_request(self, msg: Message, now: float, out: Output) -> None:
         tile, asker = msg.data
@@ -354,6 +410,8 @@ class AssemblyAgent:
         """With error correction I am not done until the VI robot has seen every tile I placed."""
         if not self.settings.error_correction:
             return False
+        if self.inspector is not None and not self.structure_complete:
+            return True  # a tile may yet be found missing (or taken away): I stay to bid and rebuild
         if self.bids_out:
             return True  # I may win: finishing now would leave the tile to a robot that has stopped
         return any(t not in self.seen_present for t in self.forest.members[self.me] if t in self.ctx.expected)
@@ -369,6 +427,10 @@ class AssemblyAgent:
             for s in self.ctx.cons_succ[tile]:
                 if f.owner.get(s) == self.me:
                     self._push_if_ready(s)
+
+    def _on_complete(self, msg: Message, now: float, out: Output) -> None:
+        """Type 16: the scanning robot has seen every tile in place; I may finish."""
+        self.structure_complete = True
 
     def _on_missing(self, msg: Message, now: float, out: Output) -> None:
         """A tile believed built is missing: it is work again, and I bid for it (equation (2))."""
@@ -390,10 +452,17 @@ class AssemblyAgent:
     def _learn_missing(self, tile: int, rnd: int) -> None:
         f = self.forest
         self.auction_round[tile] = rnd
+        for untold in self.untold.values():  # a placement that left nothing is not news to tell
+            while tile in untold:
+                untold.remove(tile)
+        self.in_auction.add(tile)
         f.mark_unbuilt(tile)
         self.seen_present.discard(tile)
         self.version += 1
-        self._recount_around(tile, f.parent.get(tile))
+        self.unbuilt_children.pop(tile, None)
+        self.unbuilt_supports.pop(tile, None)
+        self.traded_to.pop(tile, None)
+        self._recount_around(tile, detach(f, tile))  # it stands alone now (m3lab.coordinator.correction)
 
     def _on_award(self, msg: Message, now: float, out: Output) -> None:
         tile, rnd, winner = msg.data
@@ -402,8 +471,11 @@ class AssemblyAgent:
         if rnd > self.auction_round.get(tile, 0):
             self._learn_missing(tile, rnd)  # the award overtook the news of the miss
         self.bids_out.discard(tile)
+        self.in_auction.discard(tile)
         f = self.forest
         old_parent = f.parent.get(tile)
+        if old_parent is not None or f.children.get(tile):
+            detach(f, tile)  # the award overtook the miss (m3lab.coordinator.correction)
         f.assign(tile, winner, None)  # a tree of its own: it is placed again wherever it stands in the order
         self.version += 1
         if winner == self.me:
@@ -437,6 +509,7 @@ class AssemblyAgent:
             and sorted(f.unbuilt_subtree(head)) == sorted(tiles)
             and not (self.pending is not None and self.pending.trade.parent in tiles)
             and head != f.roots[self.me]
+            and not any(t in self.auction_round for t in tiles)  # correction work is never traded
         )
         self._send(msg.src, MsgType.TRADE_ANSWER, (1 if ok else 0, msg.seq), out)
         if ok:
@@ -496,7 +569,7 @@ class AssemblyAgent:
             self._give(tiles, msg.src, out, as_root=True)
             return
         pending = self.pending_split
-        if pending is None or pending[0] != msg.data[1]:
+        if pending is None or pending != (msg.data[1], msg.src):  # seqs number each channel: match the peer too
             return
         self.pending_split = None
         self.urgent_ask = None
@@ -513,9 +586,7 @@ class AssemblyAgent:
         parents = {t: (None if p == NO_PARENT else p) for t, p in zip(body[0::2], body[1::2])}
         m = msg.data[2 + 2 * k]
         for s_ in msg.data[3 + 2 * k:3 + 2 * k + m]:
-            if s_ not in self.forest.built:
-                self.forest.mark_built(s_)
-                self.builder_of[s_] = msg.src
+            self._learn_built(s_, msg.src, now, out)  # counts of my other tiles it supports go down too
         self._receive(tiles, None, out, as_root=True, parents=parents, giver_knows=msg.src)
 
     def _may_split_later(self) -> bool:
@@ -542,10 +613,15 @@ class AssemblyAgent:
             return None
         roots_ok = self.root_candidates
         building = self.building
-        blocked = {building, self.pending.trade.parent if self.pending else None}
+        blocked = {building}
+        if self.pending is not None:  # the tile a trade I asked for hangs under stays, and so do the tiles above it
+            node = self.pending.trade.parent
+            while node is not None and node not in blocked:
+                blocked.add(node)
+                node = f.parent.get(node)
         best: tuple[bool, float, int] | None = None
         for t in f.members[self.me]:
-            if t in f.built or t not in roots_ok or t in blocked:
+            if t in f.built or t not in roots_ok or t in blocked or t in self.auction_round:
                 continue
             work = f.work[t]
             inside, kept = self._branch_kept(t)
@@ -600,7 +676,7 @@ class AssemblyAgent:
             while path[-1] not in self.root_candidates and f.parent.get(path[-1]) is not None:
                 path.append(f.parent[path[-1]])
             head = path[-1]
-            if head not in self.root_candidates or any(p in f.built or p in blocked for p in path):
+            if head not in self.root_candidates or any(p in f.built or p in blocked or p in self.auction_round for p in path):
                 continue
             on_path = set(path)
             if mine_next in on_path:
@@ -657,7 +733,7 @@ class AssemblyAgent:
     def _on_trade_answer(self, msg: Message, now: float, out: Output) -> None:
         yes, seq = msg.data
         pending = self.pending
-        if pending is None or pending.seq != seq:
+        if pending is None or pending.seq != seq or pending.trade.giver != msg.src:
             return
         self.pending = None
         self.version += 1
@@ -706,8 +782,8 @@ class AssemblyAgent:
         self._tell_built(msg.src, out)  # it may now hold a tile that an untold placement supports
         for i in range(0, len(d), 2):
             t, p = d[i], d[i + 1]
-            if f.owner.get(t) == self.me:
-                continue
+            if f.owner.get(t) == self.me or t in self.auction_round:
+                continue  # mine, or found missing since (stale: correction work stands alone)
             f.assign(t, msg.src, None if p == NO_PARENT else p)
             self._break_stale_loop(t)
             self.routing_hint.pop(t, None)
@@ -732,14 +808,14 @@ class AssemblyAgent:
         f = self.forest
         self.version += 1
         for t in msg.data[1:1 + msg.data[0]]:
-            if f.owner.get(t) == msg.src:
+            if f.owner.get(t) == msg.src and t not in self.auction_round:
                 f.assign(t, None, f.parent.get(t))
                 self.routing_hint[t] = msg.src
 
     def _on_end(self, msg: Message, now: float, out: Output) -> None:
-        self.last_end_news = now
         theirs = set(msg.data)
         if not theirs <= self.known_finished:
+            self.last_end_news = now  # only news resets the give-up clock: repeats of what I know do not
             self.known_finished |= theirs
             self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out, exclude=msg.src)
         elif self.known_finished > theirs:  # the sender knows less: tell it what I know
@@ -843,7 +919,33 @@ class AssemblyAgent:
 
     def _begin(self, tile: int, out: Output) -> None:
         self.building = tile
-        out.actions.append(Build(tile))
+        if self.settings.error_correction and (tile in self.auction_round or self.settings.check_before_placing):
+            self.checking = tile  # a rebuild (or, with check_before_placing, any placement) looks first
+            self.checks.made += 1
+            out.actions.append(Check(tile))
+        else:
+            out.actions.append(Build(tile))
+
+    def _on_checked(self, event: Checked, now: float, out: Output) -> None:
+        """The look before placing: place, or not put a second tile onto a standing one, or wait
+        for a support that seems gone to be scanned again."""
+        tile = event.tile
+        assert tile == self.checking == self.building, f"robot {self.me}: check of {tile}, checking {self.checking}"
+        self.checking = None
+        if event.standing:
+            self.checks.found_standing += 1
+            self._on_placed(tile, now, out)  # it stands (the "missing" was false): report it as placed
+        elif event.missing_supports:
+            self.checks.found_support_missing += 1
+            self.building = None
+            if not self.settings.trading and tile not in self.order:
+                self.order.insert(0, tile)  # still next in my list, once its supports are seen again
+            for s_ in event.missing_supports:  # the scanning robot looks again; I wait for its word
+                self.seen_present.discard(s_)
+                if self.inspector is not None:
+                    self._send(self.inspector, MsgType.PLACED_REPORT, (s_, LOOK_AGAIN), out)
+        else:
+            out.actions.append(Build(tile))
 
     def _below_average(self) -> bool:
         rem = self._estimated_remaining()
@@ -879,7 +981,8 @@ class AssemblyAgent:
         cooldown = self.settings.refused_cooldown_s
         unavailable = {t for t, when in self.refused.items() if now - when < cooldown}
         unavailable |= {t for g in self.n1 if (t := self._likely_building(g)) is not None}
-        attach = {t for t in f.members[self.me] if t not in f.built and t != self.building}
+        unavailable |= set(self.auction_round)  # correction work is never traded, nor hung under
+        attach = {t for t in f.members[self.me] if t not in f.built and t != self.building and t not in self.auction_round}
         trade = best_trade(f, self.n1, [self.me], self.settings.weights, attach_points=attach, unavailable=unavailable)
         if trade is None:
             return
@@ -925,6 +1028,13 @@ class AssemblyAgent:
     def _maybe_stop(self, out: Output) -> None:
         if len(self.known_finished) == self.robots and self.finished and not self.stop_scheduled:
             self.stop_scheduled = True
+            # every robot has finished building: nothing point to point is needed any more, and a
+            # peer may stop (after its grace time) before it acknowledges; I stop resending
+            for r in range(self.robots):
+                if r != self.me:
+                    self.link.forget(r)
+            if self.inspector is not None:
+                self.link.forget(self.inspector)
             out.timers.append((self.settings.grace_s, ("stop",)))
 
     def _ask_for_confirmations(self, now: float, out: Output) -> None:
@@ -955,14 +1065,15 @@ class AssemblyAgent:
         return self.link.send_into(out, dst, mtype, data)
 
     def _broadcast(self, mtype: MsgType, flag: int, data: tuple[int, ...], out: Output, exclude: int | None = None) -> None:
-        for r in sorted(self.neighbours()):
-            if r != exclude:
-                self.link.stats.broadcasts += 1
-                out.messages.append(Message(self.me, r, mtype, self.link.next_seq(), data))
+        to = self.neighbours()
+        if mtype == MsgType.END and self.inspector is not None:
+            to.add(self.inspector)  # the scanning robot stops resending to robots that have finished
+        for r in sorted(to):
+            if r != exclude and r not in self.link.forgotten:
+                out.messages.append(self.link.unsequenced(r, mtype, data))
 
     def _direct_broadcast(self, dst: int, out: Output) -> None:
-        self.link.stats.broadcasts += 1
-        out.messages.append(Message(self.me, dst, MsgType.END, self.link.next_seq(), tuple(sorted(self.known_finished))))
+        out.messages.append(self.link.unsequenced(dst, MsgType.END, tuple(sorted(self.known_finished))))
 
 
 _HANDLERS = {
@@ -978,5 +1089,6 @@ _HANDLERS = {
     MsgType.SENSED_PRESENT: AssemblyAgent._on_sensed_present,
     MsgType.MISSING: AssemblyAgent._on_missing,
     MsgType.AWARD: AssemblyAgent._on_award,
+    MsgType.COMPLETE: AssemblyAgent._on_complete,
 }
 assert set(_HANDLERS) == POINT_TO_POINT | ERROR_CORRECTION - {MsgType.PLACED_REPORT, MsgType.BID}

@@ -2,6 +2,13 @@
 
 The simulator owns the truth (which tiles are really placed, how long each placement takes);
 the agents see only their events. A run is deterministic for a given seed.
+
+It checks every constraint the plan encodes against the truth, at the moment each placement
+starts: the tile's supports stand (`violations`), and every tile that hangs under it in the
+placing robot's current tree has been placed (`order_violations`; a placement that left
+nothing counts as placed here, the supports check is the one that sees what stands). And a run
+always ends: once every tile stands, every robot must stop within `ending_bound_s`, or the run
+fails naming each robot still running and what it waits for.
 """
 
 from __future__ import annotations
@@ -15,22 +22,19 @@ from dataclasses import dataclass, field
 
 from m3lab.progress import Progress
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.correction import Check, Checked
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
-from m3lab.errors import ConfigError, M3labError
+from m3lab.errors import M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
+from m3lab.sim.sensing import PERFECT, SensingModel
+from m3lab.sim.takeaway import TakeAways, TakeAwaySpec
 
 #: from this many tiles, a run shows its progress on a terminal (stderr)
 BIG_RUN = 5_000
-
-
-ERROR_CORRECTION_WITH_TRADING = (
-    "error correction runs with the preplanned plan (--no-trading), as in the paper's own experiments "
-    "(section 6); together with node trading it is not supported yet: in stress runs trades and splits "
-    "of tiles waiting for the scanning robot deadlocked or built a tile twice")
 
 
 @dataclass(frozen=True)
@@ -41,10 +45,25 @@ class PlacementFaults:
     probability: float = 0.0                 # each placement fails with this probability
     first_fails: frozenset[int] = frozenset()  # these tiles' first placements fail
     scan_s: float = 10.0                     # the scanning robot's time to inspect the tiles reported
+    take_away: TakeAwaySpec = TakeAwaySpec()  # tiles the world takes away during the run
+    check_s: float = 1.0                     # a robot's look at a spot before placing (rebuilds, or all)
+    sensing: SensingModel = PERFECT          # the scanning robot's answers (m3lab.sim.sensing)
 
     @property
     def any(self) -> bool:
-        return self.probability > 0 or bool(self.first_fails)
+        return self.probability > 0 or bool(self.first_fails) or self.take_away.any
+
+    def leaves_nothing(self, seed: int, tile: int, attempt: int) -> bool:
+        """Whether placement number `attempt` (1, 2, ...) of `tile` leaves no tile.
+
+        A function of (seed, tile, attempt) alone, not of the order in which placements happen:
+        two methods run from one seed miss the same placements of the same tiles, so their
+        makespans compare on the same misses."""
+        if attempt == 1 and tile in self.first_fails:
+            return True
+        if self.probability <= 0:
+            return False
+        return random.Random(f"miss:{seed}:{tile}:{attempt}").random() < self.probability
 
 
 def cache_positions(ctx: PlanningContext, plan: Plan, margin_m: float = 1.0) -> list[tuple[float, float]]:
@@ -84,10 +103,53 @@ class RunTrace:
     log: list[dict] = field(default_factory=list)
     inspector: InspectorAgent | None = None
     failed: list[int] = field(default_factory=list)   # tiles whose placement left nothing, once per miss
+    order_violations: int = 0
+    all_standing_at: float | None = None   # when the last tile came to stand
+    taken: list[tuple[float, int]] = field(default_factory=list)   # (time, tile) the world took away
+    not_taken: list[int] = field(default_factory=list)   # named take-aways whose moment never came
+    placed_on_standing: int = 0   # placements onto a tile already standing (a second tile): must stay 0
+
+
+#: the queue's address for the world's own events (take-aways), which no agent handles
+WORLD = -1
 
 
 class SimulationError(M3labError):
     """A run could not complete (a deadlock, or the time limit was reached)."""
+
+
+def ending_bound_s(settings: AgentSettings, robots: int, faults: PlacementFaults | None = None) -> float:
+    """How long after the last tile stands every robot has stopped, at the latest.
+
+    The robot that placed it finishes once the scanning robot has seen it (a scan, perhaps a
+    rescan, and the sighting's retransmissions, each within `retry.max_timeout_s`); a finished
+    robot stops `grace_s` after it knows that every robot has finished, or `end_give_up_s`
+    after the last news of a robot finishing (each robot's news can come at most robots - 1
+    times, and every news resets that clock, hence the product). The scanning robot stops
+    `give_up_s` after its last news at the latest, which the same product covers.
+    """
+    scan = 0.0
+    if settings.error_correction:
+        scan = (faults.scan_s if faults else 10.0) + 2.0 + 4 * settings.retry.max_timeout_s
+    return scan + robots * settings.end_give_up_s + settings.grace_s + 2 * settings.end_repeat_s
+
+
+def _still_running(nodes: list) -> str:
+    """Which robots have not stopped, and what each waits for."""
+    parts = []
+    for node in nodes:
+        if node.stopped:
+            continue
+        if isinstance(node, InspectorAgent):
+            parts.append(f"scanning robot {node.me}: awaiting acks from {sorted(node.link.unacked_to())}, "
+                         f"finished robots known {sorted(node.finished_robots)}")
+        elif node.finished:
+            parts.append(f"robot {node.me}: finished, knows {sorted(node.known_finished)} finished")
+        else:
+            mine = node.own_unbuilt
+            parts.append(f"robot {node.me}: not finished, {len(mine)} tiles of its own unbuilt in its model "
+                         f"{mine[:6]}, placing {node.building}, unacked to {sorted(node.link.unacked_to())}")
+    return "; ".join(parts)
 
 
 def simulate(
@@ -102,19 +164,19 @@ def simulate(
     slowdown: dict[int, float] | None = None,
     faults: PlacementFaults | None = None,
     sink=None,
+    check_invariants: bool = False,
 ) -> RunTrace:
     """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
 
     With `faults`, some placements leave no tile, and the agents need error correction
     (AgentSettings.error_correction): the scanning robot runs as one more node, whose scans
     the simulator answers from the tiles really in place after `faults.scan_s`. `sink` (a
-    m3lab.sim.runlog.RunLogWriter) gets each delivery, and each placement as it ends.
+    m3lab.sim.runlog.RunLogWriter) gets each delivery, and each placement as it ends. With
+    `check_invariants`, every agent's `check_invariants()` runs after each of its events.
     """
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
         raise SimulationError("placements that fail need error correction in the agents (error_correction)")
-    if agent_settings.error_correction and agent_settings.trading:
-        raise ConfigError(ERROR_CORRECTION_WITH_TRADING)
     n1 = ring_neighbours(ctx.structure, plan.roots)
     agents = [AssemblyAgent(r, ctx, plan, n1[r], agent_settings) for r in range(plan.robots)]
     for a in agents:
@@ -127,7 +189,6 @@ def simulate(
         for a, cache in zip(agents, cache_positions(ctx, plan)):
             a.inspector = inspector.me
             a.cache_xy = cache
-    fail_rng = random.Random(seed * 1_000_003 + 17)
     failed: list[int] = []
     net = Network(network, seed)
     preds = ctx.cons_pred
@@ -135,8 +196,20 @@ def simulate(
     finished_at: dict[int, float] = {t: 0.0 for t in ctx.structure.prebuilt}
     placements: list[Placement] = []
     violations = 0
+    order_violations = 0
+    placed_once: set[int] = set(ctx.structure.prebuilt)   # tiles with a placement finished (tree order)
+    unstanding = set(ctx.to_build)
+    all_standing_at: float | None = None
+    ending_deadline = math.inf
     counter = itertools.count()
     queue: list[tuple[float, int, int, object]] = [(0.0, next(counter), 0, StartSignal())]
+    takeaways = TakeAways(faults.take_away, ctx.structure, sum(actual.values()) / plan.robots, seed)
+    for when in takeaways.times():
+        queue.append((when, next(counter), WORLD, None))
+    heapq.heapify(queue)
+    being_placed: set[int] = set()
+    scans = 0
+    placed_on_standing = 0   # a placement onto a tile that stands: what the check before a rebuild prevents
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
     started: dict[tuple[int, int], float] = {}
@@ -150,7 +223,17 @@ def simulate(
         if now > limit:
             raise SimulationError(f"simulation passed its time limit of {limit:.0f} s with "
                                   f"{len(ctx.to_build) - len(finished_at) + len(ctx.structure.prebuilt)} tiles unplaced")
+        if now > ending_deadline:
+            raise SimulationError(f"every tile stood at {all_standing_at:.1f} s, yet {now - all_standing_at:.0f} s later "
+                                  f"not every robot has stopped: {_still_running(nodes)}")
         events += 1
+        if takeaways.pending and not (inspector is not None and inspector.complete_sent):
+            for tile in takeaways.due(now, set(finished_at), being_placed):
+                del finished_at[tile]  # taken away: nothing stands there now
+                unstanding.add(tile)
+                all_standing_at, ending_deadline = None, math.inf
+        if robot == WORLD:
+            continue
         if isinstance(event, Message) and (record_log or sink is not None):
             entry = {"t": now, **event.to_dict()}
             if record_log:
@@ -158,30 +241,55 @@ def simulate(
             if sink is not None:
                 sink.message(entry)
         out = nodes[robot].handle(event, now)
+        if check_invariants:
+            try:
+                nodes[robot].check_invariants()
+            except AssertionError as exc:
+                raise SimulationError(f"at {now:.3f} s, after {type(event).__name__} {event}: {exc}") from exc
+        if isinstance(event, Checked):
+            being_placed.discard(event.tile)  # placed now (a Build below) or not at all
         if isinstance(event, PlacementDone):
             tile = event.tile
-            left_no_tile = (tile in faults.first_fails and placed[tile] == 1) or fail_rng.random() < faults.probability
+            being_placed.discard(tile)
+            placed_once.add(tile)
+            left_no_tile = faults.leaves_nothing(seed, tile, placed[tile])
             if left_no_tile:
                 failed.append(tile)  # the robot believes it placed it; nothing is there
             else:
                 finished_at[tile] = now
+                unstanding.discard(tile)
+                if not unstanding and all_standing_at is None:
+                    all_standing_at = now
+                    ending_deadline = now + ending_bound_s(agent_settings, plan.robots, faults)
             if sink is not None:
                 sink.placement(robot, tile, started.pop((robot, tile)), now, plan.owner[tile], left_no_tile)
             progress.step(note=f"t = {now:.0f} s")
         for msg in out.messages:
-            for delay in net.delays():
+            for delay in net.delays(msg.src, msg.dst, now):
                 heapq.heappush(queue, (now + delay, next(counter), msg.dst, msg))
         for delay, token in out.timers:
             heapq.heappush(queue, (now + delay, next(counter), robot, TimerFired(token)))
         for action in out.actions:
             if isinstance(action, Scan):
-                sensed = tuple((t, 1 if t in finished_at else -1) for t in action.tiles)
+                scans += 1
+                sensed = tuple((t, faults.sensing.answer(seed, scans, t, t in finished_at)) for t in action.tiles)
                 heapq.heappush(queue, (now + faults.scan_s, next(counter), robot, ScanDone(sensed)))
+            elif isinstance(action, Check):  # the robot's own look: the world answers
+                tile = action.tile
+                gone = tuple(s for s in preds[tile] if s not in finished_at)
+                answer = Checked(tile, tile in finished_at, gone)
+                being_placed.add(tile)  # the robot is at the spot: nothing under it is taken meanwhile
+                heapq.heappush(queue, (now + faults.check_s, next(counter), robot, answer))
             elif isinstance(action, Build):
                 tile = action.tile
+                being_placed.add(tile)
+                if tile in finished_at:
+                    placed_on_standing += 1
                 placed[tile] = placed.get(tile, 0) + 1
                 if any(s not in finished_at for s in preds[tile]):
                     violations += 1
+                if any(c not in placed_once for c in agents[robot].forest.children.get(tile, ())):
+                    order_violations += 1
                 end = now + actual[tile] * (slowdown.get(robot, 1.0) if slowdown else 1.0)
                 placements.append(Placement(robot, tile, now, end))
                 started[(robot, tile)] = now
@@ -195,4 +303,5 @@ def simulate(
         raise SimulationError(
             f"run ended with {len(unplaced)} tiles never placed (a deadlock): {unplaced[:12]}"
         )
-    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed)
+    return RunTrace(placements, agents, violations, placed, wall, events, now, dict(plan.owner), log, inspector, failed,
+                    order_violations, all_standing_at, takeaways.taken, takeaways.not_taken(), placed_on_standing)

@@ -67,6 +67,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duplication", type=probability, default=0.0, help="probability that a message arrives twice")
     p.add_argument("--latency", type=nonnegative_float, default=NetworkSettings.latency_s, help="network latency, s")
     p.add_argument("--jitter", type=nonnegative_float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
+    p.add_argument("--partition", default="", metavar="IDS|IDS@T1-T2",
+                   help="cut the team into groups from T1 to T2 (s), then heal, like 1,2,3|4,5,6,7@100-160; several "
+                        "separated by ';'; a robot in no group (the scanning robot unless named) reaches everyone")
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_method_arguments(p)
     p.add_argument("--trigger", choices=("average", "max"), default="average",
@@ -95,9 +98,16 @@ def probability(text: str) -> float:
 
 
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
-RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter",
+RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter", "partition",
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
-                "missed_placements", "remove", "scan_s")
+                "missed_placements", "remove", "take_away", "sensing_undetermined", "sensing_false_missing",
+                "perception", "scan_s")
+
+
+#: settings added since logs were first written, with the value that reproduces a log without them
+#: (no partition, no take-away, the truth for scans)
+ADDED_SETTINGS = {"partition": "", "take_away": "", "sensing_undetermined": 0.0, "sensing_false_missing": 0.0,
+                  "perception": "model"}
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
@@ -156,26 +166,41 @@ def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfi
     faults = faults_from(args, structure)
     if not faults.any:
         return cfg
-    return replace(cfg, agent=correcting(cfg.agent), faults=faults)
+    agent = correcting(cfg.agent)
+    if faults.take_away.any:  # a support may go after it was seen: look before every placement
+        agent = replace(agent, check_before_placing=True)
+    return replace(cfg, agent=agent, faults=faults)
 
 
 def correcting(settings: AgentSettings) -> AgentSettings:
-    """The agents' settings with error correction on; refused with the reason when they trade."""
-    from m3lab.sim.engine import ERROR_CORRECTION_WITH_TRADING
-
-    if settings.trading:
-        raise ConfigError(f"--missed-placements / --remove: {ERROR_CORRECTION_WITH_TRADING}")
+    """The agents' settings with error correction on, with or without node trading
+    (m3lab.coordinator.correction says how the two run together)."""
     return replace(settings, error_correction=True)
 
 
 def add_fault_arguments(p: argparse.ArgumentParser) -> None:
     from m3lab.sim.engine import PlacementFaults
+    from m3lab.sim.sensing import SensingModel
 
     p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
                    help="error correction (section 3.5): each placement leaves no tile with probability P; the "
-                        "scanning robot finds it and auctions it (needs --no-trading)")
+                        "scanning robot finds it and auctions it")
     p.add_argument("--remove", default="", metavar="IDS",
-                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5 (needs --no-trading)")
+                   help="error correction: the first placements of these tiles leave nothing, like 7,4,5")
+    p.add_argument("--take-away", default="", metavar="ID@T,...|random:N",
+                   help="error correction: the world takes tile ID away at the first moment from time T (s) on at "
+                        "which it stands with nothing on it; random:N takes N such tiles at random times (from the "
+                        "seed). The scanning robot patrols and finds them; robots look before every placement")
+    p.add_argument("--sensing-undetermined", type=probability, default=SensingModel.undetermined, metavar="P",
+                   help="error correction: the simulated inspection leaves a tile undetermined with probability P "
+                        f"(default {SensingModel.undetermined:g}, the 95 %% bound of bench_inspect's 0 of 203)")
+    p.add_argument("--sensing-false-missing", type=probability, default=SensingModel.false_missing, metavar="P",
+                   help="error correction: ... calls a standing tile missing with probability P "
+                        f"(default {SensingModel.false_missing:g}, the 95 %% bound of bench_inspect's 0 of 188); "
+                        "a false 'present' is held at 0")
+    p.add_argument("--perception", choices=("model", "render"), default="model",
+                   help="error correction: the scanning robot answers from the sensing model (default), or "
+                        "render: the real inspection on rendered views (not available in the simulator; says why)")
     p.add_argument("--scan-s", type=positive_float, default=PlacementFaults.scan_s, metavar="S",
                    help=f"the scanning robot's time to inspect reported tiles, s (default {PlacementFaults.scan_s:g})")
 
@@ -183,6 +208,8 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
 def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     """The missed placements that --missed-placements, --remove and --scan-s ask for, checked."""
     from m3lab.sim.engine import PlacementFaults
+    from m3lab.sim.sensing import SensingModel
+    from m3lab.sim.takeaway import TakeAwaySpec
 
     probability_ = getattr(args, "missed_placements", 0.0) or 0.0
     remove = parse_id_ranges(getattr(args, "remove", "") or "", "--remove")
@@ -195,20 +222,35 @@ def faults_from(args: argparse.Namespace, structure) -> PlacementFaults:
     scan_s = getattr(args, "scan_s", PlacementFaults.scan_s)
     if not scan_s > 0:
         raise ConfigError(f"--scan-s {scan_s}: must be a positive number of seconds")
-    return PlacementFaults(probability_, frozenset(remove), scan_s)
+    take_away = TakeAwaySpec.parse(getattr(args, "take_away", "") or "", structure)
+    if getattr(args, "perception", "model") == "render":
+        raise ConfigError(RENDER_REFUSED)
+    sensing = SensingModel(getattr(args, "sensing_undetermined", SensingModel.undetermined),
+                           getattr(args, "sensing_false_missing", SensingModel.false_missing))
+    return PlacementFaults(probability_, frozenset(remove), scan_s, take_away, sensing=sensing)
+
+
+#: why --perception render is refused in the simulator (measured, README "Inspection and error correction")
+RENDER_REFUSED = (
+    "--perception render: the real inspection on rendered views is not run inside the simulator: it takes "
+    "0.64 s of wall time per view (median, bench_inspect), six views a scan, and a 125-tile run makes 100-200 "
+    "scans, so one run would take 6-13 minutes against the simulator's 2000x-real-time bar; run it on saved "
+    "views with `m3lab inspect simulate` and `m3lab inspect views` instead")
 
 
 def simulate_from(args: argparse.Namespace, record_log: bool = False, sink=None) -> tuple[SimConfig, dict, RunTrace]:
     """One run from `m3lab sim`'s options (also what `m3lab replay` runs again); `sink` (a
     RunLogWriter) gets the run's lines as they happen."""
+    from m3lab.ids import RobotIds
     from m3lab.sim.buildtimes import BuildTimeDistribution
-    from m3lab.sim.network import NetworkSettings
+    from m3lab.sim.network import NetworkSettings, parse_partitions
     from m3lab.sim.run import SimConfig, no_trading, run
     from m3lab.structure.loader import load_structure
 
     structure = load_structure(args.structure)
     cfg = SimConfig(robots=args.robots, seed=args.seed, distribution=BuildTimeDistribution.parse(args.build_time),
-                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication))
+                    network=NetworkSettings(args.latency, args.jitter, args.loss, args.duplication,
+                                            parse_partitions(getattr(args, "partition", ""), RobotIds.default(args.robots))))
     if args.rto <= 0 or args.rto_max < args.rto:
         raise ConfigError(f"--rto {args.rto} / --rto-max {args.rto_max}: need 0 < rto <= rto-max")
     cfg.agent = replace(agent_settings(args), compare_with=args.trigger, below_average_factor=args.trigger_factor,
