@@ -165,9 +165,11 @@ def calibrate_extrinsics(
         )
     rms_px = float(np.sqrt(np.mean(errors**2)))
     if not rms_px <= MAX_EXTRINSICS_RMS_PX:
+        worst = max(residuals, key=lambda r: r.floor_error_m)
         raise CalibrationRefused(
             f"the pose leaves a reprojection RMS of {rms_px:.1f} px over {len(used)} tags (at most "
-            f"{MAX_EXTRINSICS_RMS_PX:g}): the survey does not match the image; nothing written")
+            f"{MAX_EXTRINSICS_RMS_PX:g}): the survey does not match the image (worst: tag {worst.tag_id}, "
+            f"{worst.floor_error_m * 100:.1f} cm from its surveyed place); nothing written")
     seen_ids = {d.tag_id for d in detections}
     return ExtrinsicsResult(
         calibration,

@@ -59,9 +59,8 @@ def test_recovers_camera_pose_and_localizes_other_tags(scene):
 def test_a_wrong_survey_entry_shows_in_its_residual(scene):
     _, intrinsics, image = scene
     moved = [SurveyedTag(4, 0.05, 0.0, 0.5, 0.15) if t.tag_id == 4 else t for t in SURVEY]  # 5 cm off
-    result = calibrate_extrinsics(image, intrinsics, moved)
-    worst = max(result.residuals, key=lambda r: r.floor_error_m)
-    assert worst.tag_id == 4 and worst.floor_error_m > 0.02
+    with pytest.raises(CalibrationRefused, match=r"worst: tag 4, [2-9]\.\d cm from its surveyed place"):
+        calibrate_extrinsics(image, intrinsics, moved)  # refused (nothing written), naming the tag
 
 
 def test_refuses_too_few_surveyed_tags(scene):
@@ -116,7 +115,7 @@ def test_an_image_without_tags_is_refused_in_one_line(tmp_path, scene, capsys, k
     cv2.imwrite(str(tmp_path / "floor.png"), blank)
     (tmp_path / "survey.yaml").write_text(yaml.safe_dump([{"id": t.tag_id, "x": t.x, "y": t.y, "yaw": t.yaw} for t in SURVEY]))
     argv = ["calibrate", "extrinsics", "--image", str(tmp_path / "floor.png"), "--intrinsics", str(cam),
-            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15"]
+            "--survey", str(tmp_path / "survey.yaml"), "--tag-size", "0.15", "--overwrite"]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "0 surveyed tag(s) seen" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -13,6 +13,8 @@ on the official images pins it.
 
 from __future__ import annotations
 
+import functools
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -116,7 +118,9 @@ class TagDetector:
         found: dict[int, np.ndarray] = {}
         opencv_ids: set[int] = set()
         if self._apriltag is not None:
-            for d in self._apriltag.detect(gray):  # corners BL, BR, TR, TL
+            with _APRILTAG_LOCK:  # one detector per process (see _apriltag_detector)
+                reference = self._apriltag.detect(gray)
+            for d in reference:  # corners BL, BR, TR, TL
                 found.setdefault(int(d.tag_id), np.asarray(d.corners, np.float64)[[3, 2, 1, 0]] - 0.5)
         if self._opencv is not None:
             corners, ids, _rejected = self._opencv.detectMarkers(gray)
@@ -140,13 +144,28 @@ class TagDetector:
         return [TagDetection(i, c) for i, c in zip(ids, official)]
 
 
+@functools.cache
 def _apriltag_detector():
-    """AprilTag 3's detector at full resolution (quad_decimate = 1: small tags are the hard ones)."""
+    """AprilTag 3's detector at full resolution (quad_decimate = 1: small tags are the hard ones).
+
+    One per process, never destroyed: pupil-apriltags' `Detector.__del__` crashed the test
+    process with a segmentation fault (in `apriltag_detector_destroy`) when detectors were made
+    and collected one after another. Its memory goes back to the system at exit. A detector is
+    not shared between threads at once (`detect` holds `_APRILTAG_LOCK`).
+    """
     try:
         import pupil_apriltags
     except ImportError:
         from m3lab.errors import ConfigError
 
-        raise ConfigError("the AprilTag 3 detector needs pupil-apriltags: pip install 'm3lab[cams]' "
+        raise ConfigError("the AprilTag 3 detector needs pupil-apriltags: pip install m3lab "
                           "(or use TagDetector(backend='opencv'))") from None
-    return pupil_apriltags.Detector(families="tag36h11", quad_decimate=1.0, refine_edges=True, decode_sharpening=0.25)
+
+    class KeptDetector(pupil_apriltags.Detector):
+        def __del__(self) -> None:  # see above: never destroyed
+            pass
+
+    return KeptDetector(families="tag36h11", quad_decimate=1.0, refine_edges=True, decode_sharpening=0.25)
+
+
+_APRILTAG_LOCK = threading.Lock()
