@@ -17,9 +17,9 @@ names the file, the line, the tile and the key):
 
 from __future__ import annotations
 
+import logging
 import re
 from pathlib import Path
-from typing import Any
 
 from m3lab.config import load_document, shown, validate
 from m3lab.errors import ConfigError, StructureError
@@ -35,6 +35,12 @@ BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 BUILTIN_NAMES = ("testbed", "example11")
 CUBE_SPEC = re.compile(r"cube:(.*)")
 MAX_CUBE = 100  # cube:100 is a million tiles; beyond that the graphs no longer fit in memory
+#: from this many tiles, building a cube says how long it will take and shows its stages
+BIG_STRUCTURE = 50_000
+#: building a cube's graphs and checking it, measured on cube:30 (27,000 tiles in 6.5 s on 2 cores)
+SECONDS_PER_TILE = 0.25e-3
+
+log = logging.getLogger(__name__)
 
 
 def load_structure(spec: str | Path, check: bool = True) -> Structure:
@@ -48,7 +54,7 @@ def load_structure(spec: str | Path, check: bool = True) -> Structure:
     if match:
         n = _cube_size(spec, match.group(1))
         check_fits(n ** 3, f"structure '{spec}'")
-        structure = cube(n)
+        return _big_cube(spec, n, check) if n ** 3 >= BIG_STRUCTURE else _checked(cube(n), None, check)
     elif spec in BUILTIN_NAMES:
         structure = load_structure_file(BUILTIN_DIR / f"{spec}.yaml")
     elif Path(spec).is_file():
@@ -58,11 +64,32 @@ def load_structure(spec: str | Path, check: bool = True) -> Structure:
         raise ConfigError(
             f"unknown structure '{spec}': expected cube:N, {', '.join(BUILTIN_NAMES)} or the path of "
             "a YAML structure file (no such file)")
+    return _checked(structure, source, check)
+
+
+def _checked(structure: Structure, source: str | None, check: bool) -> Structure:
     if check:
         try:
             check_admissible(structure)
         except StructureError as exc:
             raise StructureError(f"{source}: {exc}" if source else str(exc)) from None
+    return structure
+
+
+def _big_cube(spec: str, n: int, check: bool) -> Structure:
+    """A big cube, built with a line saying how long it takes and its stages on a terminal."""
+    from m3lab.progress import Progress
+
+    tiles = n ** 3
+    log.warning("%s: %s tiles: building its graphs%s takes about %.0f s (%.2f ms a tile, measured)", spec,
+                f"{tiles:,}", " and checking them" if check else "", tiles * SECONDS_PER_TILE, SECONDS_PER_TILE * 1e3)
+    progress = Progress(2 if check else 1, f"building {spec}")
+    structure = cube(n)
+    progress.step(note="graphs built")
+    structure = _checked(structure, None, check)
+    if check:
+        progress.step(note="admissible")
+    progress.close()
     return structure
 
 
