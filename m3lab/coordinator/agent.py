@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.correction import Check, Checked, CheckStats, detach
+from m3lab.coordinator.failure import FailureDetector, FailureSettings, relinked_ring
 from m3lab.coordinator.messages import (
     BROADCAST_END, BROADCAST_START, ERROR_CORRECTION, LOOK_AGAIN, NO_PARENT, POINT_TO_POINT, Message, MsgType,
 )
@@ -85,6 +86,7 @@ class AgentSettings:
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
     check_before_placing: bool = False  # with error correction, look at every spot first (rebuilds always are)
+    failure: FailureSettings | None = None  # heartbeats and failure detection (m3lab.coordinator.failure); None: off
 
 
 @dataclass
@@ -147,6 +149,7 @@ class AssemblyAgent:
         self.checking: int | None = None  # the tile whose spot I am looking at before placing it
         self.checks = CheckStats()
         self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
+        self.detector: FailureDetector | None = None   # with settings.failure, from my start
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -291,6 +294,10 @@ class AssemblyAgent:
         if self.started:
             return
         self.started = True
+        if self.settings.failure is not None:
+            self.detector = FailureDetector(self.me, set(), self.settings.failure)
+            self.detector.watch(set(self.n1), now)
+            out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
         self._broadcast(MsgType.START, BROADCAST_START, (), out)
         if self.settings.start_repeats:
             out.timers.append((self.settings.end_repeat_s, ("start",)))
@@ -341,12 +348,18 @@ class AssemblyAgent:
             self.split_timer_set = False
         elif kind == "steal" and self.urgent_ask == token[1]:
             self.urgent_ask = None  # no answer yet (lost, or a slow link): I place my own tile meanwhile
+        elif kind == "hb":
+            self._on_heartbeat_timer(now, out)
         elif kind == "stop":
             # a last word for any neighbour that missed the complete list under loss
             self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
             self.stopped = True
 
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
+        if self.detector is not None:
+            self.detector.heard(msg.src, now)
+        if msg.type == MsgType.HEARTBEAT or msg.src in self.declared_failed:
+            return  # a robot declared failed places nothing and is heard no more until re-admitted
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
@@ -362,6 +375,40 @@ class AssemblyAgent:
             if not self.started:  # any trading message means the experiment has started
                 self._start(now, out)
             _HANDLERS[m.type](self, m, now, out)
+
+    # ---- robot failure (m3lab.coordinator.failure) -----------------------------------------
+
+    @property
+    def declared_failed(self) -> dict[int, float]:
+        return self.detector.declared if self.detector is not None else {}
+
+    def _on_heartbeat_timer(self, now: float, out: Output) -> None:
+        d = self.detector
+        assert d is not None and self.settings.failure is not None
+        to = set(self.n1) | ({self.inspector} if self.inspector is not None else set())
+        out.messages.extend(d.beat(to, now))
+        for peer in d.silent(now):
+            self._declare_failed(peer, now, out)
+        out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
+
+    def _declare_failed(self, peer: int, now: float, out: Output) -> None:
+        """A neighbour silent too long: stop sending to it, count it as finished (it needs
+        nothing more, and the team must end), and re-link the N1 ring around it. Its tiles are the
+        scanning robot's to auction."""
+        assert self.detector is not None
+        self.link.forget(peer)
+        self.known_finished.add(peer)
+        ring = relinked_ring(self.n1, peer, self.me, self.n1_of, set(self.detector.declared))
+        for r in ring:
+            self.untold.setdefault(r, [])
+        self.untold.pop(peer, None)
+        self.n1 = ring
+        self.n1_of[self.me] = ring
+        self.detector.watch(set(ring), now)
+        self.version += 1
+        if self.finished:
+            self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
+        self._maybe_stop(out)
 
     def _tell_built(self, robot: int, out: Output) -> None:
         """Send `robot` (an N1 neighbour) the placements I have not told it of: type 1 for one,
@@ -481,12 +528,24 @@ class AssemblyAgent:
         if winner == self.me:
             self.traded_to.pop(tile, None)
             if not self.settings.trading and tile not in self.order:
-                self.order.insert(0, tile)  # the others wait on it: before the rest of my list
+                self.order.insert(self._award_position(tile), tile)
             self._count(tile)
         else:
             self.unbuilt_children.pop(tile, None)
             self.unbuilt_supports.pop(tile, None)
         self._recount_around(tile, old_parent)
+
+    def _award_position(self, tile: int) -> int:
+        """Where an awarded tile goes in my preplanned list: first (the others wait on it), but
+        after any tile of my list that it stands on, directly or not (several tiles awarded at
+        once, as a failed robot's are, come in no particular order)."""
+        below, frontier = set(), [tile]
+        while frontier:
+            for s in self.ctx.cons_pred[frontier.pop()]:
+                if s not in below and s not in self.forest.built:
+                    below.add(s)
+                    frontier.append(s)
+        return max((i + 1 for i, t in enumerate(self.order) if t in below), default=0)
 
     def _recount_around(self, tile: int, parent: int | None) -> None:
         """Recount my tiles whose counts `tile` enters: its (old) tree parent and the tiles it supports."""

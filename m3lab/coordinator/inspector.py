@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import Output, StartSignal, TimerFired
+from m3lab.coordinator.failure import FailureDetector, FailureSettings
 from m3lab.coordinator.messages import LOOK_AGAIN, Message, MsgType
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
@@ -90,11 +91,24 @@ class InspectorAgent:
         self.patrols = 0                   # scans that covered every tile seen before
         self.complete_sent = False         # type 16: every tile seen, robots may finish
         self.stopped = False
+        # robot failure (m3lab.coordinator.failure), with watch_failures: each tile's owner from the
+        # plan and my awards (exact without trading), and the robots I watch
+        self.owner: dict[int, int] = {}
+        self.detector: FailureDetector | None = None
+        self.failed_robots: set[int] = set()
+
+    def watch_failures(self, owner: dict[int, int], settings: FailureSettings) -> None:
+        """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent."""
+        self.owner = dict(owner)
+        self.detector = FailureDetector(self.me, set(), settings)
 
     def handle(self, event: object, now: float) -> Output:
         out = Output()
         if self.stopped:
             return out
+        if self.detector is not None and not self.detector.watched and not self.detector.declared:
+            self.detector.watch(set(range(self.robots)), now)  # from my first event on
+            out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         if isinstance(event, Message):
             self._on_message(event, now, out)
         elif isinstance(event, ScanDone):
@@ -128,6 +142,10 @@ class InspectorAgent:
     # ---- events -----------------------------------------------------------------------------
 
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
+        if self.detector is not None:
+            self.detector.heard(msg.src, now)
+        if msg.type == MsgType.HEARTBEAT or msg.src in self.failed_robots:
+            return  # a robot declared failed is heard no more until re-admitted
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
@@ -219,6 +237,11 @@ class InspectorAgent:
             elif self.link.unacked:
                 self.give_up_timer = True
                 out.timers.append((self.last_news + self.settings.give_up_s - now, ("give_up",)))
+        elif kind == "hb" and self.detector is not None:
+            for robot in self.detector.silent(now):
+                self._declare_failed(robot, now, out)
+            if self.detector.watched:
+                out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         elif kind == "rescan":
             self.rescan_timer = False
         elif kind == "patrol":
@@ -270,8 +293,28 @@ class InspectorAgent:
         _, winner = min(bids)
         del self.auctions[auction.tile]
         self.awards.append((now, auction.tile, winner))
+        self.owner[auction.tile] = winner
         for r in range(self.robots):
             self._send(r, MsgType.AWARD, (auction.tile, auction.round, winner), out)
+
+    def _declare_failed(self, robot: int, now: float, out: Output) -> None:
+        """A robot silent too long: it bids for nothing, I send it nothing, and every tile it
+        owned that is not seen standing goes to auction (the tile it had in hand among them; one
+        it placed and reported is scanned first, as every report is)."""
+        self.failed_robots.add(robot)
+        self.finished_robots.add(robot)  # bids for nothing from now on
+        self.link.forget(robot)
+        self.last_news = now
+        for auction in list(self.auctions.values()):
+            auction.bids[robot] = None
+            if len(auction.bids) >= self.robots:
+                self._award(auction, now, out)
+        if self.complete_sent:
+            return
+        for tile in sorted(self.ctx.to_build):
+            if self.owner.get(tile) == robot and tile not in self.present and tile not in self.reported \
+                    and tile not in self.auctions:
+                self._open_auction(tile, now, out)
 
     def _send(self, dst: int, mtype: MsgType, data: tuple[int, ...], out: Output) -> None:
         self.link.send_into(out, dst, mtype, data)

@@ -39,6 +39,7 @@ class MsgType(IntEnum):
     COMPLETE = 16         # VI -> every robot: every tile is seen in place; robots may finish: ()
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
+    HEARTBEAT = 102       # robot -> N1 and VI, unsequenced, never acked: I am alive (m3lab.coordinator.failure): ()
 
 
 UNSEQUENCED = 0

@@ -134,11 +134,24 @@ def ending_bound_s(settings: AgentSettings, robots: int, faults: PlacementFaults
     return scan + robots * settings.end_give_up_s + settings.grace_s + 2 * settings.end_repeat_s
 
 
-def _still_running(nodes: list) -> str:
+def _lose_placement(robot: int, tile: int, placed: dict[int, int], placements: list[Placement],
+                    started: dict[tuple[int, int], float]) -> None:
+    """A robot failed while placing `tile`: the placement never happened."""
+    placed[tile] -= 1
+    if not placed[tile]:
+        del placed[tile]
+    for i in range(len(placements) - 1, -1, -1):
+        if placements[i].robot == robot and placements[i].tile == tile:
+            del placements[i]
+            break
+    started.pop((robot, tile), None)
+
+
+def _still_running(nodes: list, dead: set[int] = frozenset()) -> str:  # type: ignore[assignment]
     """Which robots have not stopped, and what each waits for."""
     parts = []
     for node in nodes:
-        if node.stopped:
+        if node.stopped or node.me in dead:
             continue
         if isinstance(node, InspectorAgent):
             parts.append(f"scanning robot {node.me}: awaiting acks from {sorted(node.link.unacked_to())}, "
@@ -165,6 +178,7 @@ def simulate(
     faults: PlacementFaults | None = None,
     sink=None,
     check_invariants: bool = False,
+    fail: dict[int, float] | None = None,
 ) -> RunTrace:
     """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
 
@@ -173,10 +187,15 @@ def simulate(
     the simulator answers from the tiles really in place after `faults.scan_s`. `sink` (a
     m3lab.sim.runlog.RunLogWriter) gets each delivery, and each placement as it ends. With
     `check_invariants`, every agent's `check_invariants()` runs after each of its events.
+    `fail` maps assembly robots to the time each goes silent (m3lab.coordinator.failure): from
+    then on it handles no event and sends nothing, and the placement it was making is lost.
     """
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
         raise SimulationError("placements that fail need error correction in the agents (error_correction)")
+    fail = dict(fail or {})
+    if fail and (agent_settings.failure is None or not agent_settings.error_correction):
+        raise SimulationError("robot failures need failure detection and error correction in the agents")
     n1 = ring_neighbours(ctx.structure, plan.roots)
     agents = [AssemblyAgent(r, ctx, plan, n1[r], agent_settings) for r in range(plan.robots)]
     for a in agents:
@@ -189,6 +208,9 @@ def simulate(
         for a, cache in zip(agents, cache_positions(ctx, plan)):
             a.inspector = inspector.me
             a.cache_xy = cache
+        if agent_settings.failure is not None:
+            inspector.watch_failures(plan.owner, agent_settings.failure)
+    dead: set[int] = set()   # robots that have gone silent (fail)
     failed: list[int] = []
     net = Network(network, seed)
     preds = ctx.cons_pred
@@ -225,7 +247,7 @@ def simulate(
                                   f"{len(ctx.to_build) - len(finished_at) + len(ctx.structure.prebuilt)} tiles unplaced")
         if now > ending_deadline:
             raise SimulationError(f"every tile stood at {all_standing_at:.1f} s, yet {now - all_standing_at:.0f} s later "
-                                  f"not every robot has stopped: {_still_running(nodes)}")
+                                  f"not every robot has stopped: {_still_running(nodes, dead)}")
         events += 1
         if takeaways.pending and not (inspector is not None and inspector.complete_sent):
             for tile in takeaways.due(now, set(finished_at), being_placed):
@@ -233,6 +255,15 @@ def simulate(
                 unstanding.add(tile)
                 all_standing_at, ending_deadline = None, math.inf
         if robot == WORLD:
+            continue
+        for r, t_fail in fail.items():
+            if now >= t_fail:
+                dead.add(r)
+        if robot in dead:
+            if isinstance(event, PlacementDone):  # the placement it was making is lost: no tile
+                _lose_placement(robot, event.tile, placed, placements, started)
+            if isinstance(event, (PlacementDone, Checked)):
+                being_placed.discard(event.tile)
             continue
         if isinstance(event, Message) and (record_log or sink is not None):
             entry = {"t": now, **event.to_dict()}
@@ -294,7 +325,7 @@ def simulate(
                 placements.append(Placement(robot, tile, now, end))
                 started[(robot, tile)] = now
                 heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
-        if all(a.stopped for a in nodes):
+        if all(a.stopped or i in dead for i, a in enumerate(nodes)):
             break
     progress.close()
     wall = time.perf_counter() - wall0

@@ -18,4 +18,6 @@ def public_result(result: dict, robot_ids: RobotIds | None = None) -> dict:
     out = {RENAMED.get(key, key): value for key, value in result.items()}
     if isinstance(out.get("nodes_built"), list):
         out["nodes_built"] = {ids.name(r): n for r, n in enumerate(out["nodes_built"])}
+    if isinstance(out.get("robots_failed"), list):
+        out["robots_failed"] = [ids.name(r) for r in out["robots_failed"]]
     return out

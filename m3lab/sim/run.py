@@ -29,6 +29,7 @@ class SimConfig:
     slowdown: dict[int, float] = field(default_factory=dict)  # robot -> factor on its placement times
     faults: PlacementFaults = field(default_factory=PlacementFaults)  # missed placements (error correction)
     check_invariants: bool = False  # every agent's check_invariants() after each event (the chaos runs)
+    fail: dict[int, float] = field(default_factory=dict)  # robot -> when it goes silent (m3lab.coordinator.failure)
 
 
 def prepare(structure: Structure, cfg: SimConfig) -> tuple[PlanningContext, Plan]:
@@ -41,7 +42,8 @@ def run(structure: Structure, cfg: SimConfig, prepared: tuple[PlanningContext, P
     ctx, plan = prepared or prepare(structure, cfg)
     actual = actual_times(structure, cfg.distribution, cfg.seed)
     trace = simulate(ctx, plan, actual, cfg.seed, cfg.agent, cfg.network, record_log=record_log, sink=sink,
-                     slowdown=cfg.slowdown, faults=cfg.faults, check_invariants=cfg.check_invariants)
+                     slowdown=cfg.slowdown, faults=cfg.faults, check_invariants=cfg.check_invariants,
+                     fail=cfg.fail)
     return summarize(structure, ctx, cfg, actual, trace), trace
 
 
@@ -106,6 +108,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "tiles_reawarded": len(trace.inspector.awards) if trace.inspector else 0,
         "error_correction_messages": correction_sent,
         **correction_summary(trace),
+        **failure_summary(trace, cfg.fail),
         "robots_gave_up_ending": sum(1 for a in trace.agents if a.gave_up),
         "violations": trace.violations,
         "order_violations": trace.order_violations,
@@ -121,6 +124,23 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
 
 def no_trading(cfg: SimConfig) -> SimConfig:
     return replace(cfg, agent=replace(cfg.agent, trading=False, split=False))
+
+
+def failure_summary(trace: RunTrace, fail: dict[int, float]) -> dict:
+    """Robot failures: which robots failed, when their N1 neighbours declared them failed
+    (per failure, from its time to the last live neighbour's declaration), heartbeats sent."""
+    detected = []
+    for robot, at in sorted(fail.items(), key=lambda kv: (kv[1], kv[0])):
+        declared = {a.me: a.detector.declared[robot] for a in trace.agents
+                    if a.me not in fail and a.detector is not None and robot in a.detector.declared}
+        by_n1 = [declared[r] for r in trace.agents[robot].n1 if r in declared]
+        times = by_n1 or list(declared.values())
+        detected.append(max(times) - at if times else None)
+    return {
+        "robots_failed": sorted(fail),
+        "failure_detected_s": detected,
+        "heartbeats": sum(a.detector.heartbeats_sent for a in trace.agents if a.detector is not None),
+    }
 
 
 def correction_summary(trace: RunTrace) -> dict:

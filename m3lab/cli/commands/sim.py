@@ -79,6 +79,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rto", type=positive_float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
     p.add_argument("--rto-max", type=positive_float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
     add_fault_arguments(p)
+    add_failure_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
@@ -101,13 +102,13 @@ def probability(text: str) -> float:
 RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplication", "latency", "jitter", "partition",
                 "no_trading", "method", "split", "built_batch", "trigger", "trigger_factor", "rto", "rto_max",
                 "missed_placements", "remove", "take_away", "sensing_undetermined", "sensing_false_missing",
-                "perception", "scan_s")
+                "perception", "scan_s", "fail", "heartbeat_s", "failure_after_s")
 
 
 #: settings added since logs were first written, with the value that reproduces a log without them
 #: (no partition, no take-away, the truth for scans)
 ADDED_SETTINGS = {"partition": "", "take_away": "", "sensing_undetermined": 0.0, "sensing_false_missing": 0.0,
-                  "perception": "model"}
+                  "perception": "model", "fail": "", "heartbeat_s": 2.0, "failure_after_s": 10.0}
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
@@ -159,6 +160,42 @@ def run_sim(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"drew {args.plot}", file=sys.stderr)
     return 0
+
+
+def add_failure_arguments(p: argparse.ArgumentParser) -> None:
+    from m3lab.coordinator.failure import FailureSettings
+
+    p.add_argument("--fail", default="", metavar="R@T,...",
+                   help="assembly robot R (its id) goes silent at time T (s) and the placement it was making is "
+                        "lost; its neighbours detect it by heartbeat and the scanning robot auctions its unbuilt "
+                        "tiles (turns on error correction; needs --no-trading for now). The scanning robot's "
+                        "failure is out of scope")
+    p.add_argument("--heartbeat-s", type=positive_float, default=FailureSettings.heartbeat_s, metavar="S",
+                   help=f"with --fail: each robot's heartbeat period, s (default {FailureSettings.heartbeat_s:g})")
+    p.add_argument("--failure-after-s", type=positive_float, default=FailureSettings.failure_after_s, metavar="S",
+                   help="with --fail: a peer silent this long is declared failed, s "
+                        f"(default {FailureSettings.failure_after_s:g})")
+
+
+def with_failures(cfg: SimConfig, args: argparse.Namespace) -> SimConfig:
+    """--fail: the robots that go silent, heartbeats in the agents, and error correction, which
+    auctions a failed robot's tiles."""
+    from m3lab.coordinator.failure import FailureSettings, parse_failures
+    from m3lab.ids import RobotIds
+
+    fail = parse_failures(getattr(args, "fail", "") or "", RobotIds.default(args.robots))
+    if not fail:
+        return cfg
+    if cfg.agent.trading:
+        raise ConfigError("--fail needs --no-trading for now: the scanning robot auctions a failed robot's tiles "
+                          "from the owners it knows, which trades change without telling it")
+    heartbeat = getattr(args, "heartbeat_s", FailureSettings.heartbeat_s)
+    after = getattr(args, "failure_after_s", FailureSettings.failure_after_s)
+    if not after > heartbeat:
+        raise ConfigError(f"--failure-after-s {after:g}: must be longer than --heartbeat-s {heartbeat:g} "
+                          "(several heartbeats)")
+    agent = replace(correcting(cfg.agent), failure=FailureSettings(heartbeat, after))
+    return replace(cfg, agent=agent, fail=fail)
 
 
 def with_faults(cfg: SimConfig, structure, args: argparse.Namespace) -> SimConfig:
@@ -258,5 +295,6 @@ def simulate_from(args: argparse.Namespace, record_log: bool = False, sink=None)
     if args.no_trading:
         cfg = no_trading(cfg)
     cfg = with_faults(cfg, structure, args)
+    cfg = with_failures(cfg, args)
     result, trace = run(structure, cfg, record_log=record_log, sink=sink)
     return cfg, result, trace

@@ -1,0 +1,120 @@
+"""Robot failure: heartbeats, silence, and what a robot declared failed leaves behind, sans I/O.
+
+Every assembly robot sends a heartbeat (outside the channels, never acknowledged) to its N1
+neighbours and to the scanning robot every `heartbeat_s`; any message from a peer counts as
+news of it too. A watched peer silent for `failure_after_s` is declared failed:
+
+- the assembly robots that watch it (its N1 neighbours) stop sending to it
+  (`ReliableLink.forget`), count it as finished for the end broadcast (it needs nothing more,
+  and the team must still end), and re-link the ring of N1 neighbours: its two neighbours
+  become each other's, so trading and placement news still reach every robot;
+- the scanning robot (which watches every robot) stops sending to it, counts it as not
+  bidding, and auctions every tile the robot owned that is not seen standing (section 3.5's
+  auction: the scanning robot knows each tile's owner from the plan and its own awards, which
+  is exact without trading). The tile it had in hand is one of them: it was never reported, so
+  no robot builds on it before a rebuild of it is scanned and seen, and whoever rebuilds looks
+  first (`correction.Check`), so a placement the robot made but could not report is found
+  standing, not placed twice.
+
+A robot declared failed places nothing until it is re-admitted. In the simulator it stays
+silent. A robot that came back would have to be re-admitted with a new boot epoch and start
+with no tiles (its tiles have gone to auction); re-admission is not built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from m3lab.coordinator.messages import UNSEQUENCED, Message, MsgType
+
+
+@dataclass(frozen=True)
+class FailureSettings:
+    heartbeat_s: float = 2.0        # each robot's heartbeat period
+    failure_after_s: float = 10.0   # a watched peer silent this long is declared failed (several heartbeats)
+
+
+@dataclass
+class FailureDetector:
+    """Who I watch, when I last heard of each, and whom I have declared failed (and when)."""
+
+    me: int
+    watched: set[int]
+    settings: FailureSettings
+    last_heard: dict[int, float] = field(default_factory=dict)
+    declared: dict[int, float] = field(default_factory=dict)   # peer -> when I declared it failed
+    heartbeats_sent: int = 0
+
+    def heard(self, peer: int, now: float) -> None:
+        if peer in self.watched:
+            self.last_heard[peer] = now
+
+    def watch(self, peers: set[int], now: float) -> None:
+        """Start watching new peers (a re-linked ring), counting from now."""
+        for p in peers - self.watched - set(self.declared):
+            self.watched.add(p)
+            self.last_heard[p] = now
+
+    def beat(self, to: set[int], now: float) -> list[Message]:
+        """This period's heartbeats, to `to`."""
+        beats = [Message(self.me, dst, MsgType.HEARTBEAT, UNSEQUENCED, ()) for dst in sorted(to)]
+        self.heartbeats_sent += len(beats)
+        return beats
+
+    def silent(self, now: float) -> list[int]:
+        """The watched peers silent for `failure_after_s`, now declared failed."""
+        gone = [p for p in sorted(self.watched)
+                if now - self.last_heard.get(p, 0.0) >= self.settings.failure_after_s]
+        for p in gone:
+            self.watched.discard(p)
+            self.declared[p] = now
+        return gone
+
+
+def relinked_ring(n1: tuple[int, ...], failed: int, me: int, n1_of: dict[int, tuple[int, ...]],
+                  dead: set[int]) -> tuple[int, ...]:
+    """My N1 neighbours once `failed` is gone: its other live neighbours (walking past
+    neighbours also gone) take its place, so the ring stays connected."""
+    keep = [r for r in n1 if r != failed]
+    seen, frontier = {failed}, [failed]
+    while frontier:
+        r = frontier.pop()
+        for q in n1_of.get(r, ()):
+            if q in seen:
+                continue
+            seen.add(q)
+            if q in dead:
+                frontier.append(q)
+            elif q != me and q not in keep:
+                keep.append(q)
+    return tuple(keep)
+
+
+def parse_failures(text: str, ids, flag: str = "--fail") -> dict[int, float]:
+    """`R@T[,R@T...]`: assembly robot R (its id) goes silent at simulated time T (s).
+    Returns robot index -> T; a ConfigError names what is wrong and where."""
+    import math
+
+    from m3lab.errors import ConfigError
+
+    failures: dict[int, float] = {}
+    for part in (p.strip() for p in text.split(",")) if text.strip() else ():
+        robot, at, when = part.partition("@")
+        if not at or not robot.strip() or not when.strip():
+            raise ConfigError(f"{flag} {part!r}: expected ROBOT@T, like 2@120")
+        index = ids.index(robot.strip(), flag)
+        if index >= len(ids.assembly):
+            raise ConfigError(f"{flag} {part!r}: the scanning robot's failure is not handled (out of scope); "
+                              "name an assembly robot")
+        try:
+            t = float(when)
+        except ValueError:
+            raise ConfigError(f"{flag} {part!r}: {when!r} is not a time in seconds") from None
+        if not math.isfinite(t) or t < 0:
+            raise ConfigError(f"{flag} {part!r}: the time must be a finite number of seconds >= 0")
+        if index in failures:
+            raise ConfigError(f"{flag} {part!r}: robot {robot.strip()} is named twice")
+        failures[index] = t
+    if failures and len(failures) >= len(ids.assembly):
+        raise ConfigError(f"{flag} {text!r}: at least one assembly robot must survive to build")
+    return failures
