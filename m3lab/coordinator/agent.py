@@ -150,6 +150,7 @@ class AssemblyAgent:
         self.checks = CheckStats()
         self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         self.detector: FailureDetector | None = None   # with settings.failure, from my start
+        self.awarded_work: list[int] = []   # without trading, with settings.failure: tiles awarded to me
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -527,7 +528,9 @@ class AssemblyAgent:
         self.version += 1
         if winner == self.me:
             self.traded_to.pop(tile, None)
-            if not self.settings.trading and tile not in self.order:
+            if not self.settings.trading and self.settings.failure is not None:
+                self.awarded_work.append(tile)  # placed as soon as it is ready, out of my list's order
+            elif not self.settings.trading and tile not in self.order:
                 self.order.insert(self._award_position(tile), tile)
             self._count(tile)
         else:
@@ -920,9 +923,21 @@ class AssemblyAgent:
 
     def _next_in_order(self, out: Output) -> None:
         f = self.forest
+        if self.awarded_work:
+            # a failed robot's tiles come many at once: held to my list's order, they could wait
+            # on a tile that waits behind them; each stands alone, so it goes once it is ready
+            self.awarded_work = [t for t in self.awarded_work if f.owner.get(t) == self.me and t not in f.built]
+            for t in self.awarded_work:
+                if self._is_ready(t):
+                    self.awarded_work.remove(t)
+                    self._begin(t, out)
+                    return
         while self.order and self.order[0] in f.built:
             self.order.pop(0)
         if not self.order:
+            if self.awarded_work:
+                self._arm_stuck_timer(out)
+                return
             if not self._awaiting_inspection():
                 self._finish(out)
             return

@@ -96,6 +96,8 @@ class InspectorAgent:
         self.owner: dict[int, int] = {}
         self.detector: FailureDetector | None = None
         self.failed_robots: set[int] = set()
+        self.failed_tiles: list[int] = []   # a failed robot's tiles to auction, one auction at a time
+        self.failed_open: int | None = None
 
     def watch_failures(self, owner: dict[int, int], settings: FailureSettings) -> None:
         """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent."""
@@ -121,7 +123,7 @@ class InspectorAgent:
             raise TypeError(f"unknown event {event!r}")
         self._maybe_patrol(out)
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning:
+        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning and not self.failed_tiles:
             if not self.complete_sent:
                 self.complete_sent = True
                 for r in range(self.robots):
@@ -294,6 +296,8 @@ class InspectorAgent:
         del self.auctions[auction.tile]
         self.awards.append((now, auction.tile, winner))
         self.owner[auction.tile] = winner
+        if auction.tile == self.failed_open:
+            self._next_failed_auction(now, out)
         for r in range(self.robots):
             self._send(r, MsgType.AWARD, (auction.tile, auction.round, winner), out)
 
@@ -311,10 +315,26 @@ class InspectorAgent:
                 self._award(auction, now, out)
         if self.complete_sent:
             return
-        for tile in sorted(self.ctx.to_build):
-            if self.owner.get(tile) == robot and tile not in self.present and tile not in self.reported \
-                    and tile not in self.auctions:
+        z = {t: tile.position[2] for t, tile in self.ctx.structure.tiles.items()}
+        self.failed_tiles += sorted((t for t in self.ctx.to_build
+                                     if self.owner.get(t) == robot and t not in self.present and t not in self.reported
+                                     and t not in self.auctions and t not in self.failed_tiles),
+                                    key=lambda t: (z[t], t))
+        self._next_failed_auction(now, out)
+
+    def _next_failed_auction(self, now: float, out: Output) -> None:
+        """A failed robot's tiles are auctioned one after another, lowest first: each bid then
+        counts the tiles already awarded (a robot's remaining work), so they spread over the
+        survivors instead of all going to the robot least busy at the moment of the failure."""
+        if self.failed_open is not None and self.failed_open in self.auctions:
+            return
+        self.failed_open = None
+        while self.failed_tiles and not self.complete_sent:
+            tile = self.failed_tiles.pop(0)
+            if tile not in self.present and tile not in self.reported and tile not in self.auctions:
+                self.failed_open = tile
                 self._open_auction(tile, now, out)
+                return
 
     def _send(self, dst: int, mtype: MsgType, data: tuple[int, ...], out: Output) -> None:
         self.link.send_into(out, dst, mtype, data)
