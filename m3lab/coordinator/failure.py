@@ -31,7 +31,7 @@ from m3lab.coordinator.messages import UNSEQUENCED, Message, MsgType
 @dataclass(frozen=True)
 class FailureSettings:
     heartbeat_s: float = 2.0        # each robot's heartbeat period
-    failure_after_s: float = 10.0   # a watched peer silent this long is declared failed (several heartbeats)
+    failure_after_s: float = 30.0   # a watched peer silent this long is declared failed (15 heartbeats: see docs/failures.md)
 
 
 @dataclass

@@ -108,7 +108,7 @@ RUN_SETTINGS = ("structure", "robots", "build_time", "seed", "loss", "duplicatio
 #: settings added since logs were first written, with the value that reproduces a log without them
 #: (no partition, no take-away, the truth for scans)
 ADDED_SETTINGS = {"partition": "", "take_away": "", "sensing_undetermined": 0.0, "sensing_false_missing": 0.0,
-                  "perception": "model", "fail": "", "heartbeat_s": 2.0, "failure_after_s": 10.0}
+                  "perception": "model", "fail": "", "heartbeat_s": 2.0, "failure_after_s": 30.0}
 
 
 def run_settings(args: argparse.Namespace, keys: tuple[str, ...] = RUN_SETTINGS) -> dict:
