@@ -386,7 +386,11 @@ class AssemblyAgent:
     def _on_heartbeat_timer(self, now: float, out: Output) -> None:
         d = self.detector
         assert d is not None and self.settings.failure is not None
-        to = set(self.n1) | ({self.inspector} if self.inspector is not None else set())
+        # to every robot, not only my N1: after a re-link a robot may watch me that I do not know
+        # watches me (the N1 lists change robot by robot), and a silence I cause would declare me failed
+        to = set(range(self.robots)) - {self.me} - set(d.declared)
+        if self.inspector is not None:
+            to.add(self.inspector)
         out.messages.extend(d.beat(to, now))
         for peer in d.silent(now):
             self._declare_failed(peer, now, out)

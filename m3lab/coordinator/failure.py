@@ -1,8 +1,11 @@
 """Robot failure: heartbeats, silence, and what a robot declared failed leaves behind, sans I/O.
 
-Every assembly robot sends a heartbeat (outside the channels, never acknowledged) to its N1
-neighbours and to the scanning robot every `heartbeat_s`; any message from a peer counts as
-news of it too. A watched peer silent for `failure_after_s` is declared failed:
+Every assembly robot sends a heartbeat (outside the channels, never acknowledged) to every
+other robot it has not declared failed and to the scanning robot every `heartbeat_s` (not only
+to its N1 neighbours: after a re-link, a robot may watch one that does not know it is watched);
+any message from a peer counts as news of it too. A robot watches its N1 neighbours (the
+scanning robot watches every robot); a watched peer silent for `failure_after_s` is declared
+failed:
 
 - the assembly robots that watch it (its N1 neighbours) stop sending to it
   (`ReliableLink.forget`), count it as finished for the end broadcast (it needs nothing more,
