@@ -16,6 +16,7 @@ import functools
 import random
 from dataclasses import asdict, dataclass, replace
 
+from m3lab.coordinator.failure import FailureSettings, parse_failures
 from m3lab.coordinator.methods import method_settings
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
@@ -59,13 +60,15 @@ class ChaosSpec:
     undetermined: float = 0.0      # the simulated inspection's rates (m3lab.sim.sensing)
     false_missing: float = 0.0
     partition: str = ""            # --partition's text: groups of robot ids cut apart for a while
+    fail: str = ""                 # --fail's text: a robot that goes silent (m3lab.coordinator.failure)
 
     def label(self) -> str:
         mode = self.method if self.trading else f"{self.method}, no trading"
         return (f"#{self.index} {self.structure} x{self.robots} seed {self.seed} {mode} loss {self.loss:.2f} "
                 f"dup {self.duplication:.2f} jitter {self.jitter_s:.1f} s missed {self.missed:.2f}"
                 f" taken {self.take_away} undetermined {self.undetermined:.2f} false missing {self.false_missing:.2f}"
-                f"{' partition ' + self.partition if self.partition else ''}")
+                f"{' partition ' + self.partition if self.partition else ''}"
+                f"{' fail ' + self.fail if self.fail else ''}")
 
 
 def draw_spec(index: int, rng: random.Random, structures: tuple[str, ...] | None = None) -> ChaosSpec:
@@ -108,10 +111,20 @@ def with_correction_faults(spec: ChaosSpec) -> ChaosSpec:
                    false_missing=round(rng.choice((0.0, 0.016, 0.05)), 3))
 
 
+def with_failure(spec: ChaosSpec) -> ChaosSpec:
+    """A third of the specs without trading and without a partition lose one robot at a random
+    time in the first 300 s (own stream). `--fail` needs the preplanned method for now, and a
+    partition longer than the detection time would declare live robots failed."""
+    rng = random.Random(f"chaos-fail:{spec.index}:{spec.seed}")
+    if spec.trading or spec.partition or spec.robots < 2 or rng.random() >= 1 / 3:
+        return spec
+    return replace(spec, fail=f"{rng.randrange(spec.robots) + 1}@{round(rng.uniform(0.0, 300.0), 1)}")
+
+
 def chaos_specs(count: int, seed: int = 0, structures: tuple[str, ...] | None = None) -> list[ChaosSpec]:
     """`count` specs drawn from `seed`: the same arguments always give the same suite."""
     rng = random.Random(seed)
-    return [with_partition(with_correction_faults(draw_spec(i, rng, structures))) for i in range(count)]
+    return [with_failure(with_partition(with_correction_faults(draw_spec(i, rng, structures)))) for i in range(count)]
 
 
 def config_of(spec: ChaosSpec) -> SimConfig:
@@ -127,6 +140,9 @@ def config_of(spec: ChaosSpec) -> SimConfig:
                                  sensing=SensingModel(spec.undetermined, spec.false_missing))
         cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True, check_before_placing=take_away.any),
                       faults=faults)
+    if spec.fail:
+        fail = parse_failures(spec.fail, RobotIds.default(spec.robots))
+        cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True, failure=FailureSettings()), fail=fail)
     return cfg
 
 

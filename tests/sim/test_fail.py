@@ -60,3 +60,12 @@ def test_bad_fail_values_are_one_line_exit_2(capsys, bad: str) -> None:
 def test_fail_with_trading_is_refused_with_the_reason(capsys) -> None:
     assert main(["sim", "--structure", "cube:4", "--robots", "4", "--fail", "2@60"]) == 2
     assert "--no-trading" in capsys.readouterr().err
+
+
+def test_chaos_specs_with_a_failure_pass() -> None:
+    from m3lab.sim.chaos import SMALL, chaos_specs, check_run, passed, tally
+
+    specs = [s for s in chaos_specs(400, seed=21, structures=SMALL) if s.fail][:6]
+    assert len(specs) == 6
+    counts = tally([check_run(s) for s in specs])
+    assert passed(counts), counts["failed_runs"]
