@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.agent import Output, StartSignal, TimerFired
+from m3lab.coordinator.failure import FailureDetector, FailureSettings
 from m3lab.coordinator.messages import LOOK_AGAIN, Message, MsgType
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
 from m3lab.planning.context import PlanningContext
@@ -90,11 +91,26 @@ class InspectorAgent:
         self.patrols = 0                   # scans that covered every tile seen before
         self.complete_sent = False         # type 16: every tile seen, robots may finish
         self.stopped = False
+        # robot failure (m3lab.coordinator.failure), with watch_failures: each tile's owner from the
+        # plan and my awards (exact without trading), and the robots I watch
+        self.owner: dict[int, int] = {}
+        self.detector: FailureDetector | None = None
+        self.failed_robots: set[int] = set()
+        self.failed_tiles: list[int] = []   # a failed robot's tiles to auction, one auction at a time
+        self.failed_open: int | None = None
+
+    def watch_failures(self, owner: dict[int, int], settings: FailureSettings) -> None:
+        """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent."""
+        self.owner = dict(owner)
+        self.detector = FailureDetector(self.me, set(), settings)
 
     def handle(self, event: object, now: float) -> Output:
         out = Output()
         if self.stopped:
             return out
+        if self.detector is not None and not self.detector.watched and not self.detector.declared:
+            self.detector.watch(set(range(self.robots)), now)  # from my first event on
+            out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         if isinstance(event, Message):
             self._on_message(event, now, out)
         elif isinstance(event, ScanDone):
@@ -107,7 +123,7 @@ class InspectorAgent:
             raise TypeError(f"unknown event {event!r}")
         self._maybe_patrol(out)
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning:
+        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning and not self.failed_tiles:
             if not self.complete_sent:
                 self.complete_sent = True
                 for r in range(self.robots):
@@ -128,6 +144,10 @@ class InspectorAgent:
     # ---- events -----------------------------------------------------------------------------
 
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
+        if self.detector is not None:
+            self.detector.heard(msg.src, now)
+        if msg.type == MsgType.HEARTBEAT or msg.src in self.failed_robots:
+            return  # a robot declared failed is heard no more until re-admitted
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
@@ -219,6 +239,11 @@ class InspectorAgent:
             elif self.link.unacked:
                 self.give_up_timer = True
                 out.timers.append((self.last_news + self.settings.give_up_s - now, ("give_up",)))
+        elif kind == "hb" and self.detector is not None:
+            for robot in self.detector.silent(now):
+                self._declare_failed(robot, now, out)
+            if self.detector.watched:
+                out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         elif kind == "rescan":
             self.rescan_timer = False
         elif kind == "patrol":
@@ -270,8 +295,46 @@ class InspectorAgent:
         _, winner = min(bids)
         del self.auctions[auction.tile]
         self.awards.append((now, auction.tile, winner))
+        self.owner[auction.tile] = winner
+        if auction.tile == self.failed_open:
+            self._next_failed_auction(now, out)
         for r in range(self.robots):
             self._send(r, MsgType.AWARD, (auction.tile, auction.round, winner), out)
+
+    def _declare_failed(self, robot: int, now: float, out: Output) -> None:
+        """A robot silent too long: it bids for nothing, I send it nothing, and every tile it
+        owned that is not seen standing goes to auction (the tile it had in hand among them; one
+        it placed and reported is scanned first, as every report is)."""
+        self.failed_robots.add(robot)
+        self.finished_robots.add(robot)  # bids for nothing from now on
+        self.link.forget(robot)
+        self.last_news = now
+        for auction in list(self.auctions.values()):
+            auction.bids[robot] = None
+            if len(auction.bids) >= self.robots:
+                self._award(auction, now, out)
+        if self.complete_sent:
+            return
+        z = {t: tile.position[2] for t, tile in self.ctx.structure.tiles.items()}
+        self.failed_tiles += sorted((t for t in self.ctx.to_build
+                                     if self.owner.get(t) == robot and t not in self.present and t not in self.reported
+                                     and t not in self.auctions and t not in self.failed_tiles),
+                                    key=lambda t: (z[t], t))
+        self._next_failed_auction(now, out)
+
+    def _next_failed_auction(self, now: float, out: Output) -> None:
+        """A failed robot's tiles are auctioned one after another, lowest first: each bid then
+        counts the tiles already awarded (a robot's remaining work), so they spread over the
+        survivors instead of all going to the robot least busy at the moment of the failure."""
+        if self.failed_open is not None and self.failed_open in self.auctions:
+            return
+        self.failed_open = None
+        while self.failed_tiles and not self.complete_sent:
+            tile = self.failed_tiles.pop(0)
+            if tile not in self.present and tile not in self.reported and tile not in self.auctions:
+                self.failed_open = tile
+                self._open_auction(tile, now, out)
+                return
 
     def _send(self, dst: int, mtype: MsgType, data: tuple[int, ...], out: Output) -> None:
         self.link.send_into(out, dst, mtype, data)
