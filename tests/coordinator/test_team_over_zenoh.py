@@ -61,11 +61,11 @@ def test_two_runs_on_one_network_never_mix():
     from m3lab.coordinator.team import free_tcp_ports
 
     s = cube(3)
-    dist = BuildTimeDistribution.parse("fixed:0.05")
+    dist = BuildTimeDistribution.parse("fixed:0.3")
     ctx = PlanningContext.of(s, expected_times(s, dist))
     plan = make_plan(ctx, 3).plan
     settings = replace(AgentSettings(), grace_s=0.5, end_repeat_s=0.1, stuck_after_s=1.0, refused_cooldown_s=0.5)
-    durations = {t: 0.05 for t in ctx.to_build}
+    durations = {t: 0.3 for t in ctx.to_build}  # runs of about 3 s: the two teams overlap on a loaded host
     key = bytes(range(32))
     records = {}
 
