@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from m3lab.cli.argtypes import nonnegative_float, positive_float, seed
+from m3lab.cli.argtypes import nonnegative_float, positive_float, rate_below_one, seed
 from m3lab.cli.commands.plan import add_structure_arguments
 from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
@@ -63,8 +63,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
     add_structure_arguments(p)
     p.add_argument("--seed", type=seed, default=0, help="seed of the build-time draws and the network (default 0)")
-    p.add_argument("--loss", type=probability, default=0.0, help="probability that a message is lost")
-    p.add_argument("--duplication", type=probability, default=0.0, help="probability that a message arrives twice")
+    p.add_argument("--loss", type=rate_below_one, default=0.0, help="probability that a message is lost")
+    p.add_argument("--duplication", type=rate_below_one, default=0.0, help="probability that a message arrives twice")
     p.add_argument("--latency", type=nonnegative_float, default=NetworkSettings.latency_s, help="network latency, s")
     p.add_argument("--jitter", type=nonnegative_float, default=NetworkSettings.jitter_s, help="uniform extra latency, s")
     p.add_argument("--partition", default="", metavar="IDS|IDS@T1-T2",
@@ -86,16 +86,6 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the run's Gantt chart: every placement on its robot's row")
     p.add_argument("--overwrite", action="store_true", help="replace the --log and --plot files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-
-
-def probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability, got {text!r}") from None
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {value}")
-    return value
 
 
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
@@ -219,7 +209,7 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
     from m3lab.sim.engine import PlacementFaults
     from m3lab.sim.sensing import SensingModel
 
-    p.add_argument("--missed-placements", type=probability, default=0.0, metavar="P",
+    p.add_argument("--missed-placements", type=rate_below_one, default=0.0, metavar="P",
                    help="error correction (section 3.5): each placement leaves no tile with probability P; the "
                         "scanning robot finds it and auctions it")
     p.add_argument("--remove", default="", metavar="IDS",
@@ -228,10 +218,10 @@ def add_fault_arguments(p: argparse.ArgumentParser) -> None:
                    help="error correction: the world takes tile ID away at the first moment from time T (s) on at "
                         "which it stands with nothing on it; random:N takes N such tiles at random times (from the "
                         "seed). The scanning robot patrols and finds them; robots look before every placement")
-    p.add_argument("--sensing-undetermined", type=probability, default=SensingModel.undetermined, metavar="P",
+    p.add_argument("--sensing-undetermined", type=rate_below_one, default=SensingModel.undetermined, metavar="P",
                    help="error correction: the simulated inspection leaves a tile undetermined with probability P "
                         f"(default {SensingModel.undetermined:g}, the 95 %% bound of bench_inspect's 0 of 203)")
-    p.add_argument("--sensing-false-missing", type=probability, default=SensingModel.false_missing, metavar="P",
+    p.add_argument("--sensing-false-missing", type=rate_below_one, default=SensingModel.false_missing, metavar="P",
                    help="error correction: ... calls a standing tile missing with probability P "
                         f"(default {SensingModel.false_missing:g}, the 95 %% bound of bench_inspect's 0 of 188); "
                         "a false 'present' is held at 0")
