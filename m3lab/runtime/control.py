@@ -86,7 +86,10 @@ class Assign(Record, tag="assign"):
     """The operator hands a robot its part of a run: the structure, the plan, the method.
 
     `plan` is m3lab.planning.plan.Plan as JSON (roots, owner, parent, order, with tile ids as
-    strings); `structure` the structure file's text, so every robot builds the same one."""
+    strings); `structure` the structure file's text, so every robot builds the same one (empty
+    for a generated structure, `cube:N`: then `structure_name` names it). With `resume`, the
+    tiles in `built` stand already: the robots treat them as placed beforehand (the plan is
+    made for what is left)."""
 
     run_id: str
     robots: list[str]                # the run's robot ids in the internal order
@@ -96,6 +99,10 @@ class Assign(Record, tag="assign"):
     method: str = "m3lab"
     resume: bool = False             # tiles already standing are in `built`
     built: list[TileId] = []
+    # the method's options of `m3lab run` (m3lab.cli.method_args): None keeps the method's own
+    split: bool | None = None
+    built_batch: NonNegativeInt | None = None
+    no_trading: bool = False
 
 
 class Start(Record, tag="start"):

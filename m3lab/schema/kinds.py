@@ -6,7 +6,7 @@ from m3lab.schema.arm import ArmFile
 from m3lab.schema.camera import CameraCalibrationFile
 from m3lab.schema.kinect import KinectCalibrationFile, KinectFloorFile
 from m3lab.schema.lab import LabFile
-from m3lab.schema.runlog import HeadLine, MessageLine, PlacementLine, SimSettings, TeamSettings
+from m3lab.schema.runlog import HeadLine, LabSettings, MessageLine, PlacementLine, SimSettings, TeamSettings
 from m3lab.schema.structure import StructureFile
 from m3lab.schema.survey import SurveyFile
 from m3lab.schema.views import ViewsFile
@@ -23,6 +23,6 @@ KINDS: dict[str, tuple[str, str, tuple]] = {
     "kinect": ("Kinect calibration files", "`kinect`, `inspect`, `behave scan` (m3lab.drivers.kinect_freenect)",
                (KinectCalibrationFile, KinectFloorFile)),
     "views": ("views.json of a patrol directory", "`inspect views DIR`", (ViewsFile,)),
-    "runlog": ("Run log (JSON lines)", "`replay FILE` (written by `sim --log`, `team --log`)",
-               (HeadLine, SimSettings, TeamSettings, MessageLine, PlacementLine)),
+    "runlog": ("Run log (JSON lines)", "`replay FILE` (written by `sim --log`, `team --log`, `run --log`)",
+               (HeadLine, SimSettings, TeamSettings, LabSettings, MessageLine, PlacementLine)),
 }

@@ -84,5 +84,33 @@ class TeamSettings(CommonSettings, frozen=True, kw_only=True):
     speedup: Positive
 
 
+class LabRobotIds(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
+    """The lab file's robot ids, in the internal order: the assembly robots, then the scanning robot."""
+
+    assembly: list[str]
+    scanner: str
+
+
+class LabSettings(msgspec.Struct, frozen=True, kw_only=True):
+    """`m3lab run` on a lab (real, or the simulated one): robot processes over Zenoh, wall time
+    on the operator's clock (seconds since it started the run; a resumed run goes on from where
+    the log ended). Placements are what the robots performed; nothing is timed or drawn."""
+
+    runner: Literal["lab"]
+    structure: str
+    robots: PositiveInt
+    robot_ids: LabRobotIds
+    method: str
+    lab: str
+    run_id: str
+    error_correction: bool = True
+    no_trading: bool = False
+    split: bool | None = None
+    built_batch: PositiveInt | None = None
+
+
+#: the settings' schema of each runner (`runner` absent: the simulator)
+SETTINGS_BY_RUNNER = {"team": TeamSettings, "lab": LabSettings}
+
 #: the line kinds after the head (the summary is checked apart: it is a free result dict)
 BodyLine = MessageLine | PlacementLine

@@ -21,6 +21,9 @@ m3lab/schema/runlog.py (docs/config/runlog.md).
 `m3lab team --log` writes the same lines for a run in wall time over Zenoh; its settings say
 `"runner": "team"`, and its times are seconds of wall time on the team's one clock. Such a run
 cannot be repeated exactly, so what `m3lab replay --verify` checks of it is `check_placements`.
+`m3lab run --log` writes them for a lab's robot processes (`"runner": "lab"`, robots by the lab
+file's ids, which its settings list); `m3lab run --resume` appends to the log of the run it
+goes on with (`RunLogWriter.resume`).
 """
 
 from __future__ import annotations
@@ -43,10 +46,20 @@ from m3lab.sim.engine import RunTrace
 from m3lab.structure.model import Structure
 
 LOG_VERSION = 1
+#: RunLogWriter's `flag` that appends to an existing log (RunLogWriter.resume)
+APPEND = "append"
 #: summary keys that measure the machine, not the run: never compared
 UNREPEATABLE = frozenset({"sim_wall_s", "version"})
 #: how a log names the broadcast destinations (m3lab.coordinator.messages.BROADCAST_START / _END)
 BROADCAST_NAMES = {-1: "broadcast_start", -2: "broadcast_end"}
+
+
+def ids_of(settings: dict) -> RobotIds:
+    """The robots' ids of a run: a lab run's own (`robot_ids`), else "1".."N" and "scanner"."""
+    named = settings.get("robot_ids")
+    if isinstance(named, dict):
+        return RobotIds.from_names(named["assembly"], named["scanner"])
+    return RobotIds.default(int(settings["robots"]))
 
 
 def robot_ref(ids: RobotIds, index: int) -> str:
@@ -81,7 +94,7 @@ class RunLog:
 
     @property
     def ids(self) -> RobotIds:
-        return RobotIds.default(int(self.settings["robots"]))
+        return ids_of(self.settings)
 
     @classmethod
     def of(cls, settings: dict, result: dict, trace: RunTrace) -> "RunLog":
@@ -127,16 +140,40 @@ class RunLogWriter:
         """`path` None keeps the lines in memory (`text()`): what `m3lab replay --verify` compares."""
         from m3lab.cli.paths import prepare_output
 
-        self.ids = RobotIds.default(int(settings["robots"]))
+        self.ids = ids_of(settings)
         self._lock = threading.Lock()
         self._lines = 0
-        self.path = None if path is None else prepare_output(path, overwrite=overwrite, flag=flag)
+        if path is not None and flag == APPEND:  # `resume`: the log exists and goes on
+            self.path = Path(path)
+            mode = "a"
+        else:
+            self.path = None if path is None else prepare_output(path, overwrite=overwrite, flag=flag)
+            mode = "w" if overwrite else "x"
         try:
-            self._out: IO[str] = io.StringIO() if self.path is None else open(
-                self.path, "w" if overwrite else "x", encoding="utf-8")
+            self._out: IO[str] = io.StringIO() if self.path is None else open(self.path, mode, encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"{flag} {self.path}: cannot write it ({exc.strerror or exc})") from None
-        self._write({"kind": "run", "log_version": LOG_VERSION, "m3lab": m3lab.__version__, "settings": settings})
+        if mode != "a":
+            self._write({"kind": "run", "log_version": LOG_VERSION, "m3lab": m3lab.__version__, "settings": settings})
+
+    @classmethod
+    def resume(cls, path: str | Path) -> tuple["RunLogWriter", "RunLog"]:
+        """The writer that goes on with the log of a run cut short (stopped, estopped, killed), and
+        what it holds. A log with its summary line is refused (that run ended); a last line torn by
+        a kill is cut off first, so the appended lines start on a line of their own."""
+        path = Path(path)
+        log = read_run_log(path)
+        if log.complete:
+            raise ConfigError(f"--log {path}: that run ended (the log has its summary line); nothing to resume")
+        raw = path.read_bytes()
+        if raw and not raw.endswith(b"\n"):
+            with open(path, "r+b") as f:
+                f.truncate(raw.rfind(b"\n") + 1)
+        return cls(path, log.settings, flag=APPEND), log
+
+    def line(self, line: dict) -> None:
+        """A message or placement line already in the log's terms (robots by id), checked by the caller."""
+        self._write(line)
 
     def _write(self, line: dict) -> None:
         text = json.dumps(line, allow_nan=False) + "\n"
@@ -207,7 +244,7 @@ def read_run_log(path: Path) -> RunLog:
 
 def parse_run_log(text: str, path: str) -> RunLog:
     """The lines of a run log (see read_run_log); `path` names it in errors."""
-    from m3lab.schema.runlog import BodyLine, HeadLine, SimSettings, TeamSettings
+    from m3lab.schema.runlog import SETTINGS_BY_RUNNER, BodyLine, HeadLine, SimSettings
 
     raw_lines = text.split("\n")
     torn = raw_lines[-1] if raw_lines[-1].strip() else None  # no newline after it: written when killed
@@ -232,7 +269,7 @@ def parse_run_log(text: str, path: str) -> RunLog:
             head = validate(line, HeadLine, where)
             if head.log_version != LOG_VERSION:
                 raise ConfigError(f"{where}: log version {head.log_version!r}, this m3lab reads {LOG_VERSION}")
-            schema = TeamSettings if head.settings.get("runner") == "team" else SimSettings
+            schema = SETTINGS_BY_RUNNER.get(head.settings.get("runner"), SimSettings)
             validate(head.settings, schema, f"{where}: settings")
             log = RunLog(head.settings, head.m3lab)
             ids = log.ids
@@ -294,7 +331,8 @@ def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-
     missing = sorted(to_build - set(placed))
     if missing:
         problems.append(f"{len(missing)} tiles never placed: {_some(missing)}")
-    twice = sorted(t for t, ps in placed.items() if len(ps) > 1)
+    found = _found_missing(log)
+    twice = sorted(t for t, ps in placed.items() if len(ps) > 1 and not _rebuilds(ps, found.get(t, [])))
     if twice:
         problems.append(f"{len(twice)} tiles placed more than once: {_some(twice)}")
     unknown = sorted(set(placed) - to_build)
@@ -318,6 +356,25 @@ def check_placements(log: RunLog, structure: Structure, tolerance_s: float = 1e-
         if overlaps:
             problems.append(f"robot {robot} placed two tiles at once: {_some(overlaps)}")
     return problems
+
+
+def _found_missing(log: RunLog) -> dict[int, list[float]]:
+    """When the scanning robot announced each tile missing (type 13 deliveries), by tile."""
+    from m3lab.coordinator.messages import MsgType
+
+    found: dict[int, list[float]] = {}
+    for m in log.messages:
+        if int(m["type"]) == MsgType.MISSING and m["data"]:
+            found.setdefault(int(m["data"][0]), []).append(float(m["t"]))
+    return found
+
+
+def _rebuilds(placements: list[dict], found_at: list[float]) -> bool:
+    """Whether each placement of a tile after its first follows an announcement that it was missing
+    (a tile that fell, or was taken away, is rebuilt: on a real lab no robot knows at once that a
+    placement left no tile, the scanning robot's inspection finds it)."""
+    ordered = sorted(placements, key=lambda p: p["start"])
+    return all(any(a["end"] <= t <= b["start"] for t in found_at) for a, b in zip(ordered, ordered[1:]))
 
 
 def _some(items: list, shown: int = 5) -> str:

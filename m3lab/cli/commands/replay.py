@@ -1,4 +1,4 @@
-"""`m3lab replay`: read a run log of `m3lab sim --log` or `m3lab team --log`, summarize it, and check it."""
+"""`m3lab replay`: read a run log of `m3lab sim --log`, `m3lab team --log` or `m3lab run --log`, summarize it, and check it."""
 
 from __future__ import annotations
 
@@ -16,6 +16,9 @@ from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
     from m3lab.sim.runlog import RunLog
+
+#: what the settings line of `m3lab run --log` holds (m3lab.schema.runlog.LabSettings)
+LAB_SETTINGS = ("structure", "robots", "robot_ids", "method", "lab", "run_id")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,8 +45,10 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
     log = read_run_log(args.log)
-    team = log.settings.get("runner") == "team"
-    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings and k not in ADDED_SETTINGS]
+    runner = log.settings.get("runner")
+    team = runner in ("team", "lab")   # wall time over a network: check placements, never run again
+    needed = {"team": TEAM_SETTINGS, "lab": LAB_SETTINGS}.get(runner, RUN_SETTINGS)
+    missing = [k for k in needed if k not in log.settings and k not in ADDED_SETTINGS]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
@@ -105,10 +110,13 @@ def _type_name(t: int) -> str:
 
 def _print(report: dict) -> None:
     s = report["log"]
-    where = (f"over Zenoh in wall time, speedup {s['speedup']:g}" if s.get("runner") == "team"
-             else f"loss {s['loss']:g}")
-    print(f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, {where} "
-          f"(logged by m3lab {report['m3lab_logged'] or '?'})")
+    if s.get("runner") == "lab":
+        head = f"{s['structure']}, {s['robots']} robots on lab {s['lab']} (run {s['run_id']}), method {s['method']}"
+    else:
+        where = (f"over Zenoh in wall time, speedup {s['speedup']:g}" if s.get("runner") == "team"
+                 else f"loss {s['loss']:g}")
+        head = f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, {where}"
+    print(f"{head} (logged by m3lab {report['m3lab_logged'] or '?'})")
     print(f"  {report['placements']} placements, makespan {report['makespan_s']:.1f} s; "
           f"{report['deliveries']} deliveries (acks and broadcasts included)")
     print("  deliveries by type: " + ", ".join(f"{k}: {v}" for k, v in report["deliveries_by_type"].items()))
@@ -134,4 +142,4 @@ def _plot(log: RunLog, path: Path) -> None:
     row = log.ids.assembly.index
     bars = [(row(p["robot"]), p["tile"], p["start"], p["end"], p["robot"] != p["planned_owner"])
             for p in log.placements if p["robot"] in log.ids.assembly]
-    gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, {s['method']}", path)
+    gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s.get('seed', '-')}, {s['method']}", path)
