@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from m3lab.config import Document, load_document, number_list, require, validate
+from m3lab.config import Document, load_document, validate
 from m3lab.errors import ConfigError
-from m3lab.schema.arm import ArmFile
+from m3lab.schema.arm import ArmFile, JointSpec
 
 JOINT_NAMES = ("base_yaw", "shoulder_pitch", "elbow_pitch", "wrist_pitch", "wrist_roll")
 #: The chain the kinematics solve: yaw about z, three pitches about y, roll about the tool axis.
@@ -136,86 +136,49 @@ def load_config(path: str | Path) -> ArmConfig:
 def parse_config(data: Any, where: str, doc: Document | None = None) -> ArmConfig:
     """Check a config mapping (as loaded from YAML); `where` names it in every error.
 
-    Keys, types and ranges are checked against m3lab/schema/arm.py first (with the line, from
-    `doc`); what follows checks what a schema cannot say (the chain order, the servo range).
+    Keys, types and ranges are the schema's (m3lab/schema/arm.py, with the line from `doc`);
+    what follows checks only what a schema cannot say: the chain order, distinct servo ids, the
+    servo's range under sign and offset, and the chain's fixed axes.
     """
-    validate(data, ArmFile, where, doc)
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping at the top level")
-    known = {"baudrate", "moving_speed_rad_s", "measured", "links_m", "arm_to_base_link", "joints", "gripper", "note"}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+    spec: ArmFile = validate(data, ArmFile, where, doc)
     base = default_config()
-    baudrate = require(data, "baudrate", int, where) if "baudrate" in data else base.baudrate
-    if baudrate <= 0:
-        raise ConfigError(f"{where}.baudrate: must be positive, got {baudrate}")
-    speed = base.moving_speed_rad_s
-    if "moving_speed_rad_s" in data:
-        speed = _positive(require(data, "moving_speed_rad_s", (int, float), where), f"{where}.moving_speed_rad_s")
-    links_data = require(data, "links_m", dict, where)
-    links = Links(**{
-        key: _positive(require(links_data, key, (int, float), f"{where}.links_m"), f"{where}.links_m.{key}")
-        for key in ("shoulder_height", "upper_arm", "forearm", "tool")
-    })
-    mount = data.get("arm_to_base_link", {"xyz_m": [0, 0, 0], "rpy_rad": [0, 0, 0]})
-    xyz = tuple(number_list(require(mount, "xyz_m", list, f"{where}.arm_to_base_link"), 3, f"{where}.arm_to_base_link.xyz_m"))
-    rpy = tuple(number_list(require(mount, "rpy_rad", list, f"{where}.arm_to_base_link"), 3, f"{where}.arm_to_base_link.rpy_rad"))
-    joints_data = require(data, "joints", list, where)
-    if len(joints_data) != len(JOINT_NAMES):
-        raise ConfigError(f"{where}.joints: expected {len(JOINT_NAMES)} joints ({', '.join(JOINT_NAMES)}), got {len(joints_data)}")
-    joints = tuple(
-        _joint(j, JOINT_NAMES[i], JOINT_AXES[i], f"{where}.joints[{i}] ({JOINT_NAMES[i]})") for i, j in enumerate(joints_data)
-    )
-    gripper = _joint(require(data, "gripper", dict, where), "gripper", None, f"{where}.gripper")
+    links = Links(spec.links_m.shoulder_height, spec.links_m.upper_arm, spec.links_m.forearm, spec.links_m.tool)
+    mount = spec.arm_to_base_link
+    xyz = tuple(mount.xyz_m) if mount is not None else (0.0, 0.0, 0.0)
+    rpy = tuple(mount.rpy_rad) if mount is not None else (0.0, 0.0, 0.0)
+    joints = tuple(_joint(j, JOINT_NAMES[i], JOINT_AXES[i], f"{where}.joints[{i}] ({JOINT_NAMES[i]})")
+                   for i, j in enumerate(spec.joints))
+    gripper = _joint(spec.gripper, "gripper", None, f"{where}.gripper")
     ids = [j.servo_id for j in joints] + [gripper.servo_id]
     if len(set(ids)) != len(ids):
         raise ConfigError(f"{where}: servo ids must be distinct, got {ids}")
-    measured = data.get("measured", False)
-    if not isinstance(measured, bool):
-        raise ConfigError(f"{where}.measured: expected true or false, got {measured!r}")
-    return ArmConfig(joints, gripper, links, xyz, rpy, baudrate, speed, measured, where)
+    speed = base.moving_speed_rad_s if spec.moving_speed_rad_s is None else float(spec.moving_speed_rad_s)
+    return ArmConfig(joints, gripper, links, xyz, rpy, spec.baudrate, speed, spec.measured, where)
 
 
-def _positive(value: float, where: str) -> float:
-    if not value > 0:
-        raise ConfigError(f"{where}: must be positive, got {value}")
-    return float(value)
-
-
-def _joint(data: Any, name: str, axis: tuple[float, float, float] | None, where: str) -> ServoJoint:
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-    given = data.get("name", name)
-    if given != name:
-        raise ConfigError(f"{where}.name: expected {name!r} here (joints go in chain order), got {given!r}")
-    servo_id = require(data, "id", int, where)
-    if not 0 <= servo_id <= 253:
-        raise ConfigError(f"{where}.id: servo id must be in 0..253, got {servo_id}")
-    sign = data.get("sign", 1)
-    if sign not in (1, -1) or isinstance(sign, bool):
-        raise ConfigError(f"{where}.sign: must be 1 or -1, got {sign!r}")
-    offset = float(require(data, "offset_rad", (int, float), where)) if "offset_rad" in data else 0.0
-    limits = number_list(require(data, "limits_rad", list, where), 2, f"{where}.limits_rad")
-    if not limits[0] < limits[1]:
-        raise ConfigError(f"{where}.limits_rad: lower {limits[0]} must be below upper {limits[1]}")
-    for q in limits:
-        servo = sign * q + offset
+def _joint(spec: JointSpec, name: str, axis: tuple[float, float, float] | None, where: str) -> ServoJoint:
+    if spec.name is not None and spec.name != name:
+        raise ConfigError(f"{where}.name: expected {name!r} here (joints go in chain order), got {spec.name!r}")
+    lower, upper = spec.limits_rad
+    if not lower < upper:
+        raise ConfigError(f"{where}.limits_rad: lower {lower} must be below upper {upper}")
+    for q in (lower, upper):
+        servo = spec.sign * q + spec.offset_rad
         if abs(servo) > SERVO_HALF_RANGE_RAD + 1e-9:
             raise ConfigError(
                 f"{where}.limits_rad: {q:.3f} rad puts the servo at {math.degrees(servo):.1f} deg, "
                 "outside its +-150 deg range"
             )
     joint_axis = axis or (1.0, 0.0, 0.0)
-    if "axis" in data:
-        given_axis = tuple(number_list(data["axis"], 3, f"{where}.axis"))
+    if spec.axis is not None:
+        given_axis = tuple(float(v) for v in spec.axis)
         if axis is not None and given_axis != axis:
             raise ConfigError(
                 f"{where}.axis: the kinematics solve a yaw-pitch-pitch-pitch-roll chain, so this joint's axis "
                 f"must be {list(axis)} (use sign: -1 for a servo mounted the other way), got {list(given_axis)}"
             )
         joint_axis = given_axis
-    return ServoJoint(name, servo_id, sign, offset, (limits[0], limits[1]), joint_axis)
+    return ServoJoint(name, spec.id, spec.sign, float(spec.offset_rad), (float(lower), float(upper)), joint_axis)
 
 
 def config_to_dict(cfg: ArmConfig) -> dict[str, Any]:
