@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from m3lab.config import load_document, number_list, require, validate
+from m3lab.config import Document, load_document, validate
 from m3lab.errors import ConfigError
-from m3lab.schema.kinect import KinectCalibrationFile
+from m3lab.schema.kinect import IntrinsicsSpec, KinectCalibrationFile
 
 WIDTH, HEIGHT = 640, 480
 RAW_NO_DATA = 2047  # DEPTH_11BIT's "no reading"
@@ -58,12 +58,8 @@ class Intrinsics:
         return {"image_size": [self.width, self.height], "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy}
 
     @classmethod
-    def from_dict(cls, data: Any, where: str) -> Intrinsics:
-        size = number_list(require(data, "image_size", list, where), 2, f"{where}.image_size")
-        values = {k: float(require(data, k, (int, float), where)) for k in ("fx", "fy", "cx", "cy")}
-        if values["fx"] <= 0 or values["fy"] <= 0:
-            raise ConfigError(f"{where}: focal lengths must be positive, got fx={values['fx']} fy={values['fy']}")
-        return cls(width=int(size[0]), height=int(size[1]), **values)
+    def from_spec(cls, spec: IntrinsicsSpec) -> Intrinsics:
+        return cls(fx=spec.fx, fy=spec.fy, cx=spec.cx, cy=spec.cy, width=spec.image_size[0], height=spec.image_size[1])
 
 
 @dataclass(frozen=True)
@@ -140,33 +136,20 @@ class KinectCalibration:
         Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
 
     @classmethod
-    def from_dict(cls, data: Any, where: str) -> KinectCalibration:
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    def from_dict(cls, data: Any, where: str, doc: Document | None = None) -> KinectCalibration:
+        """Keys, types and signs are the schema's (m3lab/schema/kinect.py); what follows checks
+        only what a schema cannot say: that max_depth_m lies beyond the model's nearest depth."""
+        spec: KinectCalibrationFile = validate({} if data is None else data, KinectCalibrationFile, where, doc)
         model = DepthModel()
-        if "depth_model" in data:
-            m = data["depth_model"]
-            max_depth = m.get("max_depth_m", DepthModel.max_depth_m) if isinstance(m, dict) else None
-            model = DepthModel(
-                a=float(require(m, "a", (int, float), f"{where}.depth_model")),
-                b=float(require(m, "b", (int, float), f"{where}.depth_model")),
-                max_depth_m=float(max_depth) if isinstance(max_depth, (int, float)) and not isinstance(max_depth, bool) else -1.0,
-            )
-            if model.a >= 0 or model.b <= 0:
-                raise ConfigError(f"{where}.depth_model: expected a < 0 and b > 0 (z = 1/(a*raw+b)), got {m}")
-            if not (np.isfinite(model.max_depth_m) and 1.0 / model.b < model.max_depth_m):
+        if spec.depth_model is not None:
+            m = spec.depth_model
+            max_depth = DepthModel.max_depth_m if m.max_depth_m is None else m.max_depth_m
+            model = DepthModel(a=m.a, b=m.b, max_depth_m=max_depth)
+            if not 1.0 / model.b < model.max_depth_m:
                 raise ConfigError(f"{where}.depth_model.max_depth_m: expected a number of metres beyond the model's "
-                                  f"nearest depth {1.0 / model.b:.3f} m, got {m.get('max_depth_m')!r}")
-        modes: dict[str, Intrinsics] = {}
-        given = data.get("intrinsics", {}) or {}
-        if not isinstance(given, dict):
-            raise ConfigError(f"{where}.intrinsics: expected a mapping of modes, got {given!r}")
-        for mode, value in given.items():
-            if mode not in MODES:
-                raise ConfigError(f"{where}.intrinsics.{mode}: unknown mode, expected one of {', '.join(MODES)}")
-            modes[mode] = Intrinsics.from_dict(value, f"{where}.intrinsics.{mode}")
+                                  f"nearest depth {1.0 / model.b:.3f} m, got {m.max_depth_m!r}")
+        modes = {mode: Intrinsics.from_spec(given) for mode in MODES
+                 if spec.intrinsics is not None and (given := getattr(spec.intrinsics, mode)) is not None}
         return cls(depth_model=model, source=where, **modes)
 
     @classmethod
@@ -175,5 +158,4 @@ class KinectCalibration:
         if path is None:
             return cls()
         doc = load_document(path, "Kinect calibration")
-        validate(doc.data or {}, KinectCalibrationFile, str(path), doc)  # m3lab/schema/kinect.py
-        return cls.from_dict(doc.data, str(path))
+        return cls.from_dict(doc.data, str(path), doc)
