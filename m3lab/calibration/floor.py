@@ -29,7 +29,7 @@ import yaml
 
 from m3lab.cli.argtypes import positive_int
 from m3lab import extras
-from m3lab.config import load_document, number_list, require, validate
+from m3lab.config import Document, load_document, validate
 from m3lab.drivers.kinect_freenect.calibration import KinectCalibration
 from m3lab.drivers.kinect_freenect.frame import KinectFrame
 from m3lab.drivers.kinect_freenect.pointcloud import depth_to_points
@@ -119,30 +119,21 @@ class FloorCalibration:
         }
 
     @classmethod
-    def from_dict(cls, data: Any, where: str) -> FloorCalibration:
-        body = require(data, "kinect_floor", dict, where)
-        plane = require(body, "plane_optical", dict, f"{where}.kinect_floor")
-        normal = np.array(number_list(require(plane, "normal", list, f"{where}.plane_optical"), 3, f"{where}.plane_optical.normal"))
+    def from_dict(cls, data: Any, where: str, doc: Document | None = None) -> FloorCalibration:
+        """Keys and types are the schema's (m3lab/schema/kinect.py); a schema cannot say that
+        the plane's normal is a unit vector, so that is checked here."""
+        body = validate(data, KinectFloorFile, where, doc).kinect_floor
+        normal = np.array(body.plane_optical.normal, dtype=float)
         if not np.isclose(np.linalg.norm(normal), 1.0, atol=1e-6):
             raise ConfigError(f"{where}.kinect_floor.plane_optical.normal: not a unit vector ({normal.tolist()})")
-        tilt = body.get("tilt_deg")
-        if tilt is not None and not isinstance(tilt, (int, float)):
-            raise ConfigError(f"{where}.kinect_floor.tilt_deg: expected a number or null, got {tilt!r}")
-        return cls(
-            normal=tuple(normal.tolist()),
-            distance=float(require(plane, "distance", (int, float), f"{where}.kinect_floor.plane_optical")),
-            tilt_deg=None if tilt is None else float(tilt),
-            inliers=int(body.get("inliers", 0)),
-            rms=float(body.get("rms", 0.0)),
-            frames=int(body.get("frames", 0)),
-            source=str(body.get("source", "")),
-        )
+        return cls(normal=tuple(normal.tolist()), distance=float(body.plane_optical.distance),
+                   tilt_deg=None if body.tilt_deg is None else float(body.tilt_deg), inliers=body.inliers,
+                   rms=float(body.rms), frames=body.frames, source=body.source)
 
     @classmethod
     def load(cls, path: str | Path) -> FloorCalibration:
         doc = load_document(path, "Kinect floor calibration")
-        validate(doc.data, KinectFloorFile, str(path), doc)  # m3lab/schema/kinect.py
-        return cls.from_dict(doc.data, str(path))
+        return cls.from_dict(doc.data, str(path), doc)
 
 
 @dataclass
