@@ -28,7 +28,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from m3lab.coordinator.messages import UNSEQUENCED, Message, MsgType
+from m3lab.coordinator.events import Output
+from m3lab.coordinator.messages import BROADCAST_END, UNSEQUENCED, Message, MsgType
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,46 @@ def relinked_ring(n1: tuple[int, ...], failed: int, me: int, n1_of: dict[int, tu
             elif q != me and q not in keep:
                 keep.append(q)
     return tuple(keep)
+
+
+class FailureHandling:
+    """Mixin of AssemblyAgent: heartbeats, and what a robot does when it declares a peer failed."""
+
+    @property
+    def declared_failed(self) -> dict[int, float]:
+        return self.detector.declared if self.detector is not None else {}
+
+    def _on_heartbeat_timer(self, now: float, out: Output) -> None:
+        d = self.detector
+        assert d is not None and self.settings.failure is not None
+        # to every robot, not only my N1: after a re-link a robot may watch me that I do not know
+        # watches me (the N1 lists change robot by robot), and a silence I cause would declare me failed
+        to = set(range(self.robots)) - {self.me} - set(d.declared)
+        if self.inspector is not None:
+            to.add(self.inspector)
+        out.messages.extend(d.beat(to, now))
+        for peer in d.silent(now):
+            self._declare_failed(peer, now, out)
+        out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
+
+    def _declare_failed(self, peer: int, now: float, out: Output) -> None:
+        """A neighbour silent too long: stop sending to it, count it as finished (it needs
+        nothing more, and the team must end), and re-link the N1 ring around it. Its tiles are the
+        scanning robot's to auction."""
+        assert self.detector is not None
+        self.link.forget(peer)
+        self.known_finished.add(peer)
+        ring = relinked_ring(self.n1, peer, self.me, self.n1_of, set(self.detector.declared))
+        for r in ring:
+            self.untold.setdefault(r, [])
+        self.untold.pop(peer, None)
+        self.n1 = ring
+        self.n1_of[self.me] = ring
+        self.detector.watch(set(ring), now)
+        self.version += 1
+        if self.finished:
+            self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
+        self._maybe_stop(out)
 
 
 def parse_failures(text: str, ids, flag: str = "--fail") -> dict[int, float]:
