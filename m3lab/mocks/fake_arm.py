@@ -39,6 +39,7 @@ class AxServo:
     temperature_c: int = 32
     external_load: float = 0.0  # fraction of max torque, + is counter-clockwise
     obstacle: tuple[float, float] | None = None  # ticks the horn cannot enter (a tile between the fingers)
+    speedup: float = 1.0  # the horn moves this many times faster than real time (a simulated lab's --speedup)
     memory: bytearray = field(default_factory=lambda: bytearray(ct.TABLE_SIZE))
     _registered: tuple[int, bytes] | None = None
     _last_time: float | None = None
@@ -172,7 +173,7 @@ class AxServo:
 
     def advance(self, now: float) -> None:
         """Move toward the goal at the moving speed over the time since the last call."""
-        dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time)
+        dt = 0.0 if self._last_time is None else max(0.0, now - self._last_time) * self.speedup
         self._last_time = now
         speed = 0.0
         if self.get("torque_enable"):

@@ -55,7 +55,10 @@ class FakeCreate:
     """The device model: `feed(bytes, now)` answers commands, `tick(now)` streams frames."""
 
     def __init__(self, model: ModelSpec | str = "create1", accel_mm_s2: float = 1500.0, encoder_start: int = 0,
-                 angle_drops_fraction: bool | None = None) -> None:
+                 angle_drops_fraction: bool | None = None, speedup: float = 1.0) -> None:
+        """`speedup`: the wheels cover this many times the distance of real time (a simulated
+        lab's --speedup); the stream and the replies keep real time, so the driver is unchanged."""
+        self.speedup = speedup
         self.spec = model_spec(model) if isinstance(model, str) else model
         self.accel_mm_s2 = accel_mm_s2
         self.angle_drops_fraction = self.spec.name == "create1" if angle_drops_fraction is None else angle_drops_fraction
@@ -189,7 +192,7 @@ class FakeCreate:
             self._t = t
         while self._t < t:
             h = min(SUBSTEP_S, t - self._t)
-            self._step(h)
+            self._step(h * self.speedup)
             self._t += h
 
     def _step(self, h: float) -> None:

@@ -190,6 +190,12 @@ class FakeUrg:
             self.scene = replace(self.scene, sensor=pose)
             self._truth_mm = self._measure(np.arange(MAX_STEP + 1))
 
+    def set_segments(self, segments: np.ndarray, sensor: tuple[float, float, float] | None = None) -> None:
+        """Replace what the scene holds (a simulated world whose bodies moved), and where the sensor
+        is if given: the scans from now on see it."""
+        self.scene = Scene(np.asarray(segments, dtype=float), self.scene.sensor if sensor is None else sensor)
+        self._truth_mm = self._measure(np.arange(MAX_STEP + 1))
+
     def _measure(self, steps: np.ndarray) -> np.ndarray:
         """Noise-free readings of every step in mm, with the error codes a 04LX gives."""
         metres = self.scene.cast((steps - self.afrt) * (2 * np.pi / self.ares))

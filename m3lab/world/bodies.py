@@ -55,6 +55,7 @@ class CacheBody:
     tile_type: str
     stock: int | None = None
     size: tuple[float, float, float] = CACHE_SIZE_M
+    drawn: bool = True              # False: a laser scene already draws it (a lone robot's test scene)
 
     def polygon(self) -> Polygon:
         d, w, _ = self.size

@@ -279,7 +279,7 @@ class World:
         caches, every standing and fallen tile, and the other robots' boxes (a 2D world: the
         scan plane meets every body whatever its height)."""
         with self._lock:
-            polygons: list[Polygon] = [c.polygon() for c in self.caches.values()]
+            polygons: list[Polygon] = [c.polygon() for c in self.caches.values() if c.drawn]
             polygons += [t.polygon() for t in self.tiles.values() if t.state in ("standing", "floor")]
             polygons += [r.polygon() for r in self.robots.values() if r.id != exclude_robot]
             segs = [(*p[i], *p[(i + 1) % len(p)]) for p in polygons for i in range(len(p))]
