@@ -9,8 +9,10 @@ from m3lab.structure.model import TileType
 from m3lab.world.poses import Polygon, Pose2, compose, transform_polygon
 from m3lab.world.snapshot import Box2, CacheSnapshot, RobotSnapshot, TileSnapshot
 
-#: the Create's round body (0.33 m across) as a box, and the arm and mast above it
-CREATE_BOX = Box2(-0.17, -0.17, 0.17, 0.17)
+#: the Create's round body, 0.33 m across (its box is the snapshot's footprint; its outline a 16-gon)
+CREATE_RADIUS_M = 0.165
+CREATE_BOX = Box2(-CREATE_RADIUS_M, -CREATE_RADIUS_M, CREATE_RADIUS_M, CREATE_RADIUS_M)
+_OUTLINE_SIDES = 16
 ROBOT_HEIGHT_M = 0.45
 #: a parts cache: a box on the floor, 0.3 m deep and wide, its top at the stock tile's bottom
 CACHE_SIZE_M = (0.30, 0.30, 0.04)
@@ -36,10 +38,19 @@ class RobotBody:
                                                  (0.0, 0.0, 1.0, 0.42), (0.0, 0.0, 0.0, 1.0))
     footprint: Box2 = CREATE_BOX
     height_m: float = ROBOT_HEIGHT_M
+    radius_m: float = CREATE_RADIUS_M   # the round body (what collides, and what lasers hit)
 
     def polygon(self, pose: Pose2 | None = None) -> Polygon:
-        """The body's box on the floor, at `pose` (default: where it is)."""
-        return transform_polygon(pose or self.pose, box_polygon(self.footprint))
+        """The round body's outline on the floor (a 16-gon around the circle), at `pose` (default: where it is)."""
+        r = self.radius_m / math.cos(math.pi / _OUTLINE_SIDES)  # the sides touch the circle
+        outline = tuple((r * math.cos((k + 0.5) * 2 * math.pi / _OUTLINE_SIDES),
+                         r * math.sin((k + 0.5) * 2 * math.pi / _OUTLINE_SIDES)) for k in range(_OUTLINE_SIDES))
+        return transform_polygon(pose or self.pose, outline)
+
+    def gap(self, other: RobotBody, pose: Pose2 | None = None) -> float:
+        """The distance between the two round bodies (negative: they overlap), this one at `pose`."""
+        x, y, _ = pose or self.pose
+        return math.hypot(x - other.pose[0], y - other.pose[1]) - self.radius_m - other.radius_m
 
     def snapshot(self) -> RobotSnapshot:
         return RobotSnapshot(self.id, self.pose, self.role, self.tag_id, self.tag_size_m, self.footprint,

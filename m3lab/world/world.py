@@ -20,7 +20,7 @@ from m3lab.errors import M3labError
 from m3lab.structure.model import Structure, TileType
 from m3lab.world.bodies import GRASP_ABOVE_BOTTOM_M, CacheBody, RobotBody, WorldTile
 from m3lab.world.events import Collision, NearMiss, Release, TakenAway
-from m3lab.world.poses import Polygon, Pose2, compose, inverse, polygon_distance, polygons_overlap, wrap
+from m3lab.world.poses import Polygon, Pose2, compose, inverse, polygons_overlap, wrap
 from m3lab.world.snapshot import WorldSnapshot
 from m3lab.world.support import SUPPORT_TOL_M, Planned, Settled, Solid, settle
 
@@ -61,6 +61,8 @@ class World:
         self.collisions: list[Collision] = []
         self.taken_away: list[TakenAway] = []
         self.version = 0                          # bumped by every change of geometry
+        #: called with each event (Release, NearMiss, Collision, TakenAway) as it happens, under the lock
+        self.listeners: list[Callable[[object], None]] = []
         self._next_key = 0
         self._close: set[tuple[str, str]] = set()
         self._touching: set[tuple[str, str]] = set()
@@ -112,6 +114,11 @@ class World:
         self.version += 1
         return tile.key
 
+    def _emit(self, record: list, event: object) -> None:
+        record.append(event)
+        for listener in self.listeners:
+            listener(event)
+
     # -- robots --------------------------------------------------------------------------------
     def robot_pose(self, robot_id: str) -> Pose2:
         with self._lock:
@@ -121,22 +128,20 @@ class World:
         """Carry a robot's body to `pose`; False (and a Collision) if that drives it into another robot."""
         with self._lock:
             me = self.robots[robot_id]
-            mine = me.polygon(pose)
             for other in self.robots.values():
                 if other.id == robot_id:
                     continue
                 pair = tuple(sorted((robot_id, other.id)))
-                theirs = other.polygon()
-                if polygons_overlap(mine, theirs):
+                gap = me.gap(other, pose)
+                if gap < 0.0 and gap < me.gap(other):  # closing in on a body it would overlap
                     if pair not in self._touching:
                         self._touching.add(pair)  # type: ignore[arg-type]
-                        self.collisions.append(Collision(self.now(), (robot_id, other.id)))
+                        self._emit(self.collisions, Collision(self.now(), (robot_id, other.id)))
                     return False
                 self._touching.discard(pair)  # type: ignore[arg-type]
-                gap = polygon_distance(mine, theirs)
                 if gap < self.safety_distance_m and pair not in self._close:
                     self._close.add(pair)  # type: ignore[arg-type]
-                    self.near_misses.append(NearMiss(self.now(), pair, gap))  # type: ignore[arg-type]
+                    self._emit(self.near_misses, NearMiss(self.now(), pair, gap))  # type: ignore[arg-type]
                 elif gap >= self.safety_distance_m + NEAR_MISS_HYSTERESIS_M:
                     self._close.discard(pair)  # type: ignore[arg-type]
             me.pose = pose
@@ -214,7 +219,7 @@ class World:
             tile.position, tile.yaw, tile.id = settled.position, settled.yaw, settled.id
             event = Release(self.now(), robot_id, settled.id, settled.state, settled.error_xy_m,
                             settled.error_yaw_rad, settled.reason)
-            self.releases.append(event)
+            self._emit(self.releases, event)
             self._restock()
             self.version += 1
             return event
@@ -266,7 +271,7 @@ class World:
                     what = f"tile {other.id}" if other.id is not None else "a tile"
                     raise WorldError(f"take away tile {tile_id}: {what} stands on it")
             del self.tiles[tile.key]
-            self.taken_away.append(TakenAway(self.now(), tile_id))
+            self._emit(self.taken_away, TakenAway(self.now(), tile_id))
             self.version += 1
 
     # -- the truth, read -----------------------------------------------------------------------

@@ -117,9 +117,9 @@ def test_take_away_only_what_stands_with_nothing_on_it():
 def test_robots_closing_in_are_near_misses_once_and_never_drive_through_each_other():
     world = make_world()
     world.add_robot(RobotBody("m3-2", "assembly", (1.0, 1.0, 0.0)))
-    assert world.move_robot("m3-1", (0.6, 1.0, 0.0))                      # gap 0.06 m: a near miss
+    assert world.move_robot("m3-1", (0.6, 1.0, 0.0))                      # gap 0.07 m: a near miss
     assert world.move_robot("m3-1", (0.61, 1.0, 0.0))                     # still close: no second event
-    assert [(m.robot_ids, round(m.gap_m, 3)) for m in world.near_misses] == [(("m3-1", "m3-2"), 0.06)]
+    assert [(m.robot_ids, round(m.gap_m, 3)) for m in world.near_misses] == [(("m3-1", "m3-2"), 0.07)]
     assert not world.move_robot("m3-1", (0.7, 1.0, 0.0))                  # would overlap: refused
     assert world.robot_pose("m3-1") == (0.61, 1.0, 0.0)
     assert world.collisions[0].robot_ids == ("m3-1", "m3-2")
@@ -146,5 +146,5 @@ def test_the_laser_sees_caches_tiles_and_other_robots_not_itself():
     world = make_world()
     world.add_robot(RobotBody("m3-2", "assembly", (0.5, 0.0, 0.0)))
     segs = world.laser_segments(exclude_robot="m3-1")
-    assert len(segs) == 2 * 4 + 4                                          # the two base tiles, m3-2's box
-    assert len(world.laser_segments()) == 2 * 4 + 8
+    assert len(segs) == 2 * 4 + 16                                         # the two base tiles, m3-2's round body
+    assert len(world.laser_segments()) == 2 * 4 + 32

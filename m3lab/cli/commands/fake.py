@@ -1,5 +1,6 @@
-"""`m3lab fake create|urg|arm|robot`: run a simulated device on a pty and print the pty's path
-(for `robot`, a JSON line with the paths of its Create, URG and arm bus).
+"""`m3lab fake create|urg|arm|robot|lab`: run a simulated device on a pty and print the pty's path
+(for `robot`, a JSON line with the paths of its Create, URG and arm bus; for `lab`, every robot's
+devices of a lab file served from one simulated world, and a JSON line naming its lab file).
 
 Each simulator module `m3lab.mocks.fake_<device>` provides `add_arguments(parser)` and
 `build_model(args) -> DeviceModel`; the fault switches are common to all of them.
@@ -15,7 +16,7 @@ import signal
 import sys
 import threading
 
-from m3lab.cli.argtypes import nonnegative_float, probability, seed
+from m3lab.cli.argtypes import nonnegative_float, positive_float, probability, seed
 
 
 DEVICES = {"create": "iRobot Create", "urg": "Hokuyo URG (SCIP 2.0)", "arm": "Dynamixel AX bus of the CrustCrawler arm",
@@ -28,6 +29,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     for name, title in DEVICES.items():
         p = devices.add_parser(name, help=f"simulated {title}")
         p.defer(functools.partial(_add_device_arguments, module_name=f"m3lab.mocks.fake_{name}"))
+    text = ("every robot of a lab file on simulated devices (each on its own pty) acting on one simulated world; "
+            "writes the simulated lab's lab file and runs until SIGTERM or SIGINT")
+    lab = devices.add_parser("lab", help=text, description=text)
+    lab.add_argument("--lab", metavar="FILE", required=True, help="the lab file to simulate")
+    lab.add_argument("--out", metavar="PATH", required=True,
+                     help="the simulated lab's lab file (its device links go in PATH's stem + '-devices/')")
+    lab.add_argument("--overwrite", action="store_true", help="replace an existing --out (and --log)")
+    lab.add_argument("--speedup", type=positive_float, default=1.0,
+                     help="run the wheels and servos this many times faster than real time (default 1)")
+    lab.add_argument("--seed", type=seed, default=0, help="seed of the sensors' noise")
+    lab.add_argument("--log", metavar="FILE", help="the world's events as JSON lines: releases judged by the truth, "
+                                                   "near misses, collisions, tiles taken away")
+    lab.add_argument("--timeout-s", type=positive_float, help="stop after this many seconds (default: on a signal)")
+    lab.set_defaults(func=run_lab)
 
 
 def _add_device_arguments(p: argparse.ArgumentParser, module_name: str) -> None:
@@ -68,3 +83,15 @@ def run(args: argparse.Namespace) -> int:
         device.stop()
     print("stopped", file=sys.stderr)
     return 0
+
+
+def run_lab(args: argparse.Namespace) -> int:
+    from m3lab.cli.paths import prepare_output
+    from m3lab.labconfig import load_lab_config
+    from m3lab.mocks.fake_lab import serve
+
+    out = prepare_output(args.out, overwrite=args.overwrite)
+    log = prepare_output(args.log, overwrite=args.overwrite, flag="--log") if args.log else None
+    if log is not None:
+        log.unlink(missing_ok=True)
+    return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s)

@@ -1,0 +1,209 @@
+"""A whole simulated lab in one process (`m3lab fake lab`): every robot's devices served from one World.
+
+From a lab file it builds the lab's `m3lab.world.World` (the structure on the floor with its
+prebuilt tiles, the caches kept stocked, every robot at its start or park pose) and serves each
+assembly robot's Create, URG and arm bus, and the scanning robot's Create, each on its own pty
+behind a stable link (`<folder>/dev/<robot>/<device>`, as udev names the real ones). All of them
+act on the one world: a tile that one robot places is what the others' lasers see. Sensors that
+are not serial devices (the Kinect, the overhead cameras: m3lab.mocks.lab_sensors) are servers
+added with `add_server(name, url, stop)`. `write(path)` writes the lab file of the simulated lab:
+the same schema, every device URL pointing at what is served here, `allow_motion: true`.
+
+`speedup` K runs the devices' physics (wheels, servos) K times faster than real time; the
+drivers and behaviours talking to them run unchanged. No process but this one reads the world.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from m3lab.labconfig import LabConfig
+from m3lab.mocks.fake_create import FakeCreate
+from m3lab.mocks.fake_robot import BodyOnCreate, FakeRobot
+from m3lab.mocks.pty_device import PtyDevice
+from m3lab.world import World
+from m3lab.world.lab import world_from_lab
+
+log = logging.getLogger(__name__)
+
+
+class FakeLab:
+    """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
+
+    def __init__(self, lab: LabConfig, folder: str | Path, speedup: float = 1.0, seed: int = 0,
+                 world: World | None = None) -> None:
+        self.lab = lab
+        self.folder = Path(folder)
+        self.speedup = speedup
+        self.seed = seed
+        self.world = world or world_from_lab(lab)
+        self.robots: dict[str, FakeRobot] = {}
+        self.devices: dict[str, PtyDevice] = {}        # "<robot>.<device>" -> its pty
+        self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
+
+    # -- serving -------------------------------------------------------------------------------
+    def start(self) -> FakeLab:
+        try:
+            for k, robot in enumerate(self.lab.robots):
+                devices = robot.devices
+                if robot.role == "assembly":
+                    fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
+                                              _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
+                                              link_dir=self._links(robot.id), speedup=self.speedup)
+                    self.robots[robot.id] = fake
+                    for name, device in fake.devices.items():
+                        self._serve(f"{robot.id}.{name}", device)
+                elif devices.create is not None:
+                    create = FakeCreate(_create_model(devices), speedup=self.speedup)
+                    self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id),
+                                                                link=self._links(robot.id) / "create"))
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def _links(self, robot_id: str) -> Path:
+        """Each pty is served behind a stable link there (as udev names the real ones): a stopped
+        simulator's link goes with it, so its name never reaches another process's pty."""
+        folder = self.folder / "dev" / robot_id
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
+
+    def _serve(self, name: str, device: PtyDevice) -> None:
+        self.devices[name] = device.start()
+
+    def add_server(self, name: str, url: str, stop: Callable[[], None]) -> None:
+        """A sensor served another way (`<robot>.kinect`, `camera.<name>`): its URL goes into the
+        lab file, and `stop()` is called when the lab stops."""
+        self.servers[name] = (url, stop)
+
+    def stop(self) -> None:
+        for device in self.devices.values():
+            device.stop()
+        for name, (_, stop) in self.servers.items():
+            try:
+                stop()
+            except Exception as exc:  # the rest must still stop
+                log.warning("stopping %s: %s", name, exc)
+
+    def __enter__(self) -> FakeLab:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    @property
+    def urls(self) -> dict[str, str]:
+        """Everything served: "<robot>.<device>" and "camera.<name>" -> the URL a driver opens."""
+        return {**{n: d.path for n, d in self.devices.items()},
+                **{n: url for n, (url, _) in self.servers.items()}}
+
+    @property
+    def ptys(self) -> dict[str, str]:
+        """"<robot>.<device>" -> the pty itself (the lab file names the stable links to them)."""
+        return {n: d.pty_path for n, d in self.devices.items()}
+
+    # -- the simulated lab's lab file ------------------------------------------------------------
+    def lab_file(self) -> dict[str, Any]:
+        """The lab file's document with every device pointing here; paths made absolute."""
+        doc = copy.deepcopy(yaml.safe_load(self.lab.path.read_text()))
+        urls = self.urls
+        for entry, robot in zip(doc["robots"], self.lab.robots):
+            devices = entry.setdefault("devices", {})
+            for device in ("create", "urg", "arm", "kinect"):
+                url = urls.get(f"{robot.id}.{device}")
+                if url is not None:
+                    devices.setdefault(device, {})["url"] = url
+                elif device in devices:  # not simulated here: never point at the real one
+                    del devices[device]
+            arm = devices.get("arm")
+            if arm and arm.get("config"):
+                arm["config"] = str(Path(robot.arm_config).resolve())
+            entry["start_pose"] = list(self.world.robot_pose(robot.id))
+        for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
+            entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])
+            entry["calibration"] = str(camera.calibration.resolve())
+        if self.lab.structure is not None:
+            name = self.lab.structure.file  # a built-in name, or a path already resolved against the lab file
+            doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name
+        if self.lab.key_file is not None:
+            doc["network"]["key_file"] = str(self.lab.key_file.resolve())
+        doc["allow_motion"] = True
+        return doc
+
+    def write(self, path: str | Path) -> Path:
+        path = Path(path)
+        header = (f"# The simulated lab of {self.lab.path} (m3lab fake lab): every device is served by one\n"
+                  f"# process from one simulated world; devices' physics at {self.speedup:g}x real time.\n")
+        path.write_text(header + yaml.safe_dump(self.lab_file(), sort_keys=False, default_flow_style=None))
+        return path
+
+    def announce(self, path: Path) -> str:
+        """The one JSON line `m3lab fake lab` prints: the lab file, the devices (their links) and the other servers."""
+        return json.dumps({"lab": str(path), "devices": {n: d.path for n, d in self.devices.items()}, "ptys": self.ptys,
+                           "servers": {n: url for n, (url, _) in self.servers.items()},
+                           "speedup": self.speedup})
+
+
+def event_record(event: object) -> dict[str, Any]:
+    """A world event as one JSON object: its kind and its fields (`m3lab fake lab --log`)."""
+    return {"event": type(event).__name__, **asdict(event)}  # type: ignore[call-overload]
+
+
+def _default_mount() -> tuple[float, float, float]:
+    from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+
+    return DEFAULT_LASER_MOUNT
+
+
+def _create_model(devices) -> str:  # type: ignore[no-untyped-def]
+    return devices.create.model if devices.create is not None else "create1"
+
+
+def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
+    return load_config(path) if path is not None else default_config()
+
+
+def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
+          timeout_s: float | None = None) -> int:
+    """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
+    its lab file to `out` and every world event to `events` as it happens."""
+    import signal
+    import sys
+    import threading
+
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, lambda *_: stop.set())
+    folder = out.with_name(out.stem + "-devices")
+    sim = FakeLab(lab, folder, speedup, seed)
+    log_file = open(events, "a", buffering=1) if events is not None else None  # noqa: SIM115 (closed below)
+
+    def record(event: object) -> None:
+        line = event_record(event)
+        if line["event"] in ("NearMiss", "Collision"):
+            log.warning("%s at %.1f s: %s", line["event"], line["time_s"], ", ".join(line["robot_ids"]))
+        if log_file is not None:
+            log_file.write(json.dumps(line) + "\n")
+
+    sim.world.listeners.append(record)
+    try:
+        with sim:
+            path = sim.write(out)
+            print(sim.announce(path), flush=True)
+            stop.wait(timeout_s)
+    finally:
+        if log_file is not None:
+            log_file.close()
+    print("stopped", file=sys.stderr)
+    return 0
