@@ -117,8 +117,17 @@ def render(
             [[patch.width / tw, 0, patch.width * (0.5 / tw - 0.5)], [0, -patch.height / th, patch.height * (0.5 - 0.5 / th)], [0, 0, 1]]
         )
         H = to_canvas @ camera.camera_matrix @ T[:3, [0, 1, 3]] @ texel_to_local
+        # warp into the patch's bounding box only (the same pixels, a fraction of the work)
+        texels = np.array([[-0.5, -0.5, 1], [tw - 0.5, -0.5, 1], [-0.5, th - 0.5, 1], [tw - 0.5, th - 0.5, 1]]) @ H.T
+        xy = texels[:, :2] / texels[:, 2:]
+        x0, y0 = (max(int(np.floor(v)) - 2, 0) for v in xy.min(axis=0))
+        x1 = min(int(np.ceil(xy[:, 0].max())) + 3, canvas.shape[1])
+        y1 = min(int(np.ceil(xy[:, 1].max())) + 3, canvas.shape[0])
+        if x1 <= x0 or y1 <= y0:
+            continue  # out of view
+        shift = np.array([[1.0, 0, -x0], [0, 1, -y0], [0, 0, 1]])
         cv2.warpPerspective(
-            patch.texture.astype(np.float32), H, (canvas.shape[1], canvas.shape[0]), dst=canvas,
+            patch.texture.astype(np.float32), shift @ H, (x1 - x0, y1 - y0), dst=canvas[y0:y1, x0:x1],
             flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_TRANSPARENT,
         )
     ideal = cv2.resize(canvas, (cw, ch), interpolation=cv2.INTER_AREA)

@@ -36,12 +36,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     from m3lab.drivers.overhead_cams.pose import METHODS
+    from m3lab.drivers.overhead_cams.tags import BACKENDS
 
     p.add_argument("--image", action="append", default=[], metavar="IMG", help="an image; repeat for more cameras")
     p.add_argument("--calibration", action="append", default=[], metavar="CAM.yaml", help="its camera's calibration, in the same order")
     p.add_argument("--tag-size", type=positive_float, metavar="M", help="edge of the tags' black square, metres")
     p.add_argument("--tag-height", type=finite_float, default=0.0, metavar="M", help="height of the tags' plane above the floor (default 0)")
     p.add_argument("--method", choices=METHODS, default="plane", help="plane: intersect rays with the tag plane (default); pnp: free solvePnP")
+    p.add_argument("--detector", choices=BACKENDS, default="apriltag",
+                   help="tag detector: apriltag (AprilTag 3, the default: finds small and degraded tags, about 184 ms "
+                   "of CPU a 1280x720 frame), opencv (OpenCV's ArucoDetector, about 10 ms: keeps a live localizer up "
+                   "with the cameras), or both")
     p.add_argument("--live", action="store_true", help="run the cameras of --lab and print one JSON line per robot and frame")
     p.add_argument("--lab", type=Path, metavar="LAB.yaml", help="the lab config (cameras, robots)")
     p.add_argument("--frames", type=positive_int, metavar="N", help="live: stop after N frames (default: run until interrupted)")
@@ -58,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     if args.live:
         if args.lab is None:
             raise ConfigError("--live needs --lab LAB.yaml")
-        return run_live(load_lab_config(args.lab), args.method, args.frames, args.zenoh, args.zenoh_config, args.record)
+        return run_live(load_lab_config(args.lab), args.method, args.frames, args.zenoh, args.zenoh_config, args.record,
+                        args.detector)
     return run_images(args)
 
 
@@ -79,7 +85,7 @@ def run_images(args: argparse.Namespace) -> int:
     for camera in cameras:
         camera.require_pose()
     frames = [read_image(path, camera) for path, camera in zip(args.image, cameras)]
-    observations = observe(frames, cameras, TagSpec(args.tag_size, args.tag_height), TagDetector(), args.method)
+    observations = observe(frames, cameras, TagSpec(args.tag_size, args.tag_height), TagDetector(backend=args.detector), args.method)
     for message in [*scale_warnings(observations).values(), *disagreements(observations).values()]:
         log.warning("%s", message)
     tags = fuse_observations(observations)
@@ -121,6 +127,7 @@ def run_live(
     use_zenoh: bool = False,
     zenoh_config: Path | None = None,
     record: Path | None = None,
+    detector: str = "apriltag",
 ) -> int:
     """Grab from every camera, localize every robot, print one JSON line per robot and step."""
     import cv2
@@ -135,7 +142,7 @@ def run_live(
     for calibration in calibrations:
         calibration.require_pose()
     specs = {r.tag_id: TagSpec(r.tag_size, r.tag_height) for r in lab.robots}
-    detector = TagDetector()
+    tag_detector = TagDetector(backend=detector)
     recorder = Recorder(record, [c.name for c in lab.cameras]) if record is not None else None
     publish = _ZenohPublisher(zenoh_config) if use_zenoh or zenoh_config else None
     cameras: list[Camera] = []
@@ -160,7 +167,7 @@ def run_live(
             stamps = [f.stamp for f in shot]
             if recorder is not None:
                 recorder.write(step, shot)
-            observations = observe(images, calibrations, specs, detector, method, stamps)
+            observations = observe(images, calibrations, specs, tag_detector, method, stamps)
             warnings = [(("size", *k), m) for k, m in scale_warnings(observations).items()]
             warnings += [(("pair", *k), m) for k, m in disagreements(observations).items()]
             for key, message in warnings:

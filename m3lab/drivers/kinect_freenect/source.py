@@ -1,6 +1,7 @@
 """Every Kinect backend has the same small interface, so the code above it cannot tell them apart.
 
-Backends: `FreenectKinect` (the device), `ReplayKinect` (a fakenect recording) and
+Backends: `FreenectKinect` (the device), `ReplayKinect` (a fakenect recording),
+`StreamKinect` (frames served on a socket by the simulated lab) and
 `m3lab.perception.kinect_render.VirtualKinect` (the ray-cast scene). One contract test suite
 runs against all of them.
 """
@@ -65,7 +66,12 @@ class ReplayKinect:
 
 
 def open_kinect(spec: str, depth_format: str = "11bit", rgb: bool = True) -> KinectSource:
-    """`kinect://N` (or `freenect://N`) opens Kinect N on USB; a directory replays a recording."""
+    """`kinect://N` (or `freenect://N`) opens Kinect N on USB; `kinect+tcp://HOST:PORT` or
+    `kinect+unix:///PATH` reads a served Kinect (the simulated lab's); a directory replays a recording."""
+    from m3lab.drivers.kinect_freenect.stream import StreamKinect, is_stream_url
+
+    if is_stream_url(spec):
+        return StreamKinect(spec, depth_format, rgb)
     for scheme in ("kinect://", "freenect://"):
         if spec.startswith(scheme):
             index = spec[len(scheme) :] or "0"

@@ -1,8 +1,9 @@
 """Frames from any number of cameras with `cv2.VideoCapture`, each stamped with its capture time.
 
 A source is a V4L2 device index (`0`), a URL (`rtsp://…`, `http://…`), a video file or an image
-sequence pattern (`frames/%04d.png`), so recorded and rendered frames go through the same path as
-a live camera. On a device, autofocus and auto exposure are switched off and the configured
+sequence pattern (`frames/%04d.png`), or a frame server (`camera+tcp://HOST:PORT`, the simulated
+lab's rendered cameras; `stream.StreamCapture`), so recorded and rendered frames go through the
+same path as a live camera. On a device, autofocus and auto exposure are switched off and the configured
 focus and exposure set, because a changing focus changes the intrinsics the calibration measured.
 
 The cameras are grabbed first and decoded afterwards (`grab()` then `retrieve()`), which is how
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from m3lab.drivers.overhead_cams.stream import StreamCapture, is_stream_url
 from m3lab.errors import DeviceError
 
 log = logging.getLogger(__name__)
@@ -61,6 +63,8 @@ class Camera:
         self.source = parse_source(device)
         if isinstance(self.source, int):
             self._cap = cv2.VideoCapture(self.source, cv2.CAP_V4L2)
+        elif is_stream_url(self.source):
+            self._cap = StreamCapture(self.source, image_size)
         else:
             self._cap = cv2.VideoCapture(self.source)
         if not self._cap.isOpened():
