@@ -48,19 +48,17 @@ class FrameServer:
             self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             self._listener.bind((host, port))
         self._listener.listen(8)
+        if self.unix_path is not None:
+            self.url = f"{scheme}+unix://{self.unix_path}"
+        else:
+            bound_host, bound_port = self._listener.getsockname()[:2]
+            self.url = f"{scheme}+tcp://{bound_host}:{bound_port}"
         self._connections: set[socket.socket] = set()
         self._lock = threading.Lock()
         self._stopped = threading.Event()
         self._thread: threading.Thread | None = None
         self.requests = 0
         self.refused = 0
-
-    @property
-    def url(self) -> str:
-        if self.unix_path is not None:
-            return f"{self.scheme}+unix://{self.unix_path}"
-        host, port = self._listener.getsockname()[:2]
-        return f"{self.scheme}+tcp://{host}:{port}"
 
     def start(self) -> FrameServer:
         self._thread = threading.Thread(target=self._accept, name=f"{self.name} accept", daemon=True)

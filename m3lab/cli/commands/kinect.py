@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     grab.add_argument("--out", required=True, metavar="DIR", help="directory to record into (must be empty unless --overwrite)")
     grab.add_argument("--frames", type=positive_int, default=1, metavar="N", help="number of frames (default: %(default)s)")
     grab.add_argument("--port", default=os.environ.get("M3LAB_PORT_KINECT", "kinect://0"), metavar="kinect://N",
-                      help="which Kinect on USB (default: $M3LAB_PORT_KINECT, else kinect://0)")
+                      help="which Kinect: kinect://N on USB, or kinect+tcp://HOST:PORT served by the simulated lab "
+                      "(default: $M3LAB_PORT_KINECT, else kinect://0)")
     grab.add_argument("--tilt", type=finite_float, metavar="DEG", help="move the tilt motor to this angle first (up is positive)")
     grab.add_argument("--no-rgb", action="store_true", help="record depth (and tilt) only")
     grab.add_argument("--overwrite", action="store_true", help="replace the recording already in DIR")
@@ -91,11 +92,22 @@ def _recording_dir(out: str, overwrite: bool) -> Path:
 
 
 def _usb_index(port: str) -> int:
-    """N of `kinect://N`, the one form of --port for a live Kinect."""
+    """N of `kinect://N`, the form of --port for a Kinect on USB."""
     index = port.removeprefix("kinect://")
     if index == port or not index.isdigit():
-        raise ConfigError(f"--port {port!r}: expected kinect://N, e.g. kinect://0")
+        raise ConfigError(f"--port {port!r}: expected kinect://N (e.g. kinect://0) or a served Kinect, kinect+tcp://HOST:PORT")
     return int(index)
+
+
+def _live_kinect(port: str, rgb: bool):  # type: ignore[no-untyped-def]
+    """The Kinect of --port: on USB (`kinect://N`) or served (`kinect+tcp://HOST:PORT`, the simulated lab's)."""
+    from m3lab.drivers.kinect_freenect.stream import StreamKinect, is_stream_url
+
+    if is_stream_url(port):
+        return StreamKinect(port, "11bit", rgb)
+    from m3lab.drivers.kinect_freenect.device import FreenectKinect
+
+    return FreenectKinect(_usb_index(port), "11bit", rgb=rgb)
 
 
 def _positive(value: int, name: str) -> int:
@@ -105,13 +117,14 @@ def _positive(value: int, name: str) -> int:
 
 
 def run_grab(args: argparse.Namespace) -> int:
-    from m3lab.drivers.kinect_freenect.device import FreenectKinect
     from m3lab.drivers.kinect_freenect.fakenect import FakenectWriter
+    from m3lab.drivers.kinect_freenect.stream import is_stream_url
 
     count = _positive(args.frames, "--frames")
-    index = _usb_index(args.port)
+    if not is_stream_url(args.port):
+        _usb_index(args.port)  # a bad --port is refused before the output is touched
     writer = FakenectWriter(_recording_dir(args.out, args.overwrite))  # refuse before touching the device
-    with FreenectKinect(index, "11bit", rgb=not args.no_rgb) as kinect:
+    with _live_kinect(args.port, rgb=not args.no_rgb) as kinect:
         if args.tilt is not None:
             kinect.set_tilt(args.tilt)
             time.sleep(1.5)  # the motor needs about a second to settle
