@@ -35,7 +35,7 @@ from m3lab.errors import DeviceError
 from m3lab.mocks.frame_server import FrameServer
 from m3lab.mocks.localization_error import TruthHistory
 from m3lab.perception.inspection.views import KinectMount
-from m3lab.world.snapshot import RobotSnapshot, TileSnapshot, WorldSnapshot
+from m3lab.world.snapshot import RobotSnapshot, WorldSnapshot
 
 log = logging.getLogger(__name__)
 

@@ -34,6 +34,8 @@ from m3lab.perception.inspection import TileState, VirtualStructure, inspect_vie
 from m3lab.perception.inspection.views import KinectMount  # noqa: E402
 from m3lab.perception.render_overhead import floor_pose  # noqa: E402
 from m3lab.structure.loader import load_structure  # noqa: E402
+from m3lab.world import World  # noqa: E402
+from m3lab.world.bodies import RobotBody  # noqa: E402
 
 STRUCTURE_POSE = (0.3, -0.2, 0.4)
 TAKEN = 8
@@ -45,17 +47,29 @@ def testbed():
 
 
 @pytest.fixture(scope="module")
-def scene(testbed):
-    """The testbed on the floor with tile 8 missing, the scanning robot at a patrol view, another robot beside."""
+def world(testbed):
+    """A World: the testbed built on the floor but for tile 8 (its placement failed); the scanning
+    robot at a patrol view, the two assembly robots beside the structure."""
+    world = World(testbed, STRUCTURE_POSE)
+    for tile_id in testbed.tiles:
+        if tile_id not in world.standing_ids() and tile_id != TAKEN:
+            planned = world.planned(tile_id)
+            world.add_tile(planned.type.name, planned.position, planned.yaw, "standing", tile_id)
     view = PatrolPlan(STRUCTURE_POSE[:2], 0.8, 6).viewpoints()[0]
-    standing = [t for t in testbed.tiles if t != TAKEN]
-    robots = [robot("scanner", view, 2, "scanning"), robot("m3-1", (0.45, 0.45, -1.2), 0), robot("m3-2", (0.9, -0.7, 2.5), 1)]
-    return snapshot(robots, structure_tiles(testbed, STRUCTURE_POSE, standing), structure_pose=STRUCTURE_POSE)
+    for body in (RobotBody("scanner", "scanning", view, 2), RobotBody("m3-1", "assembly", (0.45, 0.45, -1.2), 0),
+                 RobotBody("m3-2", "assembly", (0.9, -0.7, 2.5), 1)):
+        world.add_robot(body)
+    return world
 
 
 @pytest.fixture(scope="module")
-def kinect_server(scene):
-    with KinectFrameServer(lambda: scene, "scanner", seed=1) as server:
+def scene(world):
+    return world.snapshot()
+
+
+@pytest.fixture(scope="module")
+def kinect_server(world):
+    with KinectFrameServer(world.snapshot, "scanner", seed=1) as server:
         yield server
 
 
@@ -232,3 +246,32 @@ def test_a_camera_of_another_size_is_refused(lab_scene):
         camera = Camera("west", sensors.cameras["west"].url, (640, 480))
         with pytest.raises(ProtocolError, match=r"expected \|u1 \(480, 640\)|more than the"):
             camera.read()
+
+
+def test_kinect_grab_records_a_served_kinect(kinect_server, tmp_path, capsys):
+    from m3lab.drivers.kinect_freenect.fakenect import FakenectReader
+
+    out = tmp_path / "rec"
+    assert main(["kinect", "grab", "--port", kinect_server.url, "--out", str(out), "--frames", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["frames"] == 2
+    frames = list(FakenectReader(out).frames(with_rgb=True))
+    assert len(frames) == 2 and frames[0].depth.shape == (480, 640) and frames[0].rgb is not None
+
+
+def test_check_probes_a_served_kinect(kinect_server):
+    from m3lab.runtime.check import probe_kinect
+
+    probe = probe_kinect(kinect_server.url)
+    assert probe["frame_px"] == [640, 480] and probe["rgb"] and probe["valid_depth_px"] > 100_000
+
+
+def test_localization_error_by_the_truth(scene):
+    x, y, yaw = scene.robots["m3-1"].pose
+    records = [{"robot": "m3-1", "stamp": 1.0, "seen": True, "x": x + 0.003, "y": y - 0.004, "yaw": yaw + 0.01},
+               {"robot": "m3-1", "stamp": 2.0, "seen": True, "x": x, "y": y, "yaw": yaw - math.tau},
+               {"robot": "m3-2", "stamp": 2.0, "seen": False}, {"robot": "ghost", "stamp": 2.0, "seen": True, "x": 0, "y": 0, "yaw": 0}]
+    summary = localization_error(lambda: scene, records)
+    assert summary["samples"] == 2 and summary["unseen"] == 2
+    assert summary["position_error_max_m"] == pytest.approx(0.005)
+    assert summary["yaw_error_max_rad"] == pytest.approx(0.01)
+    assert summary["by_robot"]["m3-1"]["samples"] == 2
