@@ -291,7 +291,7 @@ class OverheadCameraServer:
 
         patches = overhead_patches(snap if snap is not None else self.snapshot(), self.tag_images)
         with self._lock:
-            return render(self.camera, patches, self.blur_sigma, self.noise_sigma, self._rng)
+            return render(self.camera, patches, self.blur_sigma, self.noise_sigma, self._rng, fast_noise=True)
 
 
 def two_overhead_cameras(centre: tuple[float, float] = (0.0, 0.0), separation_m: float = 1.6, height_m: float = 2.5,

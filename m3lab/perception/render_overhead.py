@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from statistics import NormalDist
 
 import cv2
 import numpy as np
@@ -99,14 +100,21 @@ def render(
     rng: np.random.Generator | None = None,
     supersample: int = 4,
     background: float = FLOOR,
+    fast_noise: bool = False,
 ) -> np.ndarray:
-    """An 8-bit grey frame of the patches (drawn in order) on a uniform floor, as `camera` sees it."""
+    """An 8-bit grey frame of the patches (drawn in order) on a uniform floor, as `camera` sees it.
+
+    Only the regions that patches cover are supersampled (each region a union of overlapping
+    patches' boxes, aligned to whole pixels, so the area average is the whole canvas's); the rest
+    is the floor. `fast_noise` draws the grey-level noise from a 256-step table of the Gaussian's
+    quantiles (one random byte a pixel, ten times cheaper) instead of a float normal: for the
+    simulated lab's live cameras, where a frame's cost is its frame rate.
+    """
     map_x, map_y, ox, oy, cw, ch = _distortion_map(camera)
-    canvas = np.full((ch * supersample, cw * supersample), background, np.float32)
+    s = supersample
     T_camera_world = np.linalg.inv(camera.require_pose())
-    to_canvas = np.array(
-        [[supersample, 0, (0.5 - ox) * supersample - 0.5], [0, supersample, (0.5 - oy) * supersample - 0.5], [0, 0, 1]]
-    )
+    to_canvas = np.array([[s, 0, (0.5 - ox) * s - 0.5], [0, s, (0.5 - oy) * s - 0.5], [0, 0, 1]])
+    warps = []  # (texture, H, box in canvas px: x0, y0, x1, y1)
     for patch in patches:
         T = T_camera_world @ patch.T_world_patch
         th, tw = patch.texture.shape[:2]
@@ -117,27 +125,56 @@ def render(
             [[patch.width / tw, 0, patch.width * (0.5 / tw - 0.5)], [0, -patch.height / th, patch.height * (0.5 - 0.5 / th)], [0, 0, 1]]
         )
         H = to_canvas @ camera.camera_matrix @ T[:3, [0, 1, 3]] @ texel_to_local
-        # warp into the patch's bounding box only (the same pixels, a fraction of the work)
         texels = np.array([[-0.5, -0.5, 1], [tw - 0.5, -0.5, 1], [-0.5, th - 0.5, 1], [tw - 0.5, th - 0.5, 1]]) @ H.T
         xy = texels[:, :2] / texels[:, 2:]
         x0, y0 = (max(int(np.floor(v)) - 2, 0) for v in xy.min(axis=0))
-        x1 = min(int(np.ceil(xy[:, 0].max())) + 3, canvas.shape[1])
-        y1 = min(int(np.ceil(xy[:, 1].max())) + 3, canvas.shape[0])
-        if x1 <= x0 or y1 <= y0:
-            continue  # out of view
-        shift = np.array([[1.0, 0, -x0], [0, 1, -y0], [0, 0, 1]])
-        cv2.warpPerspective(
-            patch.texture.astype(np.float32), shift @ H, (x1 - x0, y1 - y0), dst=canvas[y0:y1, x0:x1],
-            flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_TRANSPARENT,
-        )
-    ideal = cv2.resize(canvas, (cw, ch), interpolation=cv2.INTER_AREA)
+        x1 = min(int(np.ceil(xy[:, 0].max())) + 3, cw * s)
+        y1 = min(int(np.ceil(xy[:, 1].max())) + 3, ch * s)
+        if x1 > x0 and y1 > y0:  # else out of view
+            warps.append((patch.texture.astype(np.float32), H, (x0, y0, x1, y1)))
+    ideal = np.full((ch, cw), background, np.float32)
+    for X0, Y0, X1, Y1 in _regions([box for _, _, box in warps], s):
+        canvas = np.full((Y1 - Y0, X1 - X0), background, np.float32)
+        for texture, H, (x0, y0, x1, y1) in warps:
+            if X0 <= x0 and x1 <= X1 and Y0 <= y0 and y1 <= Y1:
+                shift = np.array([[1.0, 0, -x0], [0, 1, -y0], [0, 0, 1]])
+                cv2.warpPerspective(texture, shift @ H, (x1 - x0, y1 - y0), dst=canvas[y0 - Y0:y1 - Y0, x0 - X0:x1 - X0],
+                                    flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_TRANSPARENT)
+        ideal[Y0 // s:Y1 // s, X0 // s:X1 // s] = cv2.resize(canvas, ((X1 - X0) // s, (Y1 - Y0) // s),
+                                                               interpolation=cv2.INTER_AREA)
     image = cv2.remap(ideal, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if blur_sigma > 0:
         image = cv2.GaussianBlur(image, (0, 0), blur_sigma)
     if noise_sigma > 0:
         rng = rng if rng is not None else np.random.default_rng()
-        image = image + rng.normal(0.0, noise_sigma, image.shape).astype(np.float32)
+        if fast_noise:
+            image = image + _GAUSSIAN_TABLE[rng.integers(0, 256, image.shape, dtype=np.uint8)] * np.float32(noise_sigma)
+        else:
+            image = image + rng.normal(0.0, noise_sigma, image.shape).astype(np.float32)
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+
+#: the standard normal's quantiles at (k + 0.5) / 256: `fast_noise`'s table
+_GAUSSIAN_TABLE = np.array([NormalDist().inv_cdf((k + 0.5) / 256) for k in range(256)], np.float32)
+
+
+def _regions(boxes: list[tuple[int, int, int, int]], step: int) -> list[tuple[int, int, int, int]]:
+    """Boxes grown to multiples of `step` and merged while any two overlap: regions drawn apart."""
+    regions = [(x0 // step * step, y0 // step * step, -(-x1 // step) * step, -(-y1 // step) * step) for x0, y0, x1, y1 in boxes]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(regions)):
+            for j in range(i + 1, len(regions)):
+                a, b = regions[i], regions[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    regions[i] = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                    del regions[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return regions
 
 
 def _distortion_map(camera: CameraCalibration) -> tuple[np.ndarray, np.ndarray, int, int, int, int]:
