@@ -9,6 +9,7 @@ messages stay under `<prefix>/<run id>/robot/...`, m3lab.coordinator.intake.KeyS
     <prefix>/control/robot/<id>/status   robot -> everyone    Status, on each change and every STATUS_PERIOD_S
     <prefix>/control/robot/<id>/event    robot -> operator    Event: what the run log records, as it happens
     <prefix>/control/robot/<id>/alive    robot's Zenoh liveliness token while its process runs
+    <prefix>/control/robot/<id>/zone     robot -> robot       ZoneRequest, ZoneReply (m3lab.runtime.zones)
     <prefix>/control/estop               anyone with the key  Estop (every robot listens)
 
 `<id>` is the robot's id in the lab file. A robot signs as its internal index (RobotIds: the
@@ -56,6 +57,9 @@ class ControlKeys:
 
     def alive(self, robot: str) -> str:
         return self._robot(robot) + "/alive"
+
+    def zone(self, robot: str) -> str:
+        return self._robot(robot) + "/zone"
 
     def all_status(self) -> str:
         return f"{self.prefix}/control/robot/*/status"
@@ -135,8 +139,22 @@ class Event(Record, tag="event"):
     record: dict
 
 
+class ZoneRequest(Record, tag="zone_request"):
+    """A robot asks for an approach zone (m3lab.runtime.zones: Ricart-Agrawala)."""
+
+    zone: str
+    stamp: NonNegativeInt     # the requester's Lamport clock when it asked
+    robot: NonNegativeInt     # the requester's index: it must be the envelope's sender
+
+
+class ZoneReply(Record, tag="zone_reply"):
+    zone: str
+    stamp: NonNegativeInt     # the stamp of the request it answers
+    robot: NonNegativeInt     # the replier's index: it must be the envelope's sender
+
+
 Command = Assign | Start | Stop
-Anything = Assign | Start | Stop | Estop | Status | Event
+Anything = Assign | Start | Stop | Estop | Status | Event | ZoneRequest | ZoneReply
 _DECODER = msgspec.json.Decoder(Anything)
 _ENCODER = msgspec.json.Encoder()
 

@@ -1,0 +1,70 @@
+"""A tile's pose in the structure file and the structure's pose on the floor -> where it goes, from where."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from m3lab.behaviours.placer import structure_targets
+from m3lab.runtime.placement import half_turn, place_all, place_tile, structure_on_floor
+from m3lab.structure.loader import load_structure
+
+TWO_BLOCKS = Path(__file__).parents[1] / "behaviours" / "data" / "two_blocks.yaml"
+
+
+def test_a_structure_rotated_90_degrees_on_the_floor() -> None:
+    s = load_structure(str(TWO_BLOCKS))   # tiles at (0.04, -0.02) and (0.04, 0.02), yaw 0
+    pose = (2.0, 1.0, math.pi / 2)        # origin at (2, 1), its x axis along the floor's y
+    p1, p2 = place_tile(s, 1, pose, base_top_z_m=0.05), place_tile(s, 2, pose, base_top_z_m=0.05)
+    assert p1.floor_xyz == pytest.approx((2.02, 1.04, 0.0))
+    assert p2.floor_xyz == pytest.approx((1.98, 1.04, 0.0))
+    assert p1.floor_yaw_rad == pytest.approx(math.pi / 2)
+    assert p1.face == p2.face == "front"
+    # the robot stands 1.1 m in front of the front face (the origin), looking along the structure's x: +y
+    assert p1.approach == pytest.approx((2.0, 1.0 - 1.1, math.pi / 2))
+    # seen from the face: 4 cm behind it, 2 cm to the right / left, at the base's top + the tile's z
+    assert (p1.target.behind_m, p1.target.along_m, p1.target.z_m) == pytest.approx((0.04, -0.02, 0.05))
+    assert (p2.target.behind_m, p2.target.along_m) == pytest.approx((0.04, 0.02))
+    assert p1.gripper_yaw_rad == pytest.approx(0.0)
+
+
+def test_the_front_face_targets_are_the_structure_frame_ones() -> None:
+    s = load_structure(str(TWO_BLOCKS))
+    old = structure_targets(s, 0.05)
+    for t, p in place_all(s, (0.3, -0.7, 1.2)).items():
+        assert (p.target.behind_m, p.target.along_m, p.target.z_m) == pytest.approx(
+            (old[t].behind_m, old[t].along_m, old[t].z_m))
+
+
+def test_a_deep_tile_is_placed_from_the_nearest_other_face_with_its_yaw(tmp_path: Path) -> None:
+    f = tmp_path / "deep.yaml"
+    f.write_text("name: deep\ntile_types:\n  block: {footprint: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], "
+                 "[-0.02, 0.02]], height: 0.04}\ntiles:\n  - {id: 1, type: block, position: [0.04, 0.0, 0.0], yaw: 0.0}\n"
+                 "  - {id: 2, type: block, position: [0.50, 0.0, 0.0], yaw: 0.3}\n")
+    s = load_structure(str(f))   # the base's box: x 0 .. 0.5 + 0.02 (cos 0.3 + sin 0.3), y about -0.026..0.026
+    back_x = 0.5 + 0.02 * (math.cos(0.3) + math.sin(0.3))
+    pose = (1.0, 2.0, -math.pi / 2)
+    p = place_tile(s, 2, pose, reach_m=0.25)
+    assert p.face == "back"      # 2.5 cm from the back face, 50 cm from the front
+    assert p.floor_xyz == pytest.approx((1.0, 1.5, 0.0))     # (0.5, 0) turned by -90 degrees, moved to (1, 2)
+    # the back face's middle (back_x, 0) is (1.0, 2 - back_x) on the floor; its inward normal, -x, is +y
+    # there: the robot stands 1.1 m before it, on the -y side, looking +y
+    assert p.approach == pytest.approx((1.0, 2.0 - back_x - 1.1, math.pi / 2))
+    assert (p.target.behind_m, p.target.along_m) == pytest.approx((back_x - 0.5, 0.0))
+    # the robot faces the structure's -x: the tile's yaw 0.3 less pi, modulo a half turn
+    assert p.gripper_yaw_rad == pytest.approx(0.3)
+    assert place_tile(s, 1, pose).face == "front"
+
+
+def test_half_turn() -> None:
+    assert half_turn(math.pi) == pytest.approx(0.0)
+    assert half_turn(-math.pi / 2) == pytest.approx(math.pi / 2)
+    assert half_turn(3 * math.pi / 4) == pytest.approx(-math.pi / 4)
+
+
+def test_the_structure_on_the_floor_keeps_its_graphs() -> None:
+    s = load_structure(str(TWO_BLOCKS))
+    w = structure_on_floor(s, (1.9, 0.0, 0.0))
+    assert w.tiles[1].position == pytest.approx((1.94, -0.02, 0.0)) and w.structure_graph is s.structure_graph
