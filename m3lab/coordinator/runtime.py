@@ -120,6 +120,7 @@ class WallClockRunner:
         self._clock = clock or (lambda: time.monotonic() - t0)
         self._on_delivery = on_delivery
         self.error: BaseException | None = None
+        self._halted = threading.Event()
         self.thread = threading.Thread(target=self._loop, name=f"robot-{agent.me}", daemon=True)
 
     def now(self) -> float:
@@ -133,13 +134,17 @@ class WallClockRunner:
             self.events.put(StartSignal())
         self.thread.start()
 
+    def halt(self) -> None:
+        """End the loop at its next turn, whatever the agent's state (a robot stopped or estopped)."""
+        self._halted.set()
+
     def join(self, timeout: float) -> bool:
         self.thread.join(timeout)
         return not self.thread.is_alive()
 
     def _loop(self) -> None:
         try:
-            while not self.agent.stopped:
+            while not self.agent.stopped and not self._halted.is_set():
                 wait = 0.05
                 if self._timers:
                     wait = max(0.0, min(wait, self._timers[0][0] - self.now()))

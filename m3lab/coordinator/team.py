@@ -14,19 +14,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
+from m3lab.coordinator.agent import AgentSettings
 from m3lab.coordinator.correction import Checked
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
-from m3lab.coordinator.auth import Signer, Verifier, envelope_limit, new_run_id
-from m3lab.coordinator.intake import (
-    ASSEMBLY_ACCEPTS,
-    INSPECTOR_ACCEPTS,
-    Intake,
-    IntakeStats,
-    KeySpace,
-    MessageCheck,
-)
+from m3lab.coordinator.auth import new_run_id
+from m3lab.coordinator.intake import ASSEMBLY_ACCEPTS, INSPECTOR_ACCEPTS, IntakeStats, KeySpace
 from m3lab.coordinator.runtime import WallClockRunner, ZenohTransport, zenoh_config
+from m3lab.coordinator.wiring import assembly_agent, signed_link
 from m3lab.errors import ConfigError, M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
@@ -95,9 +89,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     tiles = frozenset(ctx.structure.tiles)
 
     def link(runner: WallClockRunner, r: int, accepts) -> ZenohTransport:  # type: ignore[no-untyped-def]
-        check = MessageCheck(tiles, nodes, accepts)
-        intake = Intake(r, keys, Verifier(key, record.run_id, envelope_limit(len(tiles))), check, record.intake)
-        return ZenohTransport(r, sessions[r], runner.deliver, keys, Signer(key, record.run_id, r), intake)
+        return signed_link(sessions[r], runner, r, key, keys, tiles, nodes, accepts, record.intake)
 
     placed: set[int] = set(ctx.structure.prebuilt)
     t0 = time.monotonic()
@@ -119,10 +111,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         sessions.append(zenoh.open(zenoh_config([endpoints[r]], endpoints[:r] or list(join or []))))
     caches = cache_positions(ctx, plan)
     for r in range(plan.robots):
-        agent = AssemblyAgent(r, ctx, plan, n1[r], settings)
-        agent.n1_of = {q: n1[q] for q in range(plan.robots)}
-        if correcting:
-            agent.inspector, agent.cache_xy = plan.robots, caches[r]
+        agent = assembly_agent(r, ctx, plan, n1, settings, caches[r])
 
         def placer(tile: int, done, robot=r) -> None:
             start = clock()
