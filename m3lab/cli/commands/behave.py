@@ -23,7 +23,7 @@ from m3lab.cli.argtypes import finite_float, nonnegative_float, positive_float, 
 from m3lab.cli.output import print_json, print_table
 from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
-from m3lab.runtime.motion import MotionLimits, require_motion
+from m3lab.runtime.motion import require_motion
 from m3lab.runtime.safety import Safeguard
 
 if TYPE_CHECKING:
@@ -206,17 +206,15 @@ def _logged(command):  # type: ignore[no-untyped-def]
 
 def _create(args: argparse.Namespace) -> Create:
     """The Create, held to the lab's limits and made safe on every exit the process can catch."""
-    from m3lab.drivers.create_oi.device import Create
+    from m3lab.runtime.devices import open_create
 
-    limits: MotionLimits = args.motion_limits
-    return args.safeguard.watch(Create(args.create, args.model, **limits.create_kwargs()))
+    return open_create(args.safeguard, args.create, args.model, args.motion_limits)
 
 
 def _arm(args: argparse.Namespace, config):  # type: ignore[no-untyped-def]
-    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.runtime.devices import open_arm
 
-    limits: MotionLimits = args.motion_limits
-    return args.safeguard.watch(Arm(args.arm, config, **limits.arm_kwargs()))
+    return open_arm(args.safeguard, args.arm, config, args.motion_limits)
 
 
 def _add_layout(p: argparse.ArgumentParser) -> None:
@@ -251,10 +249,10 @@ def _add_arm_geometry(p: argparse.ArgumentParser) -> None:
 def _arm_geometry(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     """(arm config, laser mount) from --arm-config and --laser-mount, checked before anything moves."""
     from m3lab.config import parse_pose2d
-    from m3lab.drivers.crustcrawler.config import default_config, load_config
+    from m3lab.runtime.devices import arm_config
 
     mount = parse_pose2d(args.laser_mount, "--laser-mount")
-    return (load_config(args.arm_config) if args.arm_config else default_config()), mount
+    return arm_config(args.arm_config), mount
 
 
 def _not_ok(command: str, message: str) -> int:
@@ -299,7 +297,7 @@ def _require_ports(args: argparse.Namespace, names: tuple[str, ...]) -> None:
 
 def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[no-untyped-def]
     from m3lab.behaviours.runner import run_alignment
-    from m3lab.drivers.urg_lrf.device import Urg
+    from m3lab.runtime.devices import open_urg
 
     shown = [""]
 
@@ -309,7 +307,7 @@ def _align(args: argparse.Namespace, settings: AlignSettings):  # type: ignore[n
             seen = "no face" if face is None else f"face at {face.distance_m:.3f} m, {face.yaw_rad:+.3f} rad"
             print(f"align: {machine.state} ({seen})", file=sys.stderr)
 
-    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg:
+    with _create(args) as create, open_urg(args.urg) as urg:
         create.safe()
         return run_alignment(create, urg, settings, on_scan=progress)
 
@@ -360,7 +358,7 @@ def cmd_pickup(args: argparse.Namespace) -> int:
 
 def cmd_cycle(args: argparse.Namespace) -> int:
     from m3lab.behaviours.runner import run_fetch_and_place
-    from m3lab.drivers.urg_lrf.device import Urg
+    from m3lab.runtime.devices import open_urg
 
     layout = _layout(args)
     config, mount = _arm_geometry(args)
@@ -371,8 +369,7 @@ def cmd_cycle(args: argparse.Namespace) -> int:
         step, seconds = machine.steps[-1]
         print(f"cycle: {step} done in {seconds:.1f} s, now {machine.state}", file=sys.stderr)
 
-    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
-            _arm(args, config) as arm:
+    with _create(args) as create, open_urg(args.urg) as urg, _arm(args, config) as arm:
         create.safe()
         outcome = run_fetch_and_place(create, urg, arm, layout, start, mount, on_step=progress)
     result = outcome.to_json()
@@ -500,20 +497,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    import time
-
-    from m3lab.behaviours.placer import (
-        BehaviourFailed,
-        BehaviourPlacer,
-        structure_targets,
-    )
-    from m3lab.coordinator.agent import AssemblyAgent
-    from m3lab.coordinator.methods import method_settings
-    from m3lab.coordinator.runtime import NoNetwork, WallClockRunner
-    from m3lab.drivers.urg_lrf.device import Urg
-    from m3lab.planning.context import PlanningContext
-    from m3lab.planning.planner import make_plan
-    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.runtime.devices import open_urg
+    from m3lab.runtime.solo import build_alone
     from m3lab.structure.loader import load_structure
 
     layout = _layout(args)
@@ -521,36 +506,21 @@ def cmd_build(args: argparse.Namespace) -> int:
     structure = load_structure(args.structure)
     start = _start_pose(args)
     _require_ports(args, ("create", "urg", "arm"))
-    ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse("fixed:40")))
-    plan = make_plan(ctx, 1).plan
-    agent = AssemblyAgent(0, ctx, plan, (), method_settings("m3lab"))
-    targets = structure_targets(structure, args.base_top_z_m)
-    print(f"build: {len(ctx.to_build)} tiles in the order {plan.order[0]}", file=sys.stderr)
+
+    def order(tiles: list[int]) -> None:
+        print(f"build: {len(tiles)} tiles in the order {tiles}", file=sys.stderr)
 
     def progress(tile: int, outcome) -> None:  # type: ignore[no-untyped-def]
         print(f"build: tile {tile} {'placed' if outcome.done else 'FAILED: ' + outcome.reason} "
               f"in {outcome.elapsed_s:.1f} s", file=sys.stderr)
 
-    t0 = time.monotonic()
-    with _create(args) as create, Urg(args.urg, sync_clock=False) as urg, \
-            _arm(args, config) as arm:
+    with _create(args) as create, open_urg(args.urg) as urg, _arm(args, config) as arm:
         create.safe()
-        placer = BehaviourPlacer(create, urg, arm, layout, start, mount, targets, on_cycle=progress)
-        runner = WallClockRunner(agent, placer)
-        runner.transport = NoNetwork()
-        runner.start(go=True)
-        while not runner.join(0.5):
-            if isinstance(placer.error, BehaviourFailed):
-                return _not_ok("build", str(placer.error))
-            if placer.error is not None:
-                raise placer.error
-            if time.monotonic() - t0 > args.timeout_s:
-                raise ConfigError(f"--timeout-s {args.timeout_s:g}: the build did not finish in time")
-        if runner.error is not None:
-            raise runner.error
-    result = {"structure": structure.name, "tiles": len(ctx.to_build), "order": plan.order[0],
-              "placed": [{"tile": t, "elapsed_s": o.elapsed_s} for t, o in placer.placed],
-              "elapsed_s": time.monotonic() - t0}
+        built = build_alone(create, urg, arm, structure, layout, start, mount, args.base_top_z_m, args.timeout_s,
+                            on_cycle=progress, on_order=order)
+    if built.failed:
+        return _not_ok("build", built.failed)
+    result = built.to_json()
     if args.json:
         print_json(result)
     else:

@@ -1,0 +1,40 @@
+"""Opening a robot's devices for motion: held to the lab's limits and made safe by the process's
+Safeguard on every exit it can catch (one place for `m3lab behave` and `m3lab robot`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from m3lab.runtime.motion import MotionLimits
+from m3lab.runtime.safety import Safeguard
+
+if TYPE_CHECKING:
+    from m3lab.drivers.create_oi.device import Create
+    from m3lab.drivers.crustcrawler.arm import Arm
+    from m3lab.drivers.urg_lrf.device import Urg
+
+
+def open_create(guard: Safeguard, url: str, model: str, limits: MotionLimits) -> Create:
+    from m3lab.drivers.create_oi.device import Create
+
+    return guard.watch(Create(url, model, **limits.create_kwargs()))
+
+
+def open_arm(guard: Safeguard, url: str, config, limits: MotionLimits) -> Arm:  # type: ignore[no-untyped-def]
+    from m3lab.drivers.crustcrawler.arm import Arm
+
+    return guard.watch(Arm(url, config, **limits.arm_kwargs()))
+
+
+def open_urg(url: str) -> Urg:
+    from m3lab.drivers.urg_lrf.device import Urg
+
+    return Urg(url, sync_clock=False)
+
+
+def arm_config(path: str | Path | None):  # type: ignore[no-untyped-def]
+    """The arm config file's geometry, or the public Smart Arm's."""
+    from m3lab.drivers.crustcrawler.config import default_config, load_config
+
+    return load_config(path) if path else default_config()
