@@ -69,6 +69,17 @@ def transition_log(path: str | Path | None) -> Iterator[None]:
         out.close()
 
 
+@contextlib.contextmanager
+def transitions_to(listener: object) -> Iterator[None]:
+    """While open, every behaviour machine made reports its transitions to `listener` (a
+    python-statemachine listener: `after_transition(event, source, target, machine)`)."""
+    _LISTENERS.append(listener)
+    try:
+        yield
+    finally:
+        _LISTENERS.remove(listener)
+
+
 class ArmMotion(Behaviour):
     """An arm behaviour about one point (`self.point`, arm frame): tool poses above it, and an
     abort that ends the machine with its reason (`fail` must lead every state to `failed`)."""

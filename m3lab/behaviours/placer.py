@@ -14,8 +14,9 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
-from m3lab.behaviours.cycle import Frames, Layout
+from m3lab.behaviours.cycle import FetchAndPlace, Frames, Layout
 from m3lab.behaviours.pickup import FacePoint
 from m3lab.behaviours.runner import CycleOutcome, run_fetch_and_place, world_frames
 from m3lab.errors import M3labError
@@ -33,6 +34,16 @@ def structure_targets(structure: Structure, base_top_z_m: float, grasp_above_m: 
             for t, tile in structure.tiles.items()}
 
 
+class CycleHooks(Protocol):
+    """What a robot among others does around each cycle (m3lab.runtime.robot): the world frame
+    re-anchored on the cameras, the approach zones reserved, the run log's events."""
+
+    def frames(self, tile: int, current: Frames | None) -> Frames | None: ...
+    def begin(self, tile: int) -> None: ...
+    def step(self, tile: int, machine: FetchAndPlace) -> None: ...
+    def end(self, tile: int, outcome: CycleOutcome | None) -> None: ...
+
+
 @dataclass
 class BehaviourPlacer:
     create: object
@@ -43,6 +54,8 @@ class BehaviourPlacer:
     laser_mount: tuple[float, float, float]
     targets: dict[int, FacePoint]
     on_cycle: Callable[[int, CycleOutcome], None] | None = None
+    layouts: dict[int, Layout] | None = None   # a tile's own approaches (its cache's, its face's); else `layout`
+    hooks: CycleHooks | None = None
     placed: list[tuple[int, CycleOutcome]] = field(default_factory=list)
     error: BaseException | None = None
     _frames: Frames | None = None
@@ -51,11 +64,20 @@ class BehaviourPlacer:
         threading.Thread(target=self._run, args=(tile, done), name=f"place-{tile}", daemon=True).start()
 
     def _run(self, tile: int, done: Callable[[], None]) -> None:
+        hooks = self.hooks
+        outcome: CycleOutcome | None = None
         try:
+            if hooks is not None:
+                self._frames = hooks.frames(tile, self._frames) or self._frames
+                hooks.begin(tile)
             if self._frames is None:  # one world frame for every cycle: odometry goes on between them
                 self._frames = world_frames(self.create, self.world_start)
-            outcome = run_fetch_and_place(self.create, self.urg, self.arm, self.layout, self._frames,
-                                          self.laser_mount, target=self.targets[tile])
+            layout = (self.layouts or {}).get(tile, self.layout)
+            outcome = run_fetch_and_place(self.create, self.urg, self.arm, layout, self._frames,
+                                          self.laser_mount, target=self.targets[tile],
+                                          on_step=None if hooks is None else (lambda m: hooks.step(tile, m)))
+            if hooks is not None:
+                hooks.end(tile, outcome)
             if self.on_cycle is not None:
                 self.on_cycle(tile, outcome)
             if not outcome.done:
@@ -63,4 +85,9 @@ class BehaviourPlacer:
             self.placed.append((tile, outcome))
             done()
         except BaseException as exc:  # the host loop sees it and stops the robot
+            if hooks is not None and outcome is None:
+                try:
+                    hooks.end(tile, None)
+                except BaseException:  # noqa: BLE001 (the first error is the one to report)
+                    pass
             self.error = exc
