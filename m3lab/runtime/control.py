@@ -129,6 +129,8 @@ class Status(Record, tag="status"):
     pose: tuple[Finite, Finite, Finite] | None = None   # x, y, yaw on the floor, from the cameras
     error: str = ""
     stamp: Finite = 0.0                                # sender's wall clock, time.time()
+    waiting_for: str = ""                              # the approach zone it waits for, if any
+    rejected: dict[str, NonNegativeInt] = {}           # control and zone records it refused, by kind
 
 
 class Event(Record, tag="event"):
@@ -205,6 +207,11 @@ class ControlOpener:
         self.rejected: dict[str, int] = {}
 
     def open(self, payload: bytes, allowed: tuple[type[Record], ...], senders: tuple[int, ...] | None = None) -> Record:
+        return self.open_from(payload, allowed, senders)[1]
+
+    def open_from(self, payload: bytes, allowed: tuple[type[Record], ...],
+                  senders: tuple[int, ...] | None = None) -> tuple[int, Record]:
+        """`open`, with the envelope's sender: what a record naming its sender is checked against."""
         try:
             opened = self._verifier.open(payload)
             if senders is not None and opened.sender not in senders:
@@ -220,4 +227,4 @@ class ControlOpener:
             self.rejected[exc.kind] = self.rejected.get(exc.kind, 0) + 1
             raise
         self.accepted += 1
-        return record
+        return opened.sender, record

@@ -1,0 +1,703 @@
+"""`m3lab robot --lab LAB --robot ID`: one robot of the lab, on its own machine.
+
+The process opens the robot's devices (an assembly robot's Create, URG and arm; the scanning
+robot's Create and Kinect), joins the lab's Zenoh network, declares its liveliness token on
+`<prefix>/control/robot/<id>/alive`, and serves the operator (m3lab.runtime.control):
+
+- **Assign** (a run's structure text and plan): the planning context, and exactly the agent the
+  simulator runs (AssemblyAgent, or the scanning robot's InspectorAgent) under WallClockRunner,
+  linked over Zenoh on the run's keys, signed and intake-checked (m3lab.runtime.robot_run).
+- **Start**: from the robot's world pose (the overhead cameras', else the lab file's start pose)
+  the runner goes; an assembly robot's placer is BehaviourPlacer (fetch and place on the real
+  drivers) with each tile's cache and face approaches (m3lab.runtime.placement), the approach
+  zones reserved over the network (m3lab.runtime.zone_service), the world frame re-anchored on
+  the cameras between cycles (m3lab.runtime.pose); the scanning robot's scans are the patrol
+  and the real inspection (m3lab.behaviours.scanner).
+- **Stop**: the placement in hand is finished, then the robot drives to its park pose: "parked".
+- **Estop** (on `<prefix>/control/estop`, from the operator or any `m3lab estop`): the wheels stop
+  at once (in Zenoh's thread, before anything else), the arm holds (the gripper closed on what
+  it holds), "estopped"; motion is refused until an Assign with `resume`.
+
+Status (state, tile, battery, pose, last error, rejected records) goes out on every change and
+every STATUS_PERIOD_S; every delivery, placement start and end and behaviour transition goes
+out as an Event in the run log's shape, so the operator writes the log as it goes. The process's
+Safeguard makes the devices safe on signals and uncaught errors, and two Deadmen on a lost peer
+and a lost pose (after `deadman_s`) do the same and say so in the status.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+
+from m3lab.coordinator.auth import Rejected
+from m3lab.errors import ConfigError, M3labError
+from m3lab.labconfig import LabConfig
+from m3lab.runtime.control import (
+    ESTOP_SENDER,
+    OPERATOR_SENDER,
+    STATUS_PERIOD_S,
+    Assign,
+    ControlKeys,
+    ControlOpener,
+    ControlSealer,
+    Estop,
+    Event,
+    Start,
+    Status,
+    Stop,
+)
+from m3lab.runtime.motion import MotionLimits
+from m3lab.runtime.pose import PoseCorrector
+from m3lab.runtime.robot_run import RobotRun, link_run, prepare_run
+from m3lab.runtime.safety import Deadman, Safeguard
+
+log = logging.getLogger(__name__)
+
+#: the Create's stream: odometry and the battery (voltage is in the odometry set already)
+BATTERY_PACKETS = (25, 26)
+
+
+@dataclass(frozen=True)
+class RobotSettings:
+    deadman_s: float = 10.0               # no peer, or no pose once there was one, this long: devices made safe
+    base_top_z_m: float = 0.05            # the structure base's top in base_link
+    listen: tuple[str, ...] = ()          # Zenoh endpoints to listen on (none: Zenoh's default)
+    status_period_s: float = STATUS_PERIOD_S
+
+
+@dataclass
+class Devices:
+    create: object
+    urg: object = None
+    arm: object = None
+    kinect: object = None
+    closers: list = field(default_factory=list)
+
+    def close(self) -> None:
+        for close in reversed(self.closers):
+            try:
+                close()
+            except Exception as exc:  # noqa: BLE001 (close every device whatever one does)
+                log.warning("closing a device: %s", exc)
+
+
+class RobotProcess:
+    def __init__(self, lab: LabConfig, robot_id: str, key: bytes, guard: Safeguard, limits: MotionLimits,
+                 settings: RobotSettings | None = None) -> None:
+        self.lab, self.guard, self.limits = lab, guard, limits
+        self.settings = settings or RobotSettings()
+        self.robot = lab.robot(robot_id)
+        self.ids = lab.robot_ids()
+        self.me = self.ids.index(robot_id)
+        self.key = key
+        self.keys = ControlKeys(lab.network.prefix)
+        self.sealer = ControlSealer(key, self.me)
+        self.opener = ControlOpener(key)
+        self._commands: queue.Queue = queue.Queue()
+        self._changed = threading.Event()
+        self._lock = threading.RLock()
+        self.state, self.error, self.tile, self.tiles_placed = "idle", "", None, 0
+        self.waiting_for = ""
+        self.estopped = False
+        self.stopping = False
+        self.run: RobotRun | None = None
+        self.devices: Devices | None = None
+        self.corrector = PoseCorrector()
+        self.frames = None          # the world frame of the run (m3lab.behaviours.cycle.Frames)
+        self.placer = None
+        self.scanner = None
+        self._busy = threading.Event()  # a placement (or scan) in hand
+        self._deadmen: list[Deadman] = []
+        self._pose_deadman: Deadman | None = None
+        self._trips_seen = 0
+        self._camera_pose: tuple[float, float, float] | None = None
+        self._pose_intake = None
+        self.session = None
+        self.zones = None
+        self._closers: list = []
+        self._zones_of: dict[int, tuple[str, str]] = {}
+        from m3lab.coordinator.intake import IntakeStats
+
+        self.intake_stats = IntakeStats()   # the run's agent messages accepted and rejected
+
+    # -- setting up ----------------------------------------------------------------------------
+    def open_devices(self) -> Devices:
+        from m3lab.runtime.devices import arm_config, open_arm, open_create, open_urg
+
+        spec = self.robot.devices
+        if spec.create is None:
+            raise ConfigError(f"{self.lab.path}: robot {self.robot.id} has no devices.create")
+        create = open_create(self.guard, spec.create.url, spec.create.model, self.limits)
+        devices = Devices(create, closers=[create.close])
+        try:
+            create.safe()
+            from m3lab.drivers.create_oi.device import ODOMETRY_STREAM
+
+            create.stream([*ODOMETRY_STREAM[spec.create.model], *BATTERY_PACKETS])
+            create.next_reading(timeout_s=2.0)
+            if self.robot.role == "assembly":
+                if spec.urg is None or spec.arm is None:
+                    raise ConfigError(f"{self.lab.path}: assembly robot {self.robot.id} needs devices.urg and devices.arm")
+                devices.urg = open_urg(spec.urg.url)
+                devices.closers.append(devices.urg.close)
+                devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits)
+                devices.closers.append(devices.arm.close)
+            else:
+                if spec.kinect is None:
+                    raise ConfigError(f"{self.lab.path}: scanning robot {self.robot.id} needs devices.kinect")
+                from m3lab.drivers.kinect_freenect.source import open_kinect
+
+                devices.kinect = open_kinect(spec.kinect.url)
+                devices.closers.append(devices.kinect.close)
+        except BaseException:
+            devices.close()
+            raise
+        self.devices = devices
+        return devices
+
+    def connect(self) -> None:
+        """Join the lab's network: liveliness, the operator's channel, the poses, the zones."""
+        import json
+
+        import zenoh
+
+        from m3lab.behaviours.where import PoseIntake, PoseLimits, pose_key
+        from m3lab.runtime.zone_service import ZoneService
+
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", '"peer"')
+        if self.settings.listen:
+            cfg.insert_json5("listen/endpoints", json.dumps(list(self.settings.listen)))
+        cfg.insert_json5("connect/endpoints", json.dumps(list(self.lab.network.endpoints)))
+        if self.lab.network.endpoints:
+            cfg.insert_json5("scouting/multicast/enabled", "false")  # the lab names its peers (zenoh #113)
+        self.session = session = zenoh.open(cfg)
+        self._closers.append(session.close)
+        me = self.robot.id
+        self._status_pub = session.declare_publisher(self.keys.status(me))
+        self._event_pub = session.declare_publisher(self.keys.event(me))
+        self._pose_intake = PoseIntake(self.key, me, PoseLimits(max_speed_mps=self.limits.wheel_speed_mps))
+        subs = [session.declare_subscriber(self.keys.cmd(me), self._on_cmd),
+                session.declare_subscriber(self.keys.estop(), self._on_estop),
+                session.declare_subscriber(pose_key(me, self.lab.network.prefix), self._on_pose)]
+        self.zones = ZoneService(session, self.keys, self.ids, self.me, self.sealer, self.opener)
+        self._token = session.liveliness().declare_token(self.keys.alive(me))
+        self._closers[1:1] = [self._token.undeclare, self.zones.close, *(s.undeclare for s in subs)]
+        log.info("robot %s (%s) on the lab network, prefix %s", me, self.robot.role, self.keys.prefix)
+
+    def close(self) -> None:
+        self._end_run()
+        for close in reversed(self._closers):
+            try:
+                close()
+            except Exception as exc:  # noqa: BLE001
+                log.debug("closing: %s", exc)
+        self._closers.clear()
+        if self.devices is not None:
+            self.devices.close()
+
+    # -- the main loop -------------------------------------------------------------------------
+    def serve(self, until: threading.Event | None = None) -> None:
+        """Serve commands and publish the status until `until` is set (or a signal ends the process)."""
+        from m3lab.behaviours.base import transitions_to
+
+        with transitions_to(_TransitionEvents(self)):
+            last_status = 0.0
+            self._changed.set()
+            while until is None or not until.is_set():
+                try:
+                    command = self._commands.get(timeout=0.05)
+                except queue.Empty:
+                    command = None
+                if command is not None:
+                    self._command(command)
+                self._watch()
+                now = time.monotonic()
+                if self._changed.is_set() or now - last_status >= self.settings.status_period_s:
+                    self._changed.clear()
+                    self.publish_status()
+                    last_status = now
+
+    def _set(self, state: str | None = None, error: str | None = None) -> None:
+        with self._lock:
+            if state is not None:
+                self.state = state
+            if error is not None:
+                self.error = error
+        self._changed.set()
+
+    def publish_status(self) -> None:
+        rejected = dict(self.opener.rejected)
+        if self._pose_intake is not None:
+            rejected.update({f"pose_{k}": v for k, v in self._pose_intake.rejected.items() if v})
+        battery_v = battery_pct = None
+        latest = getattr(self.devices.create, "latest", None) if self.devices else None
+        if latest is not None:
+            values = latest.values
+            if values.get("voltage_mv") is not None:
+                battery_v = values["voltage_mv"] / 1000.0
+            capacity = values.get("battery_capacity_mah") or 0
+            if capacity:
+                battery_pct = 100.0 * values.get("battery_charge_mah", 0) / capacity
+        with self._lock:
+            status = Status(robot=self.robot.id, state=self.state, run_id=self.run.assign.run_id if self.run else "",
+                            tile=self.tile, tiles_placed=self.tiles_placed, battery_v=battery_v,
+                            battery_pct=battery_pct, pose=self.world_pose(), error=self.error[:500],
+                            stamp=time.time(), waiting_for=self.waiting_for, rejected=rejected)
+        self._status_pub.put(self.sealer.seal(status))
+
+    def event(self, record: dict, always: bool = False) -> None:
+        """A run-log record to the operator (outside a run only when `always`: an estop's timing)."""
+        if self.run is None and not always:
+            return
+        run_id = self.run.assign.run_id if self.run is not None else ""
+        self._event_pub.put(self.sealer.seal(Event(robot=self.robot.id, run_id=run_id, record=record)))
+
+    # -- what arrives (Zenoh's threads: quick, and never raise) ---------------------------------
+    def _on_cmd(self, sample) -> None:  # type: ignore[no-untyped-def]
+        try:
+            record = self.opener.open(bytes(sample.payload.to_bytes()), (Assign, Start, Stop), (OPERATOR_SENDER,))
+        except Rejected as exc:
+            log.warning("a control record refused (%s)", exc)
+            self._changed.set()
+            return
+        self._commands.put(record)
+
+    def _on_estop(self, sample) -> None:  # type: ignore[no-untyped-def]
+        received = time.monotonic()
+        try:
+            record = self.opener.open(bytes(sample.payload.to_bytes()), (Estop,), (OPERATOR_SENDER, ESTOP_SENDER))
+        except Rejected as exc:
+            log.warning("an estop record refused (%s)", exc)
+            self._changed.set()
+            return
+        self.estop(f"estop{': ' + record.reason if record.reason else ''}", received)
+
+    def _on_pose(self, sample) -> None:  # type: ignore[no-untyped-def]
+        from m3lab.behaviours.runner import odometry_pose
+
+        pose = self._pose_intake.offer(bytes(sample.payload.to_bytes())) if self._pose_intake else None
+        if pose is None or self.devices is None:
+            return
+        self._camera_pose = pose
+        self.corrector.seen(pose, odometry_pose(self.devices.create))
+        if self._pose_deadman is not None:
+            self._pose_deadman.feed()
+        elif self.state in ("running", "stopping") and self.run is not None:
+            self._pose_deadman = Deadman(self.guard, self.settings.deadman_s, "pose from the overhead cameras")
+            self._deadmen.append(self._pose_deadman)
+
+    def _feed_peers(self, _msg=None) -> None:  # type: ignore[no-untyped-def]
+        for d in self._deadmen:
+            if d is not self._pose_deadman:
+                d.feed()
+
+    # -- safety --------------------------------------------------------------------------------
+    def estop(self, reason: str, received: float | None = None) -> None:
+        """Wheels first, then everything else; the run's agent halted; motion latched off."""
+        received = time.monotonic() if received is None else received
+        if self.devices is not None:
+            try:
+                self.devices.create.make_safe()
+            except M3labError as exc:
+                log.error("the Create could not be stopped: %s", exc)
+        stopped = time.monotonic()
+        failures = self.guard.make_safe(reason)
+        log.warning("%s: received at monotonic %.6f s, wheels' stop sent at %.6f s (%.2f ms)", reason, received,
+                    stopped, 1e3 * (stopped - received))
+        self.estopped = True
+        if self.run is not None and self.run.runner is not None:
+            self.run.runner.halt()
+        self.event({"kind": "estop", "robot": self.robot.id, "reason": reason, "t": self._t(),
+                    "received_monotonic_s": received, "stop_sent_monotonic_s": stopped}, always=True)
+        self._set("estopped", reason + ("; failed: " + "; ".join(failures) if failures else ""))
+
+    def _unlatch(self) -> None:
+        """Motion allowed again (an Assign with resume after an estop or a deadman)."""
+        d = self.devices
+        if d is None:
+            return
+        d.create.motion_refused = None
+        d.create.safe()
+        if d.arm is not None:
+            d.arm.motion_refused = None
+        self.estopped = False
+        self._trips_seen = len(self.guard.trips)
+
+    def _watch(self) -> None:
+        """The deadmen's trips, the runner's and placer's ends and errors, the peers' presence."""
+        if self.zones is not None and self.zones.present():
+            self._feed_peers()
+        trips = self.guard.trips
+        if len(trips) > self._trips_seen:
+            self._trips_seen = len(trips)
+            _, reason = trips[-1]
+            if not self.estopped and reason.startswith("no "):
+                self.estopped = True
+                if self.run is not None and self.run.runner is not None:
+                    self.run.runner.halt()
+                self._set("estopped", f"deadman: {reason}: devices made safe")
+        run = self.run
+        if run is None or run.runner is None or self.estopped:
+            return
+        runner = run.runner
+        if self.state == "running" and runner.thread.ident is not None and not runner.thread.is_alive():
+            if runner.error is not None:
+                self._fail(f"the agent stopped: {runner.error}")
+            else:
+                self._set("done")
+                self._end_run(keep=True)
+            return
+        error = getattr(self.placer or self.scanner, "error", None)
+        if error is not None and self.state in ("running", "stopping"):
+            self._fail(str(error))
+
+    def _fail(self, why: str) -> None:
+        log.error("robot %s: %s", self.robot.id, why)
+        self.guard.make_safe(f"failed: {why}")
+        self._trips_seen = len(self.guard.trips)
+        self.estopped = True
+        if self.run is not None and self.run.runner is not None:
+            self.run.runner.halt()
+        self._set("failed", why)
+
+    # -- commands ------------------------------------------------------------------------------
+    def _command(self, record: object) -> None:
+        try:
+            if isinstance(record, Assign):
+                self._assign(record)
+            elif isinstance(record, Start):
+                self._start(record)
+            elif isinstance(record, Stop):
+                self._stop(record)
+        except (Rejected, M3labError) as exc:
+            what = type(record).__name__
+            log.warning("%s refused: %s", what, exc)
+            self._set(error=f"{what} refused: {exc}")
+
+    def _assign(self, assign: Assign) -> None:
+        if self.state in ("running", "stopping") and not self.estopped:
+            raise Rejected("not_allowed", f"busy with run {self.run.assign.run_id if self.run else '?'}")
+        if self.estopped and not assign.resume:
+            raise Rejected("not_allowed", f"{self.state}: motion stays refused until an Assign with resume")
+        run = prepare_run(assign, self.robot.id)
+        if (self.robot.role == "scanning") != run.scanning:
+            raise Rejected("garbage", f"robot {self.robot.id} is a {self.robot.role} robot; the run has it at "
+                                      f"index {run.me} of {assign.robots}")
+        self._end_run()
+        if self.estopped:
+            self._unlatch()
+        link_run(run, self.session, self.key, self.keys.prefix, self.intake_stats, self._on_delivery,
+                 self._feed_peers, self._cache_xy(run))
+        self.run, self.tiles_placed, self.tile, self.stopping = run, 0, None, False
+        self._set("assigned", "")
+
+    def _start(self, start: Start) -> None:
+        from m3lab.behaviours.cycle import Frames
+        from m3lab.behaviours.runner import odometry_pose, world_frames
+
+        run = self.run
+        if run is None or self.state != "assigned" or start.run_id != run.assign.run_id:
+            raise Rejected("not_allowed", f"Start of run {start.run_id} in state {self.state}"
+                                          f"{' of run ' + run.assign.run_id if run else ''}")
+        assert self.devices is not None
+        world_frames(self.devices.create, (0.0, 0.0, 0.0))  # the odometry stream is running
+        seen = self.corrector.fresh()
+        if seen is not None:
+            self.frames = Frames(seen.camera, seen.odometry)
+        elif self.robot.start_pose is not None:
+            self.frames = Frames(self.robot.start_pose, odometry_pose(self.devices.create))
+        else:
+            raise ConfigError(f"no pose of robot {self.robot.id}: no fresh pose from the overhead cameras and no "
+                              f"start_pose in {self.lab.path}")
+        if run.scanning:
+            self.scanner = self._scanner(run)
+            run.runner.scanner = self.scanner  # type: ignore[attr-defined]
+        else:
+            self.placer = self._placer(run)
+            run.runner.placer = self._place  # type: ignore[attr-defined]
+        if len(run.assign.robots) > 1:
+            self._deadmen.append(Deadman(self.guard, self.settings.deadman_s, "peer message or presence"))
+        run.t0 = time.monotonic()
+        self._set("running", "")
+        run.runner.start(go=(run.me == 0))  # type: ignore[attr-defined]
+
+    def _stop(self, stop: Stop) -> None:
+        if self.run is None or stop.run_id != self.run.assign.run_id or self.state not in ("running", "assigned"):
+            raise Rejected("not_allowed", f"Stop of run {stop.run_id} in state {self.state}")
+        self.stopping = True
+        self._set("stopping")
+        if not self._busy.is_set():
+            self._park()
+
+    def _end_run(self, keep: bool = False) -> None:
+        for d in self._deadmen:
+            d.close()
+        self._deadmen.clear()
+        self._pose_deadman = None
+        run = self.run
+        if run is not None and run.runner is not None:
+            run.runner.halt()  # type: ignore[attr-defined]
+            if run.transport is not None:
+                try:
+                    run.transport.close()  # type: ignore[attr-defined]
+                except Exception:  # noqa: BLE001 (a closed session)
+                    pass
+                run.transport = None
+        self.placer = self.scanner = None
+        if not keep:
+            self.run = None
+
+    # -- the robot's work ------------------------------------------------------------------------
+    def _t(self) -> float:
+        return self.run.clock() if self.run is not None else 0.0
+
+    def _on_delivery(self, msg, now: float) -> None:  # type: ignore[no-untyped-def]
+        from m3lab.sim.runlog import message_line
+
+        run = self.run
+        if run is not None:
+            self.event(message_line(run.ids, {"t": now, **msg.to_dict()}))
+
+    def _cache_xy(self, run: RobotRun) -> tuple[float, float] | None:
+        from m3lab.runtime.placement import from_floor
+
+        if not self.lab.caches:
+            return None
+        return from_floor(self._structure_pose(), *self.lab.caches[0].pose[:2])
+
+    def _structure_pose(self) -> tuple[float, float, float]:
+        return tuple(self.lab.floor.structure_pose)  # type: ignore[return-value]
+
+    def _placer(self, run: RobotRun):  # type: ignore[no-untyped-def]
+        from m3lab.behaviours.cycle import Layout
+        from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
+        from m3lab.behaviours.placer import BehaviourPlacer
+        from m3lab.runtime.placement import place_all
+
+        if not self.lab.caches:
+            raise ConfigError(f"{self.lab.path}: no parts cache (caches:) for robot {self.robot.id} to fetch from")
+        places = place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m)
+        layouts, self._zones_of = {}, {}
+        for t, p in places.items():
+            tile_type = run.structure.tiles[t].type
+            cache = next((c for c in self.lab.caches if c.tile_type == tile_type), self.lab.caches[0])
+            layouts[t] = Layout(tuple(cache.approach), p.approach)  # type: ignore[arg-type]
+            self._zones_of[t] = (f"cache-{cache.id}", f"face-{p.face}")
+        d = self.devices
+        assert d is not None
+        return BehaviourPlacer(d.create, d.urg, d.arm, next(iter(layouts.values())), self.frames,
+                               self.robot.laser_mount or DEFAULT_LASER_MOUNT, {t: p.target for t, p in places.items()},
+                               layouts=layouts, hooks=_CycleZones(self))
+
+    def _place(self, tile: int, done) -> None:  # type: ignore[no-untyped-def]
+        """The runner's placer: BehaviourPlacer, unless the robot is stopping."""
+        if self.stopping or self.estopped or self.placer is None:
+            return
+        self._busy.set()
+        started = self._t()
+
+        def placed() -> None:
+            from m3lab.sim.runlog import placement_line
+
+            run = self.run
+            with self._lock:
+                self.tiles_placed += 1
+                self.tile = None
+            self._busy.clear()
+            if run is not None:
+                self.event(placement_line(run.ids, run.me, tile, started, self._t(), run.plan.owner[tile]))  # type: ignore[attr-defined]
+            self._changed.set()
+            done()
+            if self.stopping:
+                self._park()
+
+        with self._lock:
+            self.tile = tile
+        self._changed.set()
+        self.event({"kind": "placement_start", "robot": self.robot.id, "tile": tile, "t": started})
+        self.placer(tile, placed)
+
+    def _scanner(self, run: RobotRun):  # type: ignore[no-untyped-def]
+        from m3lab.behaviours.patrol import PatrolPlan
+        from m3lab.behaviours.scanner import PatrolScanner
+        from m3lab.perception.inspection.views import KinectMount
+        from m3lab.runtime.placement import structure_on_floor
+
+        d = self.devices
+        assert d is not None
+        world = structure_on_floor(run.structure, self._structure_pose())
+        m = self.robot.kinect_mount
+        mount = KinectMount() if m is None else KinectMount(m.x_m, m.y_m, m.z_m, m.pitch_rad)
+        scanner = PatrolScanner(d.create, d.kinect, world, PatrolPlan(world.centroid(), 1.0, 6, keep_out_m=0.5),
+                                self.frames, mount=mount)
+        return _Scans(self, scanner)
+
+    def _park(self) -> None:
+        threading.Thread(target=self._drive_to_park, name="park", daemon=True).start()
+
+    def _drive_to_park(self) -> None:
+        from m3lab.behaviours.runner import run_goto
+
+        if self.run is not None and self.run.runner is not None:
+            self.run.runner.halt()  # type: ignore[attr-defined]
+        park = self.lab.park_poses.get(self.robot.id)
+        if park is None:
+            self._set("parked", f"no park pose for {self.robot.id} in {self.lab.path}: stopped where it stands")
+            return
+        frames = self.corrector.anchor(self.frames)
+        if frames is None:
+            self._set("parked", f"no pose of {self.robot.id} to drive to the park pose from: stopped where it stands")
+            return
+        try:
+            went = run_goto(self.devices.create, frames.to_odom(park))  # type: ignore[union-attr]
+        except M3labError as exc:
+            if not self.estopped:
+                self._set("failed", f"driving to the park pose: {exc}")
+            return
+        if not self.estopped:
+            self._set("parked", "" if went.arrived else f"park pose not reached: {went.reason}")
+
+    def world_pose(self) -> tuple[float, float, float] | None:
+        from m3lab.behaviours.runner import odometry_pose
+
+        seen = self.corrector.fresh()
+        if seen is not None:
+            return seen.camera
+        if self.frames is not None and self.devices is not None:
+            return self.frames.to_world(odometry_pose(self.devices.create))
+        return None
+
+
+class _Scans:
+    """The scanning robot's scanner as the runner calls it: the world frame re-anchored on the
+    cameras before each patrol, the scan's start and end as events, and a stop after it."""
+
+    def __init__(self, robot: RobotProcess, scanner) -> None:  # type: ignore[no-untyped-def]
+        self.robot, self.scanner = robot, scanner
+
+    @property
+    def error(self) -> BaseException | None:
+        return self.scanner.error
+
+    def __call__(self, tiles, done) -> None:  # type: ignore[no-untyped-def]
+        r = self.robot
+        if r.stopping or r.estopped:
+            return
+        self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
+        r._busy.set()
+        r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
+
+        def scanned(sensed) -> None:  # type: ignore[no-untyped-def]
+            r._busy.clear()
+            r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
+            done(sensed)
+            if r.stopping:
+                r._park()
+
+        self.scanner(tiles, scanned)
+
+
+class _CycleZones:
+    """BehaviourPlacer's hooks: the world frame re-anchored on the cameras before each cycle; the
+    cache's zone held from the start to the structure's leg, then the face's until the tile is down
+    (a cache's zone is always taken before a face's, and a face's never waits for a cache's)."""
+
+    def __init__(self, robot: RobotProcess) -> None:
+        self.robot = robot
+        self.held: list[str] = []
+
+    def frames(self, tile: int, current):  # type: ignore[no-untyped-def]
+        return self.robot.corrector.anchor(current or self.robot.frames)
+
+    def _take(self, zone: str) -> None:
+        robot = self.robot
+        assert robot.zones is not None
+
+        def waiting(name: str, others: set[int]) -> None:
+            robot.waiting_for = name
+            robot.event({"kind": "zone_wait", "robot": robot.robot.id, "zone": name, "t": robot._t(),
+                         "holders_ids": [robot.ids.name(o) for o in sorted(others)]})
+            robot._changed.set()
+
+        if not robot.zones.acquire(zone, lambda: robot.estopped, waiting):
+            raise M3labError(f"waiting for zone {zone}: the robot was stopped")
+        robot.waiting_for = ""
+        self.held.append(zone)
+        robot.event({"kind": "zone", "robot": robot.robot.id, "zone": zone, "t": robot._t()})
+        robot._changed.set()
+
+    def begin(self, tile: int) -> None:
+        self._take(self.robot._zones_of[tile][0])
+
+    def step(self, tile: int, machine) -> None:  # type: ignore[no-untyped-def]
+        cache, face = self.robot._zones_of[tile]
+        if machine.state == "to_structure" and face not in self.held:
+            self._take(face)
+            self._leave(cache)
+
+    def end(self, tile: int, outcome) -> None:  # type: ignore[no-untyped-def]
+        for zone in list(self.held):
+            self._leave(zone)
+
+    def _leave(self, zone: str) -> None:
+        if zone in self.held:
+            self.held.remove(zone)
+            assert self.robot.zones is not None
+            self.robot.zones.release(zone)
+
+
+class _TransitionEvents:
+    """Every behaviour machine's transitions, as run-log events."""
+
+    def __init__(self, robot: RobotProcess) -> None:
+        self.robot = robot
+
+    def after_transition(self, event: str, source, target, machine) -> None:  # type: ignore[no-untyped-def]
+        r = self.robot
+        r.event({"kind": "transition", "robot": r.robot.id, "t": r._t(), "machine": type(machine).__name__,
+                 "event": str(event), "from": source.id, "to": target.id, "reason": getattr(machine, "reason", "") or ""})
+
+
+def lab_key(lab: LabConfig) -> bytes:
+    """The lab's key: the lab file's network.key_file, else $M3LAB_LAB_KEY_FILE / $M3LAB_LAB_KEY."""
+    from m3lab.behaviours.where import require_lab_key
+    from m3lab.coordinator.auth import load_lab_key
+
+    if lab.key_file is not None:
+        key = load_lab_key(key_file=lab.key_file)
+        assert key is not None
+        return key
+    return require_lab_key("m3lab robot")
+
+
+def run_robot(lab_path: str, robot_id: str, settings: RobotSettings,
+              ready=None) -> None:  # type: ignore[no-untyped-def]
+    """The whole process: checks (lab file, robot, motion, key) before any device opens, then the
+    devices under the Safeguard, the network, and the service until a signal ends it."""
+    import sys
+
+    from m3lab.labconfig import load_lab_config
+    from m3lab.runtime.motion import require_motion
+
+    lab = load_lab_config(lab_path)
+    lab.robot(robot_id)
+    limits = require_motion("m3lab robot", lab_path)
+    key = lab_key(lab)
+    with Safeguard() as guard:
+        robot = RobotProcess(lab, robot_id, key, guard, limits, settings)
+        try:
+            robot.open_devices()
+            robot.connect()
+            print(f"m3lab robot: {robot_id} ({robot.robot.role}) ready on {robot.keys.cmd(robot_id)}",
+                  file=sys.stderr, flush=True)
+            if ready is not None:
+                ready(robot)
+            robot.serve()
+        finally:
+            guard.make_safe("leaving")
+            robot.close()
