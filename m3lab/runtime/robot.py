@@ -397,23 +397,11 @@ class RobotProcess:
         self._set("assigned", "")
 
     def _start(self, start: Start) -> None:
-        from m3lab.behaviours.cycle import Frames
-        from m3lab.behaviours.runner import odometry_pose, world_frames
-
         run = self.run
         if run is None or self.state != "assigned" or start.run_id != run.assign.run_id:
             raise Rejected("not_allowed", f"Start of run {start.run_id} in state {self.state}"
                                           f"{' of run ' + run.assign.run_id if run else ''}")
-        assert self.devices is not None
-        world_frames(self.devices.create, (0.0, 0.0, 0.0))  # the odometry stream is running
-        seen = self.corrector.fresh()
-        if seen is not None:
-            self.frames = Frames(seen.camera, seen.odometry)
-        elif self.robot.start_pose is not None:
-            self.frames = Frames(self.robot.start_pose, odometry_pose(self.devices.create))
-        else:
-            raise ConfigError(f"no pose of robot {self.robot.id}: no fresh pose from the overhead cameras and no "
-                              f"start_pose in {self.lab.path}")
+        self.frames = self._initial_frames()
         if run.scanning:
             self.scanner = self._scanner(run)
             run.runner.scanner = self.scanner  # type: ignore[attr-defined]
@@ -425,6 +413,21 @@ class RobotProcess:
         run.t0 = time.monotonic()
         self._set("running", "")
         run.runner.start(go=(run.me == 0))  # type: ignore[attr-defined]
+
+    def _initial_frames(self):  # type: ignore[no-untyped-def]
+        """The world frame from a fresh camera pose, else the lab file's start pose."""
+        from m3lab.behaviours.cycle import Frames
+        from m3lab.behaviours.runner import odometry_pose, world_frames
+
+        assert self.devices is not None
+        world_frames(self.devices.create, (0.0, 0.0, 0.0))  # the odometry stream is running
+        seen = self.corrector.fresh()
+        if seen is not None:
+            return Frames(seen.camera, seen.odometry)
+        if self.robot.start_pose is not None:
+            return Frames(self.robot.start_pose, odometry_pose(self.devices.create))
+        raise ConfigError(f"no pose of robot {self.robot.id}: no fresh pose from the overhead cameras and no "
+                          f"start_pose in {self.lab.path}")
 
     def _stop(self, stop: Stop) -> None:
         if self.run is None or stop.run_id != self.run.assign.run_id or self.state not in ("running", "assigned"):
@@ -549,11 +552,8 @@ class RobotProcess:
         if park is None:
             self._set("parked", f"no park pose for {self.robot.id} in {self.lab.path}: stopped where it stands")
             return
-        frames = self.corrector.anchor(self.frames)
-        if frames is None:
-            self._set("parked", f"no pose of {self.robot.id} to drive to the park pose from: stopped where it stands")
-            return
         try:
+            frames = self.corrector.anchor(self.frames) or self._initial_frames()
             went = run_goto(self.devices.create, frames.to_odom(park))  # type: ignore[union-attr]
         except M3labError as exc:
             if not self.estopped:

@@ -265,6 +265,47 @@ def test_forged_records_are_rejected_counted_and_never_acted_on(bench: Bench) ->
     bench.wait(lambda: bench.state() == "estopped", 10, "estopped")
 
 
+def test_stop_before_the_first_placement_drives_to_the_park_pose(bench: Bench) -> None:
+    bench.start_robot()
+    bench.send(assignment())
+    bench.wait(lambda: bench.state() == "assigned", 30, "assigned")
+    bench.send(Stop(run_id="run1"))
+    bench.wait(lambda: bench.state() == "parked", 90, "parked")
+    x, y, _ = bench.fake.pose
+    assert math.hypot(x - 0.5, y - 0.3) < 0.05, (x, y)
+    assert not bench.driving()
+
+
+def publish_poses(bench: Bench, stop: threading.Event, dx: float = 0.0) -> None:
+    """The simulator's truth stands in for the overhead cameras (marked as such) until `stop`."""
+    from m3lab.behaviours.where import pose_key, pose_signer
+
+    signer = pose_signer(bench.key)
+    while not stop.wait(0.2):
+        x, y, yaw = bench.fake.pose
+        record = {"robot": "r1", "stamp": time.time(), "seen": True, "x": x + dx, "y": y, "yaw": yaw,
+                  "source": "simulator truth"}
+        bench.session.put(pose_key("r1", bench.keys.prefix), signer.seal(json.dumps(record).encode()))
+
+
+def test_a_lost_pose_trips_the_deadman_and_the_status_says_so(bench: Bench) -> None:
+    bench.start_robot("--deadman-s", "1.5")
+    stop = threading.Event()
+    threading.Thread(target=publish_poses, args=(bench, stop), daemon=True).start()
+    try:
+        bench.wait(lambda: bench.statuses[-1].pose is not None, 20, "a pose in the status")
+        bench.assign_and_start()
+        bench.wait(bench.driving, 60, "the wheels to turn")
+    finally:
+        stop.set()
+    lost = time.monotonic()
+    bench.wait(lambda: bench.state() == "estopped", 20, "the deadman")
+    assert "deadman: no pose" in bench.statuses[-1].error
+    assert first_stop_after(bench.commands, lost) - lost < 3.0
+    time.sleep(0.5)
+    assert not bench.driving()
+
+
 PEER = textwrap.dedent("""
     import sys, time, zenoh
     from m3lab.coordinator.runtime import zenoh_config
@@ -305,20 +346,9 @@ def test_a_robot_waits_for_a_zone_that_a_peer_holds_and_gets_it_when_the_peer_is
 
 @pytest.mark.slow
 def test_assign_and_start_build_the_two_block_structure_with_poses_from_the_cameras(bench: Bench) -> None:
-    from m3lab.behaviours.where import pose_key, pose_signer
-
     bench.start_robot()
-    signer = pose_signer(bench.key)
     stop = threading.Event()
-
-    def localizer() -> None:  # the simulator's truth stands in for the overhead cameras (marked as such)
-        while not stop.wait(0.2):
-            x, y, yaw = bench.fake.pose
-            record = {"robot": "r1", "stamp": time.time(), "seen": True, "x": x + 0.01, "y": y, "yaw": yaw,
-                      "source": "simulator truth"}
-            bench.session.put(pose_key("r1", bench.keys.prefix), signer.seal(json.dumps(record).encode()))
-
-    threading.Thread(target=localizer, daemon=True).start()
+    threading.Thread(target=publish_poses, args=(bench, stop, 0.01), daemon=True).start()
     try:
         bench.assign_and_start()
         bench.wait(lambda: bench.state() == "done", 400, "the build to end")
