@@ -9,6 +9,7 @@ messages stay under `<prefix>/<run id>/robot/...`, m3lab.coordinator.intake.KeyS
     <prefix>/control/robot/<id>/status   robot -> everyone    Status, on each change and every STATUS_PERIOD_S
     <prefix>/control/robot/<id>/event    robot -> operator    Event: what the run log records, as it happens
     <prefix>/control/robot/<id>/alive    robot's Zenoh liveliness token while its process runs
+    <prefix>/control/robot/<id>/zone     robot -> robot       ZoneRequest, ZoneReply (m3lab.runtime.zones)
     <prefix>/control/estop               anyone with the key  Estop (every robot listens)
 
 `<id>` is the robot's id in the lab file. A robot signs as its internal index (RobotIds: the
@@ -56,6 +57,9 @@ class ControlKeys:
 
     def alive(self, robot: str) -> str:
         return self._robot(robot) + "/alive"
+
+    def zone(self, robot: str) -> str:
+        return self._robot(robot) + "/zone"
 
     def all_status(self) -> str:
         return f"{self.prefix}/control/robot/*/status"
@@ -132,6 +136,8 @@ class Status(Record, tag="status"):
     pose: tuple[Finite, Finite, Finite] | None = None   # x, y, yaw on the floor, from the cameras
     error: str = ""
     stamp: Finite = 0.0                                # sender's wall clock, time.time()
+    waiting_for: str = ""                              # the approach zone it waits for, if any
+    rejected: dict[str, NonNegativeInt] = {}           # control and zone records it refused, by kind
 
 
 class Event(Record, tag="event"):
@@ -142,8 +148,22 @@ class Event(Record, tag="event"):
     record: dict
 
 
+class ZoneRequest(Record, tag="zone_request"):
+    """A robot asks for an approach zone (m3lab.runtime.zones: Ricart-Agrawala)."""
+
+    zone: str
+    stamp: NonNegativeInt     # the requester's Lamport clock when it asked
+    robot: NonNegativeInt     # the requester's index: it must be the envelope's sender
+
+
+class ZoneReply(Record, tag="zone_reply"):
+    zone: str
+    stamp: NonNegativeInt     # the stamp of the request it answers
+    robot: NonNegativeInt     # the replier's index: it must be the envelope's sender
+
+
 Command = Assign | Start | Stop
-Anything = Assign | Start | Stop | Estop | Status | Event
+Anything = Assign | Start | Stop | Estop | Status | Event | ZoneRequest | ZoneReply
 _DECODER = msgspec.json.Decoder(Anything)
 _ENCODER = msgspec.json.Encoder()
 
@@ -194,6 +214,11 @@ class ControlOpener:
         self.rejected: dict[str, int] = {}
 
     def open(self, payload: bytes, allowed: tuple[type[Record], ...], senders: tuple[int, ...] | None = None) -> Record:
+        return self.open_from(payload, allowed, senders)[1]
+
+    def open_from(self, payload: bytes, allowed: tuple[type[Record], ...],
+                  senders: tuple[int, ...] | None = None) -> tuple[int, Record]:
+        """`open`, with the envelope's sender: what a record naming its sender is checked against."""
         try:
             opened = self._verifier.open(payload)
             if senders is not None and opened.sender not in senders:
@@ -209,4 +234,4 @@ class ControlOpener:
             self.rejected[exc.kind] = self.rejected.get(exc.kind, 0) + 1
             raise
         self.accepted += 1
-        return record
+        return opened.sender, record
