@@ -1,26 +1,28 @@
 """What a robot process tells the operator in its `Event` records, and how the run log gets it.
 
-A robot sends one Event (m3lab.runtime.control) per run-log line, as it happens, with times on
-its own wall clock (`time.time()`, seconds since 1970: the lab's machines keep NTP time):
+A robot (m3lab.runtime.robot) sends one Event per run-log line, as it happens, with times in
+seconds on its run's clock, which starts when it accepts Start (`RobotRun.clock`):
 
 - `{"kind": "message", "t", "src", "dst", "type", "seq", "data"}`: a message its agent was
-  handed (robots by their lab ids); the robot sending the Event is `dst`;
-- `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner", "left_no_tile"}`:
-  a placement it made, sent when it ends; `left_no_tile` when the robot saw that it did not stand;
-- `{"kind": "stats", ...}` (STATS_FIELDS), once, as it finishes: its link's counters, which
-  deliveries alone cannot give (acks, retransmissions, what it sent), and the scanning robot's
-  findings and awards;
-- any other kind (a behaviour's transition, say) is for live views and recordings, not the log.
+  handed (m3lab.sim.runlog.message_line, robots by their lab ids); the sender of the Event is `dst`;
+- `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"[, "left_no_tile"]}`:
+  a placement it made, sent when it ends (m3lab.sim.runlog.placement_line);
+- `{"kind": "stats", ...}` (RobotStats), optionally, once as it finishes: its link's counters,
+  which deliveries alone cannot give (acks, retransmissions, what it sent), and the scanning
+  robot's findings and awards; without them the summary counts deliveries and says so;
+- any other kind (placement_start, scan, zone, transition, estop...) is for live views and
+  recordings, not the log.
 
-The operator (`m3lab run`) takes times onto the run's one clock (`Rebase`: seconds since it sent
-Start, plus where an earlier part of a resumed run ended), checks each line against the run
-log's schema (m3lab.schema.runlog) and that it speaks for the robot that sent it, and writes it.
+The operator (`m3lab run`) takes each robot's times onto the run's one clock (`Rebase`: plus when,
+on the operator's clock, it sent that robot the Start it accepted, plus where an earlier part of
+a resumed run ended), checks each line against the run log's schema (m3lab.schema.runlog) and
+that it speaks for the robot that sent it, and writes it. The robots' clocks start within one
+Start's delivery of each other (a few ms on a LAN): LAB_CLOCK_TOLERANCE_S.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import msgspec
 
@@ -40,44 +42,31 @@ class RobotStats(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_onl
     broadcasts: NonNegativeInt = 0
     unacked: NonNegativeInt = 0
     traded_to: list[TileId] = []                  # tiles this robot gave away in trades
-    missing_found: list[tuple[float, TileId]] = []    # the scanning robot: (wall time, tile)
-    awards: list[tuple[float, TileId, str]] = []      # the scanning robot: (wall time, tile, winner's id)
+    missing_found: list[tuple[float, TileId]] = []    # the scanning robot: (run-clock s, tile)
+    awards: list[tuple[float, TileId, str]] = []      # the scanning robot: (run-clock s, tile, winner's id)
     patrols: NonNegativeInt = 0
 
 
 STATS_FIELDS = tuple(RobotStats.__struct_fields__)
 
 
-def message_record(t_wall: float, src: str, dst: str, type_: int, seq: int, data: list[int]) -> dict:
-    """A robot's Event record of a delivery (robots by lab id, time by its wall clock)."""
-    return {"kind": "message", "t": t_wall, "src": src, "dst": dst, "type": int(type_), "seq": int(seq),
-            "data": [int(x) for x in data]}
-
-
-def placement_record(robot: str, tile: int, start_wall: float, end_wall: float, planned_owner: str,
-                     left_no_tile: bool = False) -> dict:
-    return {"kind": "placement", "robot": robot, "tile": int(tile), "start": start_wall, "end": end_wall,
-            "planned_owner": planned_owner, "left_no_tile": bool(left_no_tile)}
-
-
 class BadEvent(ValueError):
     """An Event record that does not fit the log (wrong shape, or speaks for another robot)."""
 
 
-@dataclass(frozen=True)
+#: how far apart two robots' run clocks may start (each at its receipt of Start)
+LAB_CLOCK_TOLERANCE_S = 0.05
+
+
+@dataclass
 class Rebase:
-    """Wall-clock times onto the run's clock: `t - start_wall + offset_s`, never below `offset_s`
-    (a robot's clock a few ms behind the operator's must not make a negative time)."""
+    """Each robot's run-clock times onto the run's clock: `t + offset_s[robot]`, the robot's
+    offset being when the operator sent it the Start it accepted (s since the run's clock began)."""
 
-    start_wall: float
-    offset_s: float = 0.0
+    offset_s: dict[str, float] = field(default_factory=dict)
 
-    @classmethod
-    def now(cls, offset_s: float = 0.0) -> "Rebase":
-        return cls(time.time(), offset_s)
-
-    def __call__(self, t_wall: float) -> float:
-        return max(self.offset_s, float(t_wall) - self.start_wall + self.offset_s)
+    def __call__(self, robot: str, t: float) -> float:
+        return max(0.0, float(t) + self.offset_s.get(robot, 0.0))
 
 
 def log_line(robot: str, record: dict, rebase: Rebase) -> dict | None:
@@ -88,11 +77,11 @@ def log_line(robot: str, record: dict, rebase: Rebase) -> dict | None:
         return None
     try:
         if kind == "message":
-            line = {**record, "t": rebase(record["t"])}
+            line = {**record, "t": rebase(robot, record["t"])}
             msgspec.convert(line, MessageLine)
             author = line["dst"]
         else:
-            line = {**record, "start": rebase(record["start"]), "end": rebase(record["end"])}
+            line = {**record, "start": rebase(robot, record["start"]), "end": rebase(robot, record["end"])}
             msgspec.convert(line, PlacementLine)
             author = line["robot"]
     except (KeyError, TypeError, ValueError, msgspec.ValidationError) as exc:

@@ -149,9 +149,9 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
                     "error_correction": ids.scanner in robots, "no_trading": req.no_trading,
                     "split": req.split, "built_batch": req.built_batch}
         writer = RunLogWriter(req.log_path, settings, overwrite=req.overwrite)
-    assign = Assign(run_id=run_id, robots=list(ids.assembly) + [ids.scanner], structure_name=spec,
+    assign = Assign(run_id=run_id, robots=list(robots), structure_name=spec,
                     structure=structure_text(spec), plan=plan_to_json(plan), method=req.method,
-                    resume=bool(standing), built=sorted(standing), split=req.split, built_batch=req.built_batch,
+                    resume=req.resume, built=sorted(standing), split=req.split, built_batch=req.built_batch,
                     no_trading=req.no_trading)
     tracker = RunTracker(ids, robots, run_id, {t: ids.name(r) for t, r in plan.owner.items()},
                          standing_before=frozenset(standing))
@@ -160,8 +160,14 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
         wait_present(link, robots, req.timeout_s, req.show)
         req.show(f"run {run_id}: {len(ctx.to_build)} tiles of {structure.name} to build by {', '.join(robots)}")
         _until_confirmed(link, tracker, robots, assign, {"assigned"}, req.timeout_s, "its assignment")
-        tracker.rebase = Rebase.now(offset_s)
-        _until_confirmed(link, tracker, robots, Start(run_id=run_id), {"running"} | FINAL, req.timeout_s, "the start")
+        # each robot's clock starts when it accepts Start: the last Start sent to it before it said so
+        t0 = time.monotonic()
+        tracker.rebase = Rebase({r: offset_s for r in robots})
+
+        def started(robot: str) -> None:
+            tracker.rebase.offset_s[robot] = offset_s + time.monotonic() - t0
+        _until_confirmed(link, tracker, robots, Start(run_id=run_id), {"running"} | FINAL, req.timeout_s, "the start",
+                         started)
         _follow(link, tracker, writer, len(structure.to_build()), req.show)
     except BaseException:
         if writer is not None:
@@ -206,12 +212,13 @@ def _resumed(req: RunRequest):  # type: ignore[no-untyped-def]
 
 def _result(ctx, structure, plan, ids, placements, messages, tracker, check_placements) -> dict:  # type: ignore[no-untyped-def]
     from m3lab.planning.context import PlanningContext
+    from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S
     from m3lab.runtime.summary import appendix_a
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
     from m3lab.sim.runlog import RunLog
 
     full = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
-    problems = check_placements(RunLog({}, "", messages, placements), structure)
+    problems = check_placements(RunLog({}, "", messages, placements), structure, LAB_CLOCK_TOLERANCE_S)
     return appendix_a(full, plan, ids, placements, messages, tracker.stats, problems)
 
 
@@ -265,7 +272,9 @@ def _drain(link, tracker: RunTracker, writer=None, timeout_s: float = 0.1) -> bo
 
 
 def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command, states: set[str],  # type: ignore[no-untyped-def]
-                     timeout_s: float, what: str) -> None:
+                     timeout_s: float, what: str, sent: Callable[[str], None] = lambda robot: None) -> None:
+    """Send `command` to every robot not yet in `states`, again every RESEND_S (`sent(robot)`
+    just before each send), until all are; RunFailed naming the others after `timeout_s`."""
     deadline = time.monotonic() + timeout_s
     while True:
         waiting = [r for r in robots if not tracker.in_run(r, states)]
@@ -275,6 +284,7 @@ def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command
             raise RunFailed(f"robots did not confirm {what} within {timeout_s:g} s: "
                             + ", ".join(f"{r} ({tracker.state(r)})" for r in waiting))
         for r in waiting:
+            sent(r)
             link.send(r, command)
         resend = time.monotonic() + RESEND_S
         while time.monotonic() < resend and any(not tracker.in_run(r, states) for r in robots):
@@ -339,9 +349,13 @@ def _present(link, lab: LabConfig) -> tuple[tuple[str, ...], dict[str, str]]:  #
     return tuple(r for r in robots if r in here), {r: "not present" for r in robots if r not in here}
 
 
+#: states in which a robot is at rest: nothing for `m3lab stop` to do
+AT_REST = frozenset({"parked", "idle", "done", "failed", "estopped"})
+
+
 def stop_robots(lab: LabConfig, timeout_s: float) -> dict[str, str]:
-    """Every present robot finishes the placement in hand and drives to its park pose: each
-    robot's last state ("parked" when it did)."""
+    """Every present robot in a run finishes the placement in hand and drives to its park pose:
+    each robot's last state ("parked" when it did; a robot at rest already is left as it is)."""
     session, link = _open(lab, lab_key(lab), lab.robot_ids(), OPERATOR_SENDER, events=False)
     try:
         time.sleep(0.3)  # the liveliness tokens' history arrives
@@ -349,9 +363,10 @@ def stop_robots(lab: LabConfig, timeout_s: float) -> dict[str, str]:
 
         def resend(waiting: list[str], seen: dict[str, Status]) -> None:
             for r in waiting:
-                link.send(r, Stop(run_id=seen[r].run_id if r in seen else ""))
+                if r in seen and seen[r].state in ("running", "assigned"):   # a Stop names the robot's run
+                    link.send(r, Stop(run_id=seen[r].run_id))
 
-        return {**absent, **_follow_states(link, robots, {"parked"}, resend, timeout_s, RESEND_S)}
+        return {**absent, **_follow_states(link, robots, set(AT_REST), resend, timeout_s, RESEND_S)}
     finally:
         link.close()
         session.close()

@@ -21,7 +21,7 @@ from m3lab.coordinator.messages import ERROR_CORRECTION, MsgType
 from m3lab.ids import RobotIds
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
-from m3lab.runtime.events import RobotStats
+from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S, RobotStats
 from m3lab.sim.baselines import central_list_completions, lower_bound
 
 
@@ -76,7 +76,7 @@ def appendix_a(ctx: PlanningContext, plan: Plan, ids: RobotIds, placements: list
     }
 
 
-def _early(ctx: PlanningContext, placements: list[dict], tolerance_s: float = 1e-6) -> int:
+def _early(ctx: PlanningContext, placements: list[dict], tolerance_s: float = LAB_CLOCK_TOLERANCE_S) -> int:
     """Placements that started before one of their supports' first standing placement ended."""
     ended: dict[int, float] = {}
     for p in placements:

@@ -27,7 +27,7 @@ class RunTracker:
     robots: tuple[str, ...]          # the robots taking part (the lab's; the scanner if it has one)
     run_id: str
     planned_owner: dict[int, str]    # tile -> the robot the plan gave it to
-    rebase: Rebase = field(default_factory=Rebase.now)
+    rebase: Rebase = field(default_factory=Rebase)
     standing_before: frozenset[int] = frozenset()   # a resumed run: tiles that stood when it began
     status: dict[str, Status] = field(default_factory=dict)
     placements: list[dict] = field(default_factory=list)

@@ -2,9 +2,11 @@
 
 It speaks exactly the channel of m3lab.runtime.control (its own Zenoh session through the test's
 router, a liveliness token, sealed Status and Event records, sealed commands opened and checked),
-but its placements are timed, in the order its plan gives, each waiting until its supports stand
-(the doubles of one test share what stands: they have no agents to tell each other). The real
-robot process (m3lab.runtime.robot) runs the agents; the end-to-end tests use it.
+and keeps its rules (times on a run clock from its receipt of Start; Stop only in a run, naming
+it; after an estop, only an Assign with resume), but its placements are timed, in the order its
+plan gives, each waiting until its supports stand (the doubles of one test share what stands:
+they have no agents to tell each other). The real robot process (m3lab.runtime.robot) runs the
+agents; the end-to-end tests use it.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from m3lab.coordinator.auth import Rejected
 from m3lab.ids import RobotIds
 from m3lab.runtime.control import (ESTOP_SENDER, OPERATOR_SENDER, Assign, ControlKeys, ControlOpener, ControlSealer,
                                    Estop, Event, Start, Status, Stop, plan_from_json)
-from m3lab.runtime.events import placement_record
+from m3lab.sim.runlog import placement_line
 from m3lab.runtime.network import open_lab_session
 from m3lab.schema.lab import NetworkSpec
 
@@ -59,19 +61,22 @@ class RobotDouble:
         if isinstance(record, Estop):
             self.estopped = True
             self._set("estopped")
-        elif isinstance(record, Stop):
+        elif isinstance(record, Stop) and record.run_id == self.run_id and self.state in ("running", "assigned"):
             self.stop_asked = True
             if self.state not in ("running", "stopping"):
                 self._set("parked")
             else:
                 self._set("stopping")
-        elif isinstance(record, Assign) and self.state in ("idle", "assigned", "parked", "done", "estopped"):
+        elif isinstance(record, Assign) and self.state in ("idle", "assigned", "parked", "done") + (
+                ("estopped",) if record.resume else ()):
             plan = plan_from_json(record.plan)
             self.run_id = record.run_id
+            self.run_ids = RobotIds.from_names(record.robots[:plan.robots], self.ids.scanner)
             self.todo = list(plan.order.get(self.me, []))
             self.stop_asked = self.estopped = False   # a new assignment is the operator's go-ahead
             self._set("assigned")
         elif isinstance(record, Start) and record.run_id == self.run_id and self.state == "assigned":
+            self.t0 = time.monotonic()
             self._set("running")
             threading.Thread(target=self._work, daemon=True).start()
 
@@ -104,14 +109,14 @@ class RobotDouble:
             if self.estopped or self.stop_asked:
                 break
             self.tile = tile
-            start = time.time()
+            start = time.monotonic() - self.t0
             time.sleep(self.place_s)
             if self.estopped:
                 break   # the placement in hand is not finished
             with self.floor.lock:
                 self.floor.standing.add(tile)
             self.placed += 1
-            self._event(placement_record(self.robot, tile, start, time.time(), self.ids.name(self.me)))
+            self._event(placement_line(self.run_ids, self.me, tile, start, time.monotonic() - self.t0, self.me))
             self.tile = None
         if self.estopped:
             return

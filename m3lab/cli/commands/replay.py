@@ -64,7 +64,11 @@ def run(args: argparse.Namespace) -> int:
         return 1
     if args.verify and team:
         # a run in wall time over a network cannot be repeated exactly: check what it did instead
-        problems = check_placements(log, load_structure(log.settings["structure"]))
+        from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S
+
+        # a lab's robots each start their clock at their receipt of Start: a few ms apart
+        tolerance_s = LAB_CLOCK_TOLERANCE_S if runner == "lab" else 1e-6
+        problems = check_placements(log, load_structure(log.settings["structure"]), tolerance_s)
         report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
     elif args.verify:
         settings = argparse.Namespace(**{**ADDED_SETTINGS, **log.settings})

@@ -15,10 +15,11 @@ from m3lab.cli.output import print_json, print_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("stop", help="every robot finishes its placement and parks (waits for each to say parked)",
+    p = sub.add_parser("stop", help="every robot finishes its placement and parks (waits for each to say so)",
                        description="Sends Stop to every present robot of the lab: it finishes the placement in "
-                                   "hand and drives to its park pose. Exit 0 when every robot says parked, 1 "
-                                   "naming those that did not within --timeout-s. `m3lab run --resume` goes on.")
+                                   "hand and drives to its park pose. Exit 0 when every robot is at rest (parked, or "
+                                   "idle, done, failed or estopped already), 1 naming those that are not within "
+                                   "--timeout-s. `m3lab run --resume` goes on.")
     _common(p, 180.0)
     p.set_defaults(func=cmd_stop)
     p = sub.add_parser("estop", help="every robot stops its wheels now, its arm holding (from any machine with the lab key)",
@@ -40,18 +41,20 @@ def cmd_stop(args: argparse.Namespace) -> int:
     from m3lab.labconfig import load_lab_config
     from m3lab.runtime.operator import stop_robots
 
-    return _report("stop", stop_robots(load_lab_config(args.lab), args.timeout_s), "parked", args.json)
+    from m3lab.runtime.operator import AT_REST
+
+    return _report("stop", stop_robots(load_lab_config(args.lab), args.timeout_s), AT_REST, args.json)
 
 
 def cmd_estop(args: argparse.Namespace) -> int:
     from m3lab.labconfig import load_lab_config
     from m3lab.runtime.operator import estop_robots
 
-    return _report("estop", estop_robots(load_lab_config(args.lab), args.timeout_s), "estopped", args.json)
+    return _report("estop", estop_robots(load_lab_config(args.lab), args.timeout_s), {"estopped"}, args.json)
 
 
-def _report(command: str, states: dict[str, str], want: str, as_json: bool) -> int:
-    late = [r for r, s in states.items() if s != want and s != "not present"]
+def _report(command: str, states: dict[str, str], want: set[str] | frozenset[str], as_json: bool) -> int:
+    late = [r for r, s in states.items() if s not in want and s != "not present"]
     absent = [r for r, s in states.items() if s == "not present"]
     if as_json:
         print_json({"robots": [{"robot": r, "state": s} for r, s in states.items()],
@@ -59,7 +62,7 @@ def _report(command: str, states: dict[str, str], want: str, as_json: bool) -> i
     else:
         print_table(["robot", "state"], list(states.items()))
     if late:
-        print(f"m3lab {command}: not {want}: " + ", ".join(f"{r} ({states[r]})" for r in late), file=sys.stderr)
+        print(f"m3lab {command}: not {' or '.join(sorted(want))}: " + ", ".join(f"{r} ({states[r]})" for r in late), file=sys.stderr)
     if absent:
         print(f"m3lab {command}: not present (no `m3lab robot` process): {', '.join(absent)}", file=sys.stderr)
-    return 1 if late or not [s for s in states.values() if s == want] else 0
+    return 1 if late or not [s for s in states.values() if s in want] else 0
