@@ -154,8 +154,9 @@ def estop_figures(robots: int, runs: int) -> dict:
 def check_figures(runs: int) -> dict:
     done = subprocess.run([sys.executable, str(Path(__file__).with_name("bench_check.py")), "--runs", str(runs), "--json"],
                           capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"bench_check failed: {done.stderr[-2000:]}")
+    if done.returncode != 0:  # a device that missed its timeout on a loaded machine: say so, keep the rest
+        return {"error": done.stderr.strip().splitlines()[-1][:300] if done.stderr.strip() else f"exit {done.returncode}",
+                "load": os.getloadavg()[0]}
     return json.loads(done.stdout)
 
 
@@ -215,7 +216,9 @@ def print_table(out: dict) -> None:
         rows.append(("forged/unsigned/replayed/truncated/oversized messages tried, accepted",
                      f"{f['tried_total']} tried, {f['accepted_of_flood']} accepted; built once: "
                      f"{'yes' if f['built_once'] else 'NO'}"))
-    if "check" in out:
+    if "check" in out and "error" in out["check"]:
+        rows.append(("`m3lab check`, whole simulated lab", f"FAILED at load {out['check']['load']:.1f}: {out['check']['error']}"))
+    elif "check" in out:
         c = out["check"]["command"]
         rows.append((f"`m3lab check`, whole simulated lab ({out['check']['devices']} devices)",
                      f"median {c['median_s']:.2f} s, max {c['max_s']:.2f} s"))
