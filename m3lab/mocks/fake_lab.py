@@ -39,15 +39,19 @@ class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
 
     def __init__(self, lab: LabConfig, folder: str | Path, speedup: float = 1.0, seed: int = 0,
-                 world: World | None = None) -> None:
+                 world: World | None = None, wheel_speedup: float | None = None) -> None:
+        """`speedup`: the servos' (and, unless `wheel_speedup` says otherwise, the wheels') physics
+        run this many times faster than real time."""
         self.lab = lab
         self.folder = Path(folder)
         self.speedup = speedup
+        self.wheel_speedup = speedup if wheel_speedup is None else wheel_speedup
         self.seed = seed
         self.world = world or world_from_lab(lab)
         self.robots: dict[str, FakeRobot] = {}
         self.devices: dict[str, PtyDevice] = {}        # "<robot>.<device>" -> its pty
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
+        self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
@@ -58,11 +62,12 @@ class FakeLab:
                     fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
                                               _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
                                               link_dir=self._links(robot.id), speedup=self.speedup)
+                    fake.create.speedup = self.wheel_speedup
                     self.robots[robot.id] = fake
                     for name, device in fake.devices.items():
                         self._serve(f"{robot.id}.{name}", device)
                 elif devices.create is not None:
-                    create = FakeCreate(_create_model(devices), speedup=self.speedup)
+                    create = FakeCreate(_create_model(devices), speedup=self.wheel_speedup)
                     self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id),
                                                                 link=self._links(robot.id) / "create"))
         except BaseException:
@@ -79,6 +84,25 @@ class FakeLab:
 
     def _serve(self, name: str, device: PtyDevice) -> None:
         self.devices[name] = device.start()
+
+    def serve_sensors(self, tag_images: dict | None = None) -> FakeLab:
+        """Serve every robot's Kinect and every overhead camera, rendered from the world
+        (m3lab.mocks.lab_sensors); a camera without a calibration file gets one (m3lab.mocks.lab_cameras).
+        `tag_images`: the official tag36h11 images by id (default: OpenCV's dictionary)."""
+        from m3lab.drivers.overhead_cams.calibration_file import load_calibration
+        from m3lab.mocks.lab_cameras import lab_cameras
+        from m3lab.mocks.lab_sensors import kinect_mount, serve_lab_sensors
+
+        self.calibrations = lab_cameras(self.lab, self.world.snapshot(), self.folder / "cams")
+        kinects = {r.id: kinect_mount(r) for r in self.lab.robots if r.devices.kinect is not None}
+        cameras = {name: load_calibration(path) for name, path in self.calibrations.items()}
+        sensors = serve_lab_sensors(self.world.snapshot, kinects, cameras, tag_images, seed=self.seed)
+        self.sensors = sensors
+        stops = {**{f"{r}.kinect": s.stop for r, s in sensors.kinects.items()},
+                 **{f"camera.{n}": s.stop for n, s in sensors.cameras.items()}}
+        for name, url in sensors.urls().items():
+            self.add_server(name, url, stops[name])
+        return self
 
     def add_server(self, name: str, url: str, stop: Callable[[], None]) -> None:
         """A sensor served another way (`<robot>.kinect`, `camera.<name>`): its URL goes into the
@@ -130,7 +154,7 @@ class FakeLab:
             entry["start_pose"] = list(self.world.robot_pose(robot.id))
         for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
             entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])
-            entry["calibration"] = str(camera.calibration.resolve())
+            entry["calibration"] = str(self.calibrations.get(camera.name, camera.calibration).resolve())
         if self.lab.structure is not None:
             name = self.lab.structure.file  # a built-in name, or a path already resolved against the lab file
             doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name
@@ -142,7 +166,8 @@ class FakeLab:
     def write(self, path: str | Path) -> Path:
         path = Path(path)
         header = (f"# The simulated lab of {self.lab.path} (m3lab fake lab): every device is served by one\n"
-                  f"# process from one simulated world; devices' physics at {self.speedup:g}x real time.\n")
+                  f"# process from one simulated world; servos at {self.speedup:g}x real time, wheels at "
+                  f"{self.wheel_speedup:g}x.\n")
         path.write_text(header + yaml.safe_dump(self.lab_file(), sort_keys=False, default_flow_style=None))
         return path
 
@@ -150,7 +175,7 @@ class FakeLab:
         """The one JSON line `m3lab fake lab` prints: the lab file, the devices (their links) and the other servers."""
         return json.dumps({"lab": str(path), "devices": {n: d.path for n, d in self.devices.items()}, "ptys": self.ptys,
                            "servers": {n: url for n, (url, _) in self.servers.items()},
-                           "speedup": self.speedup})
+                           "speedup": self.speedup, "wheel_speedup": self.wheel_speedup})
 
 
 def event_record(event: object) -> dict[str, Any]:
@@ -175,7 +200,8 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 
 
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
-          timeout_s: float | None = None) -> int:
+          timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
+          wheel_speedup: float | None = None) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
     its lab file to `out` and every world event to `events` as it happens."""
     import signal
@@ -186,7 +212,7 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     folder = out.with_name(out.stem + "-devices")
-    sim = FakeLab(lab, folder, speedup, seed)
+    sim = FakeLab(lab, folder, speedup, seed, wheel_speedup=wheel_speedup)
     log_file = open(events, "a", buffering=1) if events is not None else None  # noqa: SIM115 (closed below)
 
     def record(event: object) -> None:
@@ -199,6 +225,10 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     sim.world.listeners.append(record)
     try:
         with sim:
+            if sensors:
+                from m3lab.mocks.lab_sensors import load_tag_images
+
+                sim.serve_sensors(load_tag_images(tags) if tags is not None else None)
             path = sim.write(out)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)

@@ -37,11 +37,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="the simulated lab's lab file (its device links go in PATH's stem + '-devices/')")
     lab.add_argument("--overwrite", action="store_true", help="replace an existing --out (and --log)")
     lab.add_argument("--speedup", type=positive_float, default=1.0,
-                     help="run the wheels and servos this many times faster than real time (default 1)")
+                     help="run the servos (and the wheels, unless --wheel-speedup) this many times faster than real "
+                          "time (default 1)")
+    lab.add_argument("--wheel-speedup", type=positive_float,
+                     help="run the wheels this many times faster than real time (default: --speedup; the behaviours' "
+                          "laser loops tolerate less than the arm's: docs/simulated_lab.md)")
     lab.add_argument("--seed", type=seed, default=0, help="seed of the sensors' noise")
     lab.add_argument("--log", metavar="FILE", help="the world's events as JSON lines: releases judged by the truth, "
                                                    "near misses, collisions, tiles taken away")
     lab.add_argument("--timeout-s", type=positive_float, help="stop after this many seconds (default: on a signal)")
+    lab.add_argument("--tags", metavar="DIR", help="the official tag36h11 images (tag36_11_NNNNN.png) the overhead "
+                                                   "cameras show on the robots (default: OpenCV's dictionary)")
+    lab.add_argument("--no-sensors", action="store_true", help="serve the serial devices only: no Kinect, no cameras")
     lab.set_defaults(func=run_lab)
 
 
@@ -86,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_lab(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from m3lab.cli.paths import prepare_output
+    from m3lab.errors import ConfigError
     from m3lab.labconfig import load_lab_config
     from m3lab.mocks.fake_lab import serve
 
@@ -94,4 +104,8 @@ def run_lab(args: argparse.Namespace) -> int:
     log = prepare_output(args.log, overwrite=args.overwrite, flag="--log") if args.log else None
     if log is not None:
         log.unlink(missing_ok=True)
-    return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s)
+    tags = Path(args.tags) if args.tags else None
+    if tags is not None and not tags.is_dir():
+        raise ConfigError(f"--tags {tags}: no such folder")
+    return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s, tags, not args.no_sensors,
+                 args.wheel_speedup)
