@@ -25,6 +25,7 @@ from typing import Any
 
 import yaml
 
+from m3lab.errors import ConfigError
 from m3lab.labconfig import LabConfig
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_robot import BodyOnCreate, FakeRobot
@@ -52,6 +53,7 @@ class FakeLab:
         self.devices: dict[str, PtyDevice] = {}        # "<robot>.<device>" -> its pty
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
         self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
+        self.operator = None                           # m3lab.world.operator.TakeAwayOperator, once started
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
@@ -104,12 +106,21 @@ class FakeLab:
             self.add_server(name, url, stops[name])
         return self
 
+    def take_away(self, spec, horizon_s: float = 300.0) -> FakeLab:  # type: ignore[no-untyped-def]
+        """Take tiles away during the run as `spec` (m3lab.sim.takeaway.TakeAwaySpec) says, by the simulator's rule."""
+        from m3lab.world.operator import TakeAwayOperator
+
+        self.operator = TakeAwayOperator(self.world, spec, horizon_s, self.seed).start()
+        return self
+
     def add_server(self, name: str, url: str, stop: Callable[[], None]) -> None:
         """A sensor served another way (`<robot>.kinect`, `camera.<name>`): its URL goes into the
         lab file, and `stop()` is called when the lab stops."""
         self.servers[name] = (url, stop)
 
     def stop(self) -> None:
+        if self.operator is not None:
+            self.operator.stop()
         for device in self.devices.values():
             device.stop()
         for name, (_, stop) in self.servers.items():
@@ -201,7 +212,7 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
           timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
-          wheel_speedup: float | None = None) -> int:
+          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
     its lab file to `out` and every world event to `events` as it happens."""
     import signal
@@ -213,6 +224,13 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
         signal.signal(sig, lambda *_: stop.set())
     folder = out.with_name(out.stem + "-devices")
     sim = FakeLab(lab, folder, speedup, seed, wheel_speedup=wheel_speedup)
+    spec = None
+    if take_away:
+        from m3lab.sim.takeaway import TakeAwaySpec
+
+        if sim.world.structure is None:
+            raise ConfigError(f"--take-away {take_away!r}: the lab file {lab.path} names no structure")
+        spec = TakeAwaySpec.parse(take_away, sim.world.structure)  # refused before anything is served
     log_file = open(events, "a", buffering=1) if events is not None else None  # noqa: SIM115 (closed below)
 
     def record(event: object) -> None:
@@ -230,6 +248,8 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
 
                 sim.serve_sensors(load_tag_images(tags) if tags is not None else None)
             path = sim.write(out)
+            if spec is not None:
+                sim.take_away(spec, take_away_horizon_s)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)
     finally:

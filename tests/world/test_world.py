@@ -148,3 +148,24 @@ def test_the_laser_sees_caches_tiles_and_other_robots_not_itself():
     segs = world.laser_segments(exclude_robot="m3-1")
     assert len(segs) == 2 * 4 + 16                                         # the two base tiles, m3-2's round body
     assert len(world.laser_segments()) == 2 * 4 + 32
+
+
+def test_the_operator_takes_a_tile_away_at_its_time_once_nothing_stands_on_it():
+    from m3lab.sim.takeaway import TakeAwaySpec
+    from m3lab.world.operator import TakeAwayOperator
+
+    clock = [0.0]
+    world = World(load_structure("testbed"), POSE, clock=lambda: clock[0])
+    world.add_robot(RobotBody("m3-1", "assembly", (0.5, 1.0, 0.0)))
+    for tile_id, kind in ((3, "long_rectangle"), (4, "octagon")):
+        hold(world, kind)
+        let_go_at(world, planned_bottom(world, tile_id))
+    operator = TakeAwayOperator(world, TakeAwaySpec(named=((3, 5.0),)))
+    clock[0] = 4.0
+    assert operator.step() == []                     # not yet its time
+    clock[0] = 6.0
+    assert operator.step() == []                     # 4 stands on it
+    world.take_away(4)
+    clock[0] = 7.0
+    assert operator.step() == [3] and world.standing_ids() == {1, 2}
+    assert [(t.time_s, t.tile_id) for t in world.taken_away] == [(6.0, 4), (7.0, 3)]

@@ -48,6 +48,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     lab.add_argument("--timeout-s", type=positive_float, help="stop after this many seconds (default: on a signal)")
     lab.add_argument("--tags", metavar="DIR", help="the official tag36h11 images (tag36_11_NNNNN.png) the overhead "
                                                    "cameras show on the robots (default: OpenCV's dictionary)")
+    lab.add_argument("--take-away", default="", metavar="SPEC",
+                     help="take tiles away during the run, as m3lab sim does: ID@T[,ID@T...] (T seconds after the "
+                          "lab started) or random:N")
+    lab.add_argument("--take-away-horizon-s", type=positive_float, default=300.0,
+                     help="random:N draws its times within this many seconds (default 300)")
     lab.add_argument("--no-sensors", action="store_true", help="serve the serial devices only: no Kinect, no cameras")
     lab.set_defaults(func=run_lab)
 
@@ -108,4 +113,4 @@ def run_lab(args: argparse.Namespace) -> int:
     if tags is not None and not tags.is_dir():
         raise ConfigError(f"--tags {tags}: no such folder")
     return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s, tags, not args.no_sensors,
-                 args.wheel_speedup)
+                 args.wheel_speedup, args.take_away, args.take_away_horizon_s)
