@@ -35,6 +35,8 @@ from m3lab.world.lab import world_from_lab
 
 log = logging.getLogger(__name__)
 
+SWITCH_INTERVAL_S = 0.0005
+
 
 class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
@@ -87,23 +89,33 @@ class FakeLab:
     def _serve(self, name: str, device: PtyDevice) -> None:
         self.devices[name] = device.start()
 
-    def serve_sensors(self, tag_images: dict | None = None) -> FakeLab:
+    def serve_sensors(self, tag_dir: Path | None = None, in_process: bool = False) -> FakeLab:
         """Serve every robot's Kinect and every overhead camera, rendered from the world
         (m3lab.mocks.lab_sensors); a camera without a calibration file gets one (m3lab.mocks.lab_cameras).
-        `tag_images`: the official tag36h11 images by id (default: OpenCV's dictionary)."""
-        from m3lab.drivers.overhead_cams.calibration_file import load_calibration
+        The renderers run in a child process fed the world's snapshots (m3lab.mocks.sensor_process),
+        so that rendering never delays a serial device's reply; `in_process` keeps them here (for
+        tests that read the renderers' own record). `tag_dir`: the official tag36h11 images
+        (default: OpenCV's dictionary)."""
         from m3lab.mocks.lab_cameras import lab_cameras
-        from m3lab.mocks.lab_sensors import kinect_mount, serve_lab_sensors
+        from m3lab.mocks.lab_sensors import kinect_mount
 
         self.calibrations = lab_cameras(self.lab, self.world.snapshot(), self.folder / "cams")
         kinects = {r.id: kinect_mount(r) for r in self.lab.robots if r.devices.kinect is not None}
-        cameras = {name: load_calibration(path) for name, path in self.calibrations.items()}
-        sensors = serve_lab_sensors(self.world.snapshot, kinects, cameras, tag_images, seed=self.seed)
-        self.sensors = sensors
-        stops = {**{f"{r}.kinect": s.stop for r, s in sensors.kinects.items()},
-                 **{f"camera.{n}": s.stop for n, s in sensors.cameras.items()}}
-        for name, url in sensors.urls().items():
-            self.add_server(name, url, stops[name])
+        if in_process:
+            from m3lab.drivers.overhead_cams.calibration_file import load_calibration
+            from m3lab.mocks.lab_sensors import load_tag_images, serve_lab_sensors
+
+            cameras = {name: load_calibration(path) for name, path in self.calibrations.items()}
+            tags = load_tag_images(tag_dir) if tag_dir is not None else None
+            sensors = serve_lab_sensors(self.world.snapshot, kinects, cameras, tags, seed=self.seed)
+            urls, stop = sensors.urls(), sensors.stop
+        else:
+            from m3lab.mocks.sensor_process import SensorProcess
+
+            process = SensorProcess(self.world, kinects, self.calibrations, tag_dir, self.seed).start()
+            urls, stop = process.urls, process.stop
+        for k, (name, url) in enumerate(urls.items()):
+            self.add_server(name, url, stop if k == 0 else _nothing)   # one stop ends them all
         return self
 
     def take_away(self, spec, horizon_s: float = 300.0) -> FakeLab:  # type: ignore[no-untyped-def]
@@ -189,6 +201,10 @@ class FakeLab:
                            "speedup": self.speedup, "wheel_speedup": self.wheel_speedup})
 
 
+def _nothing() -> None:
+    pass
+
+
 def event_record(event: object) -> dict[str, Any]:
     """A world event as one JSON object: its kind and its fields (`m3lab fake lab --log`)."""
     return {"event": type(event).__name__, **asdict(event)}  # type: ignore[call-overload]
@@ -219,6 +235,9 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     import sys
     import threading
 
+    # the device threads answer within a driver's timeout (an AX servo's status in 34 ms) while a
+    # camera or Kinect frame renders in another thread: hand the interpreter over every 0.5 ms, not 5
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
@@ -244,9 +263,7 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     try:
         with sim:
             if sensors:
-                from m3lab.mocks.lab_sensors import load_tag_images
-
-                sim.serve_sensors(load_tag_images(tags) if tags is not None else None)
+                sim.serve_sensors(tags)
             path = sim.write(out)
             if spec is not None:
                 sim.take_away(spec, take_away_horizon_s)

@@ -90,6 +90,11 @@ class WorldSnapshot:
     def __post_init__(self) -> None:
         object.__setattr__(self, "robots", MappingProxyType(dict(self.robots)))
 
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        """Pickled as its fields (a mapping proxy is not picklable): it crosses to a renderer's process."""
+        return (WorldSnapshot, (self.time_s, dict(self.robots), self.tiles, self.caches, self.structure_pose,
+                                self.structure_name, self.near_misses))
+
     def tiles_in(self, state: TileStateName) -> tuple[TileSnapshot, ...]:
         return tuple(t for t in self.tiles if t.state == state)
 
