@@ -65,12 +65,13 @@ def main() -> int:
         print(json.dumps(results))
         return 0
     print(f"load: {os.getloadavg()[0]:.1f} (1 min)")
-    print(f"{'servos:wheels':>13} {'done':>6} {'standing':>9} {'wall s (median)':>16} {'place error mm (max)':>21}")
+    print(f"{'servos:wheels':>13} {'done':>6} {'standing':>9} {'cycle s (median of done)':>25} {'place error mm (max)':>21}")
     for k in dict.fromkeys((r["speedup"], r["wheel_speedup"]) for r in results):
         rs = [r for r in results if (r["speedup"], r["wheel_speedup"]) == k]
         errors = [r["place_error_m"] for r in rs if r["place_error_m"] is not None]
         print(f"{f'{k[0]:g}:{k[1]:g}':>13} {sum(r['done'] for r in rs):>3}/{len(rs):<2} {sum(r['tile_state'] == 'standing' for r in rs):>6}/{len(rs):<2}"
-              f" {statistics.median(r['wall_s'] for r in rs):>16.1f} {max(errors) * 1000 if errors else float('nan'):>21.1f}")
+              f" {statistics.median([r['wall_s'] for r in rs if r['done']] or [float('nan')]):>25.1f}"
+              f" {max(errors) * 1000 if errors else float('nan'):>21.1f}")
         for r in rs:
             if not r["done"]:
                 print(f"      failed: {r['reason']}")

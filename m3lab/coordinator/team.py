@@ -13,6 +13,7 @@ import socket
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
 from m3lab.coordinator.correction import Checked
@@ -33,6 +34,10 @@ from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 
 
+if TYPE_CHECKING:
+    from m3lab.world import World
+
+
 @dataclass
 class TeamRecord:
     """What the placers saw: the truth that the agents themselves never read."""
@@ -43,6 +48,7 @@ class TeamRecord:
     failed: list[int] = field(default_factory=list)  # placements that left no tile (error correction)
     missed: list[tuple[int, float]] = field(default_factory=list)  # the same, as (tile, start)
     inspector: InspectorAgent | None = None
+    world: World | None = None  # the tiles standing at the end (m3lab.world: the one truth of a lab)
     intake: IntakeStats = field(default_factory=IntakeStats)  # what the robots' intakes accepted and rejected
     run_id: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -99,7 +105,9 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         intake = Intake(r, keys, Verifier(key, record.run_id, envelope_limit(len(tiles))), check, record.intake)
         return ZenohTransport(r, sessions[r], runner.deliver, keys, Signer(key, record.run_id, r), intake)
 
-    placed: set[int] = set(ctx.structure.prebuilt)
+    from m3lab.world import World
+
+    world = record.world = World(ctx.structure)  # the prebuilt tiles stand; the placers stand the rest
     t0 = time.monotonic()
 
     def clock() -> float:
@@ -127,7 +135,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         def placer(tile: int, done, robot=r) -> None:
             start = clock()
             with record.lock:
-                if any(s not in placed for s in ctx.cons_pred[tile]):
+                if any(not world.is_standing(s) for s in ctx.cons_pred[tile]):
                     record.violations += 1
 
             def finish() -> None:
@@ -138,7 +146,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
                         record.failed.append(tile)  # the robot believes it placed it; nothing is there
                         record.missed.append((tile, start))
                     else:
-                        placed.add(tile)
+                        world.stand(tile)
                     end = clock()
                     record.placements.setdefault(tile, []).append((robot, start, end))
                 if sink is not None:
@@ -150,8 +158,8 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         def checker(tile: int, done) -> None:
             def answer() -> None:
                 with record.lock:
-                    gone = tuple(s for s in ctx.cons_pred[tile] if s not in placed)
-                    checked = Checked(tile, tile in placed, gone)
+                    gone = tuple(s for s in ctx.cons_pred[tile] if not world.is_standing(s))
+                    checked = Checked(tile, world.is_standing(tile), gone)
                 done(checked)
 
             threading.Timer(faults.check_s, answer).start()
@@ -168,7 +176,8 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             def answer() -> None:
                 with record.lock:
                     scan = next(scans)  # the sensing model answers, as in the simulator
-                    sensed = tuple((t, faults.sensing.answer(seed, scan, t, t in placed)) for t in tiles)
+                    standing = world.standing_ids()
+                    sensed = tuple((t, faults.sensing.answer(seed, scan, t, t in standing)) for t in tiles)
                 done(sensed)
 
             threading.Timer(faults.scan_s, answer).start()

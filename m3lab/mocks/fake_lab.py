@@ -36,6 +36,9 @@ from m3lab.world.lab import world_from_lab
 log = logging.getLogger(__name__)
 
 SWITCH_INTERVAL_S = 0.0005
+#: how often an idle device thread wakes (a byte wakes it at once): 3 ms keeps the Create's 15 ms
+#: stream within 3 ms and an idle lab of seven devices at about a sixth of a core (1 ms: a third)
+TICK_S = 0.003
 
 
 class FakeLab:
@@ -65,15 +68,15 @@ class FakeLab:
                 if robot.role == "assembly":
                     fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
                                               _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
-                                              link_dir=self._links(robot.id), speedup=self.speedup)
+                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S)
                     fake.create.speedup = self.wheel_speedup
                     self.robots[robot.id] = fake
                     for name, device in fake.devices.items():
                         self._serve(f"{robot.id}.{name}", device)
                 elif devices.create is not None:
                     create = FakeCreate(_create_model(devices), speedup=self.wheel_speedup)
-                    self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id),
-                                                                link=self._links(robot.id) / "create"))
+                    self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id), None,
+                                                                TICK_S, link=self._links(robot.id) / "create"))
         except BaseException:
             self.stop()
             raise

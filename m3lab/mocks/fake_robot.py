@@ -217,15 +217,16 @@ class FakeRobot:
     def on_world(cls, world: World, robot_id: str, laser_mount: tuple[float, float, float] = DEFAULT_LASER_MOUNT,
                  arm_config: ArmConfig | None = None, model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
                  faults: Faults | None = None, link_dir: str | Path | None = None,
-                 link_faults: LinkFaults | None = None, speedup: float = 1.0) -> FakeRobot:
+                 link_faults: LinkFaults | None = None, speedup: float = 1.0, tick_s: float = 0.001) -> FakeRobot:
         """The devices of `robot_id`, already a body of `world`. With `link_dir`, each device is
         reached through a symlink there (`create`, `urg`, `arm`) that survives an unplug;
-        `link_faults` unplug and stall each device on that schedule."""
+        `link_faults` unplug and stall each device on that schedule. `tick_s`: how often each
+        device's thread wakes when no byte arrives (its streams' time grain)."""
         create = FakeCreate(model, speedup=speedup)
         laser = MountedUrg(FakeUrg(noise_mm=noise_mm, seed=seed), world, robot_id, laser_mount)
         arm = GraspingArm(arm_bus(speedup), world, robot_id, arm_config)
         models = (("create", BodyOnCreate(create, world, robot_id)), ("urg", laser), ("arm", arm))
-        devices = {name: PtyDevice(model_, replace(faults) if faults else None,
+        devices = {name: PtyDevice(model_, replace(faults) if faults else None, tick_s,
                                    link=Path(link_dir) / name if link_dir is not None else None,
                                    link_faults=link_faults)
                    for name, model_ in models}  # each its own fault generator

@@ -66,6 +66,7 @@ class World:
         self._next_key = 0
         self._close: set[tuple[str, str]] = set()
         self._touching: set[tuple[str, str]] = set()
+        self._standing: tuple[int, frozenset[int]] = (-1, frozenset())
         if structure is not None:
             for tid in sorted(structure.prebuilt):
                 planned = self.planned(tid)
@@ -257,6 +258,19 @@ class World:
                 if cache.stock is not None:
                     cache.stock -= 1
 
+    def stand(self, tile_id: int) -> bool:
+        """Structure tile `tile_id` stands at its planned place: a placement that is only timed (the
+        team harness's placers). False if it stood already (nothing changes)."""
+        with self._lock:
+            if self.is_standing(tile_id):
+                return False
+            planned = self.planned(tile_id)
+            self._add(WorldTile(0, planned.type, "standing", planned.position, planned.yaw, tile_id))
+            return True
+
+    def is_standing(self, tile_id: int) -> bool:
+        return tile_id in self.standing_ids()
+
     # -- the operator --------------------------------------------------------------------------
     def take_away(self, tile_id: int) -> None:
         """The paper's trials: a standing structure tile is lifted out of the structure (nothing may stand on it)."""
@@ -275,9 +289,13 @@ class World:
             self.version += 1
 
     # -- the truth, read -----------------------------------------------------------------------
-    def standing_ids(self) -> set[int]:
+    def standing_ids(self) -> frozenset[int]:
+        """The structure tiles standing now (worked out once per change of the world)."""
         with self._lock:
-            return {t.id for t in self.tiles.values() if t.state == "standing" and t.id is not None}
+            if self._standing[0] != self.version:
+                self._standing = (self.version, frozenset(t.id for t in self.tiles.values()
+                                                          if t.state == "standing" and t.id is not None))
+            return self._standing[1]
 
     def laser_segments(self, exclude_robot: str | None = None) -> np.ndarray:
         """Everything a laser in the floor plane hits, as segments (N×4): the static scene, the
