@@ -99,11 +99,13 @@ def label_colours(tile_ids: np.ndarray) -> np.ndarray:
 
     palette = np.array([[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66], [0, 114, 178], [204, 121, 167]],
                        np.uint8)
-    rgb = palette[np.mod(tile_ids, len(palette))]
-    rgb[tile_ids == FLOOR] = (120, 120, 120)
-    rgb[tile_ids == CLUTTER] = (200, 60, 60)
-    rgb[tile_ids == NO_HIT] = (0, 0, 0)
-    return rgb
+    low = min(CLUTTER, FLOOR, NO_HIT)
+    ids = np.arange(low, max(int(tile_ids.max(initial=0)), 0) + 1)
+    table = palette[np.mod(ids, len(palette))]  # one colour per label, then one lookup per pixel
+    table[ids == FLOOR] = (120, 120, 120)
+    table[ids == CLUTTER] = (200, 60, 60)
+    table[ids == NO_HIT] = (0, 0, 0)
+    return table[tile_ids - low]
 
 
 class _KinectRequest(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
