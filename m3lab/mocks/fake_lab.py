@@ -48,6 +48,7 @@ class FakeLab:
         self.robots: dict[str, FakeRobot] = {}
         self.devices: dict[str, PtyDevice] = {}        # "<robot>.<device>" -> its pty
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
+        self.sensors = None  # m3lab.mocks.lab_sensors.LabSensors, once started
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
@@ -65,10 +66,19 @@ class FakeLab:
                     create = FakeCreate(_create_model(devices), speedup=self.speedup)
                     self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id),
                                                                 link=self._links(robot.id) / "create"))
+            self._serve_sensors()
         except BaseException:
             self.stop()
             raise
         return self
+
+    def _serve_sensors(self) -> None:
+        """The scanning robot's Kinect and the overhead cameras, rendered from the world (m3lab.mocks.lab_sensors)."""
+        from m3lab.mocks.lab_sensors import serve_for_lab
+
+        self.sensors = serve_for_lab(self.world.snapshot, self.lab, self.folder, seed=self.seed)
+        for name, server in self.sensors.servers().items():
+            self.add_server(name, server.url, server.stop)
 
     def _links(self, robot_id: str) -> Path:
         """Each pty is served behind a stable link there (as udev names the real ones): a stopped
@@ -130,7 +140,8 @@ class FakeLab:
             entry["start_pose"] = list(self.world.robot_pose(robot.id))
         for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
             entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])
-            entry["calibration"] = str(camera.calibration.resolve())
+            made = self.sensors.calibration_files.get(camera.name) if self.sensors is not None else None
+            entry["calibration"] = str((made or camera.calibration).resolve())
         if self.lab.structure is not None:
             name = self.lab.structure.file  # a built-in name, or a path already resolved against the lab file
             doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name

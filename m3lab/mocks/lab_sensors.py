@@ -300,17 +300,43 @@ def two_overhead_cameras(centre: tuple[float, float] = (0.0, 0.0), separation_m:
                          image_size: tuple[int, int] = (1280, 720), focal_px: float = 1000.0) -> list[CameraCalibration]:
     """The simulated lab's two overhead cameras: 2.5 m up, `separation_m` apart along x, each
     tilted 5 degrees toward the middle, so that they overlap over the structure (section 6's two)."""
+    return overhead_camera_row(2, centre, separation_m, height_m, image_size, focal_px)
+
+
+def overhead_camera_row(count: int, centre: tuple[float, float] = (0.0, 0.0), separation_m: float = 1.6,
+                        height_m: float = 2.5, image_size: tuple[int, int] = (1280, 720),
+                        focal_px: float = 1000.0) -> list[CameraCalibration]:
+    """`count` overhead cameras in a row along x, `separation_m` apart, each tilted 5 degrees toward
+    the row's middle (k1 = -0.1, as the lab's calibrated cameras)."""
     from m3lab.perception.render_overhead import overhead_camera
 
     w, h = image_size
     K = np.array([[focal_px, 0, (w - 1) / 2], [0, focal_px, (h - 1) / 2], [0, 0, 1]])
     dist = np.array([-0.1, 0.0, 0.0, 0.0, 0.0])
     cameras = []
-    for side in (-1, 1):
-        position = (centre[0] + side * separation_m / 2, centre[1], height_m)
-        # a rotation about the floor's y axis by -side * 5 degrees turns the view toward the middle
-        cameras.append(overhead_camera(K, dist, image_size, position, tilt=math.radians(5.0) * -side, tilt_axis_angle=math.pi / 2))
+    for i in range(count):
+        offset = (i - (count - 1) / 2) * separation_m
+        tilt = -math.copysign(math.radians(5.0), offset) if offset else 0.0  # about the floor's y axis, toward the middle
+        cameras.append(overhead_camera(K, dist, image_size, (centre[0] + offset, centre[1], height_m), tilt, math.pi / 2))
     return cameras
+
+
+#: how far past the lab's places of interest (structure, caches, poses) the cameras must see, m
+VIEW_MARGIN_M = 0.4
+
+
+def cameras_over(points: list[tuple[float, float]], count: int, tag_height_m: float = 0.42) -> list[CameraCalibration]:
+    """A row of `count` cameras that sees every point (and VIEW_MARGIN_M about it) at tag height:
+    1.6 m apart over the points' middle, as high as that takes (at least 2.5 m, at most 5 m)."""
+    xy = np.asarray(points, float).reshape(-1, 2)
+    low, high = xy.min(axis=0) - VIEW_MARGIN_M, xy.max(axis=0) + VIEW_MARGIN_M
+    centre, half = (low + high) / 2, (high - low) / 2
+    separation = 1.6
+    w, h, f = 1280, 720, 1000.0
+    row_half = separation * (count - 1) / 2
+    need = max(0.0, (half[0] - row_half) / (w / 2 / f), half[1] / (h / 2 / f))  # distance to the tags' plane
+    height = min(max(2.5, tag_height_m + need), 5.0)
+    return overhead_camera_row(count, (float(centre[0]), float(centre[1])), separation, height)
 
 
 # --- all of a lab's ----------------------------------------------------------------------------------
@@ -322,11 +348,15 @@ class LabSensors:
     kinects: dict[str, KinectFrameServer] = field(default_factory=dict)
     cameras: dict[str, OverheadCameraServer] = field(default_factory=dict)
     truth: TruthHistory = field(default_factory=TruthHistory)  # what the cameras showed, for localization_error
+    calibration_files: dict[str, Path] = field(default_factory=dict)  # cameras rendered through a calibration made here
+
+    def servers(self) -> dict[str, KinectFrameServer | OverheadCameraServer]:
+        """`<robot>.kinect` and `camera.<name>` -> its server (the names `FakeLab.add_server` takes)."""
+        return {**{f"{r}.kinect": s for r, s in self.kinects.items()}, **{f"camera.{n}": s for n, s in self.cameras.items()}}
 
     def urls(self) -> dict[str, str]:
         """`<robot>.kinect` and `camera.<name>` -> the source URL to write into the lab file."""
-        return {**{f"{r}.kinect": s.url for r, s in self.kinects.items()},
-                **{f"camera.{n}": s.url for n, s in self.cameras.items()}}
+        return {name: server.url for name, server in self.servers().items()}
 
     def stop(self) -> None:
         for server in [*self.kinects.values(), *self.cameras.values()]:
@@ -337,6 +367,37 @@ class LabSensors:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def serve_for_lab(snapshot: SnapshotFn, lab, folder: str | Path, tag_images: Mapping[int, np.ndarray] | None = None,  # type: ignore[no-untyped-def]
+                  seed: int = 0) -> LabSensors:
+    """The sensors of a lab file (`m3lab fake lab`'s): a Kinect for each robot that has one or scans,
+    and every camera, rendered through its calibration when that file has the camera's pose, else
+    through a camera of `cameras_over` the lab, whose calibration is written to `folder/cams/`
+    (`LabSensors.calibration_files` names it for the simulated lab's lab file)."""
+    from m3lab.drivers.overhead_cams.calibration_file import load_calibration, save_calibration
+
+    kinects = {r.id: kinect_mount(r) for r in lab.robots if r.role == "scanning" or r.devices.kinect is not None}
+    cameras: dict[str, CameraCalibration] = {}
+    written: dict[str, Path] = {}
+    missing = [c for c in lab.cameras if not c.calibration.is_file()
+               or load_calibration(c.calibration).T_world_camera is None]
+    points = [lab.floor.structure_pose[:2], *[c.pose[:2] for c in lab.caches], *[c.approach[:2] for c in lab.caches],
+              *[p[:2] for p in lab.park_poses.values()], *[r.start_pose[:2] for r in lab.robots if r.start_pose]]
+    made = iter(cameras_over(points, len(missing))) if missing else iter(())
+    for camera in lab.cameras:
+        if camera in missing:
+            cameras[camera.name] = next(made)
+            path = Path(folder) / "cams" / f"{camera.name}.yaml"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_calibration(path, cameras[camera.name])
+            written[camera.name] = path
+            log.info("camera %s: %s has no pose; the simulated lab renders it through %s", camera.name, camera.calibration, path)
+        else:
+            cameras[camera.name] = load_calibration(camera.calibration)
+    sensors = serve_lab_sensors(snapshot, kinects, cameras, tag_images, seed)
+    sensors.calibration_files = written
+    return sensors
 
 
 def serve_lab_sensors(snapshot: SnapshotFn, kinect_robots: Mapping[str, KinectMount],

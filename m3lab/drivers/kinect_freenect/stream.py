@@ -8,7 +8,8 @@ Requests (meta): `{"op": "grab", "rgb": bool, "depth_format": "11bit"|"mm"}`, `{
 `{"op": "set_tilt", "tilt_deg": x}`. A reply carries `tilt_raw`, `accel_raw`, `status`, and for a
 frame `timestamp`, `time`, `depth_format` and the arrays `depth` (<u2, 480x640) and, if asked,
 `rgb` (|u1, 480x640x3). Every field is checked: a wrong size, shape, dtype or value is a
-ProtocolError; a dead or silent server a DeviceError within `timeout_s`.
+ProtocolError; a dead server a DeviceError at once, a silent one within `timeout_s` (5 s: a
+rendered frame takes 0.2-1 s on a loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def is_stream_url(spec: str) -> bool:
 class StreamKinect:
     """A KinectSource reading a frame server; the same interface as FreenectKinect."""
 
-    def __init__(self, url: str, depth_format: str = "11bit", rgb: bool = True, timeout_s: float = 2.0) -> None:
+    def __init__(self, url: str, depth_format: str = "11bit", rgb: bool = True, timeout_s: float = 5.0) -> None:
         if depth_format not in STREAM_DEPTH_FORMATS:
             raise ConfigError(f"{url}: a served Kinect gives {' or '.join(STREAM_DEPTH_FORMATS)} depth, not {depth_format}")
         self.url = url
