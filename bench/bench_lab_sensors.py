@@ -53,8 +53,9 @@ SPEED_MPS, STEP_S = 0.1, 0.02
 T_BASE_TAG = ((1.0, 0.0, 0.0, 0.05), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.42), (0.0, 0.0, 0.0, 1.0))
 
 
-def circle_pose(centre: tuple[float, float], radius: float, phase: float, t: float) -> tuple[float, float, float]:
-    a = phase + SPEED_MPS / radius * t
+def circle_pose(centre: tuple[float, float], radius: float, phase: float, t: float,
+                speed: float = SPEED_MPS) -> tuple[float, float, float]:
+    a = phase + speed / radius * t
     return (centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), a + math.pi / 2)
 
 
@@ -70,12 +71,12 @@ def build_world() -> World:
     return world
 
 
-def drive(world: World, stop: threading.Event) -> None:
+def drive(world: World, stop: threading.Event, speed: float) -> None:
     t0 = time.monotonic()
     while not stop.wait(STEP_S):
         t = time.monotonic() - t0
         for robot, _tag, _role, centre, radius, phase in ROBOTS:
-            world.move_robot(robot, circle_pose(centre, radius, phase, t))
+            world.move_robot(robot, circle_pose(centre, radius, phase, t, speed))
 
 
 def source_rate(read, seconds: float) -> float:
@@ -161,15 +162,16 @@ def main() -> int:
     parser.add_argument("--detectors", default="apriltag,opencv")
     parser.add_argument("--rate-s", type=float, default=5.0, help="seconds to time each source alone (default: %(default)s)")
     parser.add_argument("--tags", type=Path, default=TAGS, help="the official tag images (default: %(default)s)")
+    parser.add_argument("--speed-mps", type=float, default=SPEED_MPS, help="the robots' speed (0: still; default: %(default)s)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     world = build_world()
     stop = threading.Event()
-    mover = threading.Thread(target=drive, args=(world, stop), daemon=True)
+    mover = threading.Thread(target=drive, args=(world, stop, args.speed_mps), daemon=True)
     mover.start()
     cams = two_overhead_cameras()
     tags = load_tag_images(args.tags) if args.tags.is_dir() else None
-    out: dict = {"load_before": os.getloadavg()[0]}
+    out: dict = {"load_before": os.getloadavg()[0], "speed_mps": args.speed_mps}
     with tempfile.TemporaryDirectory() as tmp, \
             serve_lab_sensors(world.snapshot, {"scanner": KinectMount()}, {"west": cams[0], "east": cams[1]}, tags) as sensors:
         folder = Path(tmp)
@@ -189,6 +191,7 @@ def main() -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    print(f"robots driving at {args.speed_mps:g} m/s")
     print(f"served sources alone: camera (1280x720 grey, rendered) {out['camera_fps_hz']:.1f} frames/s, "
           f"Kinect (640x480 depth + RGB, ray cast) {out['kinect_fps_hz']:.1f} frames/s")
     print(f"{'detector':9s} {'frames/s':>9s} {'poses':>6s} {'rejected':>9s} {'pos p50 mm':>11s} {'pos p95 mm':>11s}"

@@ -66,7 +66,8 @@ def parse_url(url: str, scheme: str) -> tuple[int, str | tuple[str, int]]:
         host, sep, port = url[len(tcp):].rpartition(":")
         if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise ConfigError(f"{url}: expected {tcp}HOST:PORT, e.g. {tcp}127.0.0.1:7700")
-        return socket.AF_INET, (host.strip("[]"), int(port))
+        host = host.strip("[]")
+        return (socket.AF_INET6 if ":" in host else socket.AF_INET), (host, int(port))
     raise ConfigError(f"{url}: expected {tcp}HOST:PORT or {unix}/PATH")
 
 

@@ -275,3 +275,12 @@ def test_localization_error_by_the_truth(scene):
     assert summary["position_error_max_m"] == pytest.approx(0.005)
     assert summary["yaw_error_max_rad"] == pytest.approx(0.01)
     assert summary["by_robot"]["m3-1"]["samples"] == 2
+
+
+def test_kinect_on_a_unix_socket(world, tmp_path):
+    path = tmp_path / "kinect.sock"
+    with KinectFrameServer(world.snapshot, "scanner", seed=3, unix_path=path) as server:
+        assert server.url == f"kinect+unix://{path}"
+        with open_kinect(server.url) as kinect:
+            assert kinect.grab().depth.shape == (480, 640)
+    assert not path.exists()  # the server removes its socket
