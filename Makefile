@@ -5,7 +5,7 @@ SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.m3lab-installed
-SYSTEM_PACKAGES := libusb-1.0-0 libfreenect-dev
+SYSTEM_PACKAGES := libusb-1.0-0 libfreenect-dev chromium-headless-shell
 PYTEST_FAST := -m "not slow"
 DIST := dist
 CORE_VENV := build/core-venv
@@ -13,7 +13,9 @@ CORE_VENV := build/core-venv
 .PHONY: demo test test-all bench system-packages install wheel check-wheel clean
 
 # Installs the Debian packages that the extras need, only when missing: open3d (`vision`) links
-# against libusb, and freenect (`kinect`) is built from source against libfreenect-dev.
+# against libusb, and freenect (`kinect`) is built from source against libfreenect-dev; the
+# report's browser test drives chromium-headless-shell (playwright's own download needs a host
+# these machines cannot reach).
 system-packages:
 	@missing=""; for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, simulate_from
+from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, add_view_arguments, check_view_outputs, simulate_from
 from m3lab.cli.commands.team import TEAM_SETTINGS
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--verify", action="store_true",
                    help="run a simulator log again (a team log: check its placements); exit 1 naming what differs")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw every placement on its robot's row")
-    p.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
+    add_view_arguments(p)
+    p.add_argument("--overwrite", action="store_true", help="replace the --plot, --record and --report files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
 
@@ -41,12 +42,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.plot:
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
+    check_view_outputs(args)
     log = read_run_log(args.log)
     team = log.settings.get("runner") == "team"
     missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings and k not in ADDED_SETTINGS]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
+    report.update(_show(log, args))
     if not log.complete:
         # a killed run: summarize what it has, say so in one line, and exit 1 (nothing to verify)
         report["cut_short_at_s"] = log.last_time_s()
@@ -77,6 +80,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print(report)
     return 1 if args.verify and not report["verify"]["ok"] else 0
+
+
+def _show(log: RunLog, args: argparse.Namespace) -> dict[str, str]:
+    """--record and --report of the logged run (m3lab.viz): what it wrote, by name."""
+    if not (args.record or args.report):
+        return {}
+    from m3lab.structure.loader import load_structure
+    from m3lab.viz.from_runlog import feed_run_log, replan
+    from m3lab.viz.views import RunViews
+
+    structure = load_structure(log.settings["structure"])
+    s = log.settings
+    views = RunViews(structure, log.ids, record=args.record, report=args.report, overwrite=args.overwrite,
+                     title=f"m3lab replay {args.log.name}: {structure.name}, {s['robots']} robots, seed {s['seed']}")
+    with views:
+        feed_run_log(views.runlog, log, replan(log, structure))
+        return views.finish(log.summary)
 
 
 def summarize(log: RunLog) -> dict:
@@ -125,6 +145,9 @@ def _print(report: dict) -> None:
             print("  verify: " + ("ran again, identical" if v["ok"] else f"ran again, DIFFERS: {v['difference']}"))
     if "plot" in report:
         print(f"  timeline written to {report['plot']}")
+    for key in ("recording", "report"):
+        if key in report:
+            print(f"  {key} written to {report[key]}")
 
 
 def _plot(log: RunLog, path: Path) -> None:

@@ -84,8 +84,19 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the run's settings, every delivered message and every placement, one JSON object "
                         "a line (`m3lab replay FILE` reads it and can run it again)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the run's Gantt chart: every placement on its robot's row")
-    p.add_argument("--overwrite", action="store_true", help="replace the --log and --plot files if they exist")
+    add_view_arguments(p)
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the --log, --plot, --record and --report files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def add_view_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record the run for Foxglove: the tiles as a 3D scene by state, each robot's state, "
+                        "every message (m3lab.viz; docs/viz.md)")
+    p.add_argument("--report", metavar="FILE.html",
+                   help="write the run's report: a timeline per robot, the floor, the allocation (Tables 2 and 3), "
+                        "the placement times (Table 4), one self-contained HTML file")
 
 
 #: the options of `m3lab sim` that decide a run; a run log records them, and replay reuses them
@@ -117,9 +128,10 @@ def run_sim(args: argparse.Namespace) -> int:
         if Path(args.plot).suffix.lower() != ".png":
             raise ConfigError(f"--plot {args.plot}: the Gantt chart is a PNG file, name it FILE.png")
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
+    check_view_outputs(args)
     log = RunLogWriter(args.log, run_settings(args), overwrite=args.overwrite) if args.log else None
     try:
-        cfg, result, trace = simulate_from(args, sink=log)
+        cfg, result, trace = simulate_from(args, record_log=bool(args.record or args.report), sink=log)
         if log is not None:
             log.summary(result)
     except M3labError:
@@ -129,7 +141,8 @@ def run_sim(args: argparse.Namespace) -> int:
     finally:
         if log is not None:
             log.close()
-    result = public_result(result)
+    written = show_sim_run(args, cfg, result, trace)
+    result = {**public_result(result), **written}
     if args.plot:
         from m3lab.sim.plots import gantt, gantt_bars
 
@@ -149,7 +162,40 @@ def run_sim(args: argparse.Namespace) -> int:
     print(f"  {'Simulated / wall time'.ljust(width)}  {result['makespan'] / max(result['sim_wall_s'], 1e-9):.0f}x")
     if args.plot:
         print(f"drew {args.plot}", file=sys.stderr)
+    for key in ("recording", "report"):
+        if key in result:
+            print(f"wrote the {key} {result[key]}", file=sys.stderr)
     return 0
+
+
+def check_view_outputs(args: argparse.Namespace) -> None:
+    """--record FILE.mcap and --report FILE.html, checked before any work starts."""
+    for flag, path, suffix in (("--record", getattr(args, "record", None), ".mcap"),
+                               ("--report", getattr(args, "report", None), ".html")):
+        if path:
+            if Path(path).suffix.lower() != suffix:
+                raise ConfigError(f"{flag} {path}: name it FILE{suffix}")
+            prepare_output(path, overwrite=args.overwrite, flag=flag)
+
+
+def show_sim_run(args: argparse.Namespace, cfg: SimConfig, result: dict, trace: RunTrace) -> dict[str, str]:
+    """The finished run's --record and --report (m3lab.viz), written; their paths by name."""
+    if not (getattr(args, "record", None) or getattr(args, "report", None)):
+        return {}
+    from m3lab.ids import RobotIds
+    from m3lab.sim.results import public_result
+    from m3lab.sim.run import prepare
+    from m3lab.structure.loader import load_structure
+    from m3lab.viz.from_runlog import feed_sim_run
+    from m3lab.viz.views import RunViews
+
+    structure = load_structure(args.structure)
+    views = RunViews(structure, RobotIds.default(args.robots), record=args.record, report=args.report,
+                     overwrite=args.overwrite,
+                     title=f"m3lab sim: {result['structure']}, {args.robots} robots, seed {args.seed}")
+    with views:
+        feed_sim_run(views.runlog, run_settings(args), result, trace, prepare(structure, cfg)[1], cfg.faults, cfg.seed)
+        return views.finish(public_result(result))
 
 
 def add_failure_arguments(p: argparse.ArgumentParser) -> None:

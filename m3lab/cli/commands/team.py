@@ -8,11 +8,12 @@ rejected, by kind (forged, unsigned, replayed, truncated, oversized, garbage, ..
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 
 from m3lab.cli.argtypes import positive_float, seed, tcp_port
 from m3lab.cli.commands.plan import add_structure_arguments
-from m3lab.cli.commands.sim import add_fault_arguments, correcting, faults_from
+from m3lab.cli.commands.sim import add_fault_arguments, add_view_arguments, check_view_outputs, correcting, faults_from
 from m3lab.cli.method_args import add_method_arguments, agent_settings
 from m3lab.cli.output import print_json
 from m3lab.errors import ConfigError
@@ -39,7 +40,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
-    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
+    add_view_arguments(p)
+    p.add_argument("--live-view", type=tcp_port, default=None, metavar="PORT",
+                   help="serve the run live to the Foxglove app at ws://127.0.0.1:PORT (m3lab.viz; docs/viz.md)")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log, --record and --report files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -84,14 +88,19 @@ def run(args: argparse.Namespace) -> int:
     base = InspectorSettings()
     inspector = replace(base, bid_timeout_s=base.bid_timeout_s / k, rescan_s=base.rescan_s / k, retry=retry,
                         patrol_s=base.patrol_s / k)
+    check_view_outputs(args)
     log = _open_log(args)
+    views = _open_views(args, structure, plan)
     try:
         record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
                           faults=replace(faults, scan_s=faults.scan_s / k, check_s=faults.check_s / k),
-                          inspector_settings=inspector, seed=args.seed, key=key, sink=log)
+                          inspector_settings=inspector, seed=args.seed, key=key,
+                          sink=_sinks(log, views))
     except BaseException:
         if log is not None:
             log.close()
+        if views is not None:
+            views.close()
         raise
     misses = {t: record.failed.count(t) for t in set(record.failed)}
     ends = {}
@@ -111,6 +120,8 @@ def run(args: argparse.Namespace) -> int:
     if log is not None:
         log.summary(result)
         log.close()
+    if views is not None:
+        result.update(views.finish(result))
     if args.json:
         print_json(result)
     else:
@@ -121,6 +132,34 @@ def run(args: argparse.Namespace) -> int:
             rejected = ", ".join(f"{n} {kind}" for kind, n in result["messages_rejected"].items())
             print(f"messages rejected and never acted on: {rejected}")
     return 0
+
+
+def _open_views(args: argparse.Namespace, structure, plan):  # type: ignore[no-untyped-def]
+    """The live view, recording and report of the run (m3lab.viz), opened before it starts."""
+    if not (args.record or args.report or args.live_view is not None):
+        return None
+    from m3lab.ids import RobotIds
+    from m3lab.viz.from_runlog import plan_order
+    from m3lab.viz.views import RunViews
+
+    ids = RobotIds.default(args.robots)
+    views = RunViews(structure, ids, record=args.record, report=args.report, live_port=args.live_view,
+                     overwrite=args.overwrite, title=f"m3lab team: {structure.name}, {args.robots} robots, "
+                                                     f"seed {args.seed}, speedup {args.speedup:g} (wall time)")
+    if views.live_port is not None:
+        print(f"m3lab team: live view on ws://127.0.0.1:{views.live_port} (open it in the Foxglove app)",
+              file=sys.stderr, flush=True)
+    views.runlog.start(plan_order(plan, ids))
+    return views
+
+
+def _sinks(log, views):  # type: ignore[no-untyped-def]
+    """The run's one sink: the log, the views, both or neither."""
+    from m3lab.viz.from_runlog import RunSinks
+
+    if views is None:
+        return log
+    return RunSinks(log, views.runlog)
 
 
 def _open_log(args: argparse.Namespace):

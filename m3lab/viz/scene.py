@@ -1,0 +1,77 @@
+"""The tiles as 3D prisms for Foxglove's scene: each tile's footprint extruded by its height,
+coloured by its state (m3lab.viz.style), in the structure's frame."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from m3lab.structure.model import Structure
+from m3lab.viz.events import TilePose
+from m3lab.viz.style import rgba
+
+#: the frame the tiles are drawn in; a transform from "world" places it (identity by default)
+STRUCTURE_FRAME = "structure"
+
+
+@dataclass(frozen=True, slots=True)
+class TileShape:
+    """What the scene needs of a tile: where the structure puts it, its footprint (m, in the
+    tile's frame) and its height (m)."""
+
+    pose: TilePose
+    footprint: tuple[tuple[float, float], ...]
+    height_m: float
+    kind: str
+
+
+def tile_shapes(structure: Structure) -> dict[int, TileShape]:
+    out = {}
+    for tid, tile in structure.tiles.items():
+        tt = structure.tile_types[tile.type]
+        out[tid] = TileShape(TilePose(*tile.position, tile.yaw), tuple(tt.footprint), tt.height, tile.type)
+    return out
+
+
+def prism_triangles(footprint: tuple[tuple[float, float], ...], height_m: float) -> list[tuple[float, float, float]]:
+    """A convex footprint extruded from z 0 to `height_m`, as a triangle list (three points a
+    triangle): the bottom and top as fans, each side as two triangles."""
+    pts = list(footprint)
+    n = len(pts)
+    tris: list[tuple[float, float, float]] = []
+    for i in range(1, n - 1):
+        (ax, ay), (bx, by), (cx, cy) = pts[0], pts[i], pts[i + 1]
+        tris += [(ax, ay, 0.0), (cx, cy, 0.0), (bx, by, 0.0)]
+        tris += [(ax, ay, height_m), (bx, by, height_m), (cx, cy, height_m)]
+    for i in range(n):
+        (ax, ay), (bx, by) = pts[i], pts[(i + 1) % n]
+        tris += [(ax, ay, 0.0), (bx, by, 0.0), (bx, by, height_m)]
+        tris += [(ax, ay, 0.0), (bx, by, height_m), (ax, ay, height_m)]
+    return tris
+
+
+def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
+    """x, y, z, w of a rotation by `yaw_rad` about z."""
+    return (0.0, 0.0, math.sin(yaw_rad / 2), math.cos(yaw_rad / 2))
+
+
+def tile_entity(tile: int, state: str, shape: TileShape, pose: TilePose | None, t: float):
+    """A Foxglove SceneEntity for one tile in its state (`pose` overrides where the structure
+    puts it: a fallen tile lies elsewhere)."""
+    from foxglove.messages import Color, Point3, Pose, Quaternion, SceneEntity, TextPrimitive, Timestamp, \
+        TriangleListPrimitive, Vector3
+
+    where = pose or shape.pose
+    qx, qy, qz, qw = yaw_quaternion(where.yaw_rad)
+    r, g, b, a = rgba(state)
+    body = TriangleListPrimitive(pose=Pose(position=Vector3(x=where.x_m, y=where.y_m, z=where.z_m),
+                                           orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)),
+                                 points=[Point3(x=x, y=y, z=z) for x, y, z in prism_triangles(shape.footprint,
+                                                                                              shape.height_m)],
+                                 color=Color(r=r, g=g, b=b, a=a))
+    label = TextPrimitive(pose=Pose(position=Vector3(x=where.x_m, y=where.y_m, z=where.z_m + shape.height_m + 0.01),
+                                    orientation=Quaternion(w=1.0)),
+                          billboard=True, font_size=12.0, scale_invariant=True,
+                          color=Color(r=1.0, g=1.0, b=1.0, a=1.0), text=f"{tile} {state}")
+    return SceneEntity(timestamp=Timestamp.from_epoch_secs(t), frame_id=STRUCTURE_FRAME, id=f"tile/{tile}",
+                       triangles=[body], texts=[label])
