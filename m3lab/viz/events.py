@@ -137,7 +137,9 @@ class RunMessage:
 @dataclass(frozen=True, slots=True)
 class BehaviourTransition:
     """A behaviour machine of robot `robot` went from `source` to `target` on `event`
-    (m3lab.behaviours.base.TransitionLog's lines, with the robot and the run's clock)."""
+    (m3lab.behaviours.base.TransitionLog's lines, with the robot and the run's clock). `source`
+    "" says the machine started in `target` (m3lab.viz.behaviour_events), so its first state is
+    timed too."""
 
     t: float
     robot: str
@@ -218,5 +220,12 @@ class Fanout:
             s.emit(event)
 
     def close(self) -> None:
+        """Close every sink, even when one fails (the first failure is raised after)."""
+        failure: BaseException | None = None
         for s in self.sinks:
-            s.close()
+            try:
+                s.close()
+            except BaseException as exc:  # noqa: BLE001 - closed the others first
+                failure = failure or exc
+        if failure is not None:
+            raise failure
