@@ -33,14 +33,14 @@ from m3lab.errors import ConfigError
 from m3lab.structure.model import Structure
 from m3lab.viz.events import (Allocation, BehaviourTransition, Event, Image, LaserScan, Pose2D, RobotPose, RobotState,
                               RunMessage, TileChange, check_time)
-from m3lab.viz.scene import STRUCTURE_FRAME, TileShape, tile_entity, tile_shapes, yaw_quaternion
+from m3lab.viz.scene import STRUCTURE_FRAME, TileScene, tile_shapes, yaw_quaternion
 
 log = logging.getLogger(__name__)
 
 WORLD_FRAME = "world"
 #: up to this many tiles, every tile change sends the whole scene, so a viewer that joins late
 #: sees every tile at once; above it, only the tile that changed (the scene grows by id)
-FULL_SCENE_MAX = 256
+FULL_SCENE_MAX = 64
 #: the recording's chunks: small enough that a run killed mid-way loses little of its MCAP (the
 #: JSONL run log stays the record that survives a kill line by line)
 CHUNK_BYTES = 256 * 1024
@@ -63,7 +63,8 @@ class FoxgloveSink:
     def __init__(self, context: Any, structure: Structure | None = None,
                  structure_pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:
         self.context = context
-        self.shapes: dict[int, TileShape] = tile_shapes(structure) if structure is not None else {}
+        self.shapes = tile_shapes(structure) if structure is not None else {}
+        self.scene = TileScene(self.shapes)
         self.structure_pose = structure_pose
         self.tile_state: dict[int, tuple[str, Any]] = {}
         self._channels: dict[str, Any] = {}
@@ -125,7 +126,7 @@ class FoxgloveSink:
             self._structure_placed = True
         self.tile_state[e.tile] = (e.state, e.pose)
         tiles = self.tile_state if len(self.shapes) <= FULL_SCENE_MAX else {e.tile: self.tile_state[e.tile]}
-        entities = [tile_entity(tid, state, self.shapes[tid], pose, e.t) for tid, (state, pose) in sorted(tiles.items())]
+        entities = [self.scene.entity(tid, state, pose, e.t) for tid, (state, pose) in sorted(tiles.items())]
         self._channel("/tiles", "SceneUpdate").log(SceneUpdate(entities=entities), log_time=_ns(e.t))
 
     def _on_LaserScan(self, e: LaserScan) -> None:

@@ -55,23 +55,36 @@ def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw_rad / 2), math.cos(yaw_rad / 2))
 
 
-def tile_entity(tile: int, state: str, shape: TileShape, pose: TilePose | None, t: float):
-    """A Foxglove SceneEntity for one tile in its state (`pose` overrides where the structure
-    puts it: a fallen tile lies elsewhere)."""
-    from foxglove.messages import Color, Point3, Pose, Quaternion, SceneEntity, TextPrimitive, Timestamp, \
-        TriangleListPrimitive, Vector3
+class TileScene:
+    """Makes the tiles' SceneEntities; each tile's triangles are built once and reused."""
 
-    where = pose or shape.pose
-    qx, qy, qz, qw = yaw_quaternion(where.yaw_rad)
-    r, g, b, a = rgba(state)
-    body = TriangleListPrimitive(pose=Pose(position=Vector3(x=where.x_m, y=where.y_m, z=where.z_m),
-                                           orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)),
-                                 points=[Point3(x=x, y=y, z=z) for x, y, z in prism_triangles(shape.footprint,
-                                                                                              shape.height_m)],
-                                 color=Color(r=r, g=g, b=b, a=a))
-    label = TextPrimitive(pose=Pose(position=Vector3(x=where.x_m, y=where.y_m, z=where.z_m + shape.height_m + 0.01),
-                                    orientation=Quaternion(w=1.0)),
-                          billboard=True, font_size=12.0, scale_invariant=True,
-                          color=Color(r=1.0, g=1.0, b=1.0, a=1.0), text=f"{tile} {state}")
-    return SceneEntity(timestamp=Timestamp.from_epoch_secs(t), frame_id=STRUCTURE_FRAME, id=f"tile/{tile}",
-                       triangles=[body], texts=[label])
+    def __init__(self, shapes: dict[int, TileShape]) -> None:
+        import foxglove.messages as fm
+
+        self.fm = fm
+        self.shapes = shapes
+        self._points: dict[int, list] = {}
+
+    def entity(self, tile: int, state: str, pose: TilePose | None, t: float):  # type: ignore[no-untyped-def]
+        """A Foxglove SceneEntity for one tile in its state (`pose` overrides where the structure
+        puts it: a fallen tile lies elsewhere)."""
+        fm = self.fm
+        shape = self.shapes[tile]
+        points = self._points.get(tile)
+        if points is None:
+            points = [fm.Point3(x=x, y=y, z=z) for x, y, z in prism_triangles(shape.footprint, shape.height_m)]
+            self._points[tile] = points
+        where = pose or shape.pose
+        qx, qy, qz, qw = yaw_quaternion(where.yaw_rad)
+        r, g, b, a = rgba(state)
+        body = fm.TriangleListPrimitive(
+            pose=fm.Pose(position=fm.Vector3(x=where.x_m, y=where.y_m, z=where.z_m),
+                         orientation=fm.Quaternion(x=qx, y=qy, z=qz, w=qw)),
+            points=points, color=fm.Color(r=r, g=g, b=b, a=a))
+        label = fm.TextPrimitive(
+            pose=fm.Pose(position=fm.Vector3(x=where.x_m, y=where.y_m, z=where.z_m + shape.height_m + 0.01),
+                         orientation=fm.Quaternion(w=1.0)),
+            billboard=True, font_size=12.0, scale_invariant=True, color=fm.Color(r=1.0, g=1.0, b=1.0, a=1.0),
+            text=f"{tile} {state}")
+        return fm.SceneEntity(timestamp=fm.Timestamp.from_epoch_secs(t), frame_id=STRUCTURE_FRAME, id=f"tile/{tile}",
+                              triangles=[body], texts=[label])
