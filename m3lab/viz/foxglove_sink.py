@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -41,9 +42,11 @@ WORLD_FRAME = "world"
 #: up to this many tiles, every tile change sends the whole scene, so a viewer that joins late
 #: sees every tile at once; above it, only the tile that changed (the scene grows by id)
 FULL_SCENE_MAX = 64
-#: the recording's chunks: small enough that a run killed mid-way loses little of its MCAP (the
-#: JSONL run log stays the record that survives a kill line by line)
+#: the recording's chunks, and how often (s of wall time) the one being filled is finished and
+#: flushed: a run killed mid-way loses at most that last second of its MCAP, which
+#: m3lab.viz.recording reads up to the tear (the JSONL run log survives a kill line by line)
 CHUNK_BYTES = 256 * 1024
+FLUSH_S = 1.0
 #: RawImage encodings of the pixel layouts an Image allows
 _ENCODINGS = {(2, np.dtype(np.uint8)): "mono8", (3, np.dtype(np.uint8)): "rgb8",
               (2, np.dtype(np.uint16)): "16UC1", (2, np.dtype(np.float32)): "32FC1"}
@@ -182,6 +185,7 @@ class FoxgloveOutputs:
         self.sink = FoxgloveSink(self.context, structure, structure_pose)
         self.writer = None
         self.server = None
+        self._flushed = time.monotonic()
         if self.path is not None:
             try:
                 self.writer = foxglove.open_mcap(self.path, allow_overwrite=overwrite, context=self.context,
@@ -203,6 +207,9 @@ class FoxgloveOutputs:
 
     def emit(self, event: Event) -> None:
         self.sink.emit(event)
+        if self.writer is not None and time.monotonic() - self._flushed > FLUSH_S:
+            self.writer.flush()
+            self._flushed = time.monotonic()
 
     def close(self) -> None:
         if self.writer is not None:

@@ -4,7 +4,9 @@ read back with the `mcap` reader, counted per channel and decoded by its schema.
 from __future__ import annotations
 
 import json
+import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
@@ -97,3 +99,59 @@ def test_a_tile_the_structure_lacks_is_refused_by_name(tmp_path, sim_events):
     structure, _, _ = sim_events
     with FoxgloveOutputs(structure, record=tmp_path / "r.mcap") as out, pytest.raises(ConfigError, match="tile 99"):
         out.emit(TileChange(1.0, 99, "standing"))
+
+
+KILLED_WRITER = """
+import sys, time
+from m3lab.viz.events import RobotState
+from m3lab.viz.foxglove_sink import FoxgloveOutputs
+out = FoxgloveOutputs(None, record=sys.argv[1])
+i = 0
+while True:
+    out.emit(RobotState(i * 0.01, "1", "idle", i))
+    i += 1
+    if i % 50 == 0:
+        print(i, flush=True)
+    time.sleep(0.002)
+"""
+
+
+def test_a_recording_killed_mid_run_keeps_what_was_flushed(tmp_path):
+    """SIGKILL, no close: the file has no summary and a torn last chunk, yet every message
+    emitted more than FLUSH_S before the kill reads back."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from m3lab.viz.foxglove_sink import FLUSH_S
+    from m3lab.viz.recording import count_messages
+
+    path = tmp_path / "killed.mcap"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]),
+                                                        os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(path)], stdout=subprocess.PIPE, text=True,
+                            env=env)
+    emitted = []
+    t0 = time.monotonic()
+    for line in proc.stdout:
+        emitted.append((time.monotonic(), int(line)))
+        if time.monotonic() - t0 > 3 * FLUSH_S + 1.5:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = time.monotonic()
+    got = count_messages(path)
+    assert not got.complete
+    safe = max(n for t, n in emitted if t < killed_at - 2 * FLUSH_S)
+    assert got.counts["/robots/1/state"] >= safe > 0
+
+
+def test_a_closed_recording_reads_complete(tmp_path, sim_events):
+    from m3lab.viz.recording import count_messages
+
+    structure, events, _ = sim_events
+    path = tmp_path / "run.mcap"
+    record(path, structure, events)
+    got = count_messages(path)
+    assert got.complete and got.counts == read_counts(path)[0]

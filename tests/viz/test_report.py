@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 from pathlib import Path
@@ -76,6 +77,16 @@ def test_write_report_keeps_an_existing_file_without_overwrite(tmp_path, sim_eve
     assert out.read_text() == "mine"
 
 
+def artifacts_dir(default: Path) -> Path:
+    """Where a test keeps what it shows: $M3LAB_ARTIFACTS if set (CI collects it), else beside
+    its output in pytest's temporary directory (kept for the last three runs)."""
+    where = os.environ.get("M3LAB_ARTIFACTS")
+    if not where:
+        return default
+    Path(where).mkdir(parents=True, exist_ok=True)
+    return Path(where)
+
+
 @pytest.fixture(scope="module")
 def browser():
     if not Path(BROWSER).exists():
@@ -104,8 +115,8 @@ def test_the_report_shows_in_a_browser_without_a_console_error(tmp_path_factory,
     assert page.locator("table#allocation tbody tr").count() == 6
     assert page.locator("table#allocation-update tr.removed").count() == 5
     assert page.locator("#frames img").evaluate_all("imgs => imgs.every(i => i.complete && i.naturalWidth > 0)")
-    shot = out.with_suffix(".png")
-    page.screenshot(path=str(shot), full_page=True)  # kept: pytest keeps the last runs' tmp dirs
+    shot = artifacts_dir(out.parent) / "report.png"
+    page.screenshot(path=str(shot), full_page=True)
     page.close()
     assert shot.stat().st_size > 10_000
     assert errors == []

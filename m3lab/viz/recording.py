@@ -1,0 +1,46 @@
+"""Reading a recording back: how many messages each topic holds, up to a tear.
+
+A run killed mid-way leaves an MCAP without its summary and with its last chunk cut; the
+stream reader takes every complete record before the cut, so what was flushed is not lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from m3lab.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class RecordingCounts:
+    """Messages per topic; `complete` False when the file ends in a torn record (a killed run)."""
+
+    counts: dict[str, int]
+    complete: bool
+
+
+def count_messages(path: str | Path) -> RecordingCounts:
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Footer, Message
+    from mcap.stream_reader import StreamReader
+
+    topics: dict[int, str] = {}
+    counts: dict[str, int] = {}
+    complete = False
+    try:
+        with open(path, "rb") as f:
+            try:
+                for record in StreamReader(f).records:
+                    if isinstance(record, Channel):
+                        topics[record.id] = record.topic
+                    elif isinstance(record, Message):
+                        topic = topics.get(record.channel_id, str(record.channel_id))
+                        counts[topic] = counts.get(topic, 0) + 1
+                    elif isinstance(record, Footer):
+                        complete = True
+            except (McapError, EOFError, ValueError):
+                complete = False  # torn at the end: everything before it is counted
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the recording ({exc.strerror or exc})") from None
+    return RecordingCounts(dict(sorted(counts.items())), complete)
