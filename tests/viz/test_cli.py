@@ -79,17 +79,61 @@ def test_replay_reports_the_same_table_3_as_the_run(tmp_path, capsys, sim_events
 
 
 def test_team_records_and_serves_its_run(tmp_path, capsys):
+    """A client connected while the team builds sees the tiles and the robots' states live."""
+    import asyncio
     import socket
+    import struct
+    import threading
+
+    import websockets
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     mcap, html = tmp_path / "team.mcap", tmp_path / "team.html"
-    assert main(["team", "--structure", "cube:2", "--robots", "2", "--speedup", "400", "--record", str(mcap),
-                 "--report", str(html), "--live-view", str(port), "--json"]) == 0
+    codes: list[int] = []
+    team = threading.Thread(target=lambda: codes.append(main(
+        ["team", "--structure", "cube:2", "--robots", "2", "--speedup", "20", "--record", str(mcap),
+         "--report", str(html), "--live-view", str(port), "--json"])))
+
+    async def watch() -> dict[str, int]:
+        for _ in range(100):  # the server comes up once the team's setup is done
+            try:
+                ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"])
+                break
+            except OSError:
+                await asyncio.sleep(0.1)
+        seen: dict[int, str] = {}
+        live: dict[str, int] = {}
+        async with ws:
+            while team.is_alive():
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                except websockets.ConnectionClosed:
+                    break
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg["op"] == "advertise":
+                        new = [c for c in msg["channels"] if c["topic"] in ("/tiles", "/robots/1/state")]
+                        for c in new:
+                            seen[len(seen) + 1] = c["topic"]
+                            await ws.send(json.dumps({"op": "subscribe",
+                                                      "subscriptions": [{"id": len(seen), "channelId": c["id"]}]}))
+                else:
+                    _, sub = struct.unpack_from("<BI", frame)
+                    live[seen[sub]] = live.get(seen[sub], 0) + 1
+        return live
+
+    team.start()
+    live = asyncio.run(watch())
+    team.join(120)
+    assert codes == [0]
     captured = capsys.readouterr()
     assert f"live view on ws://127.0.0.1:{port}" in captured.err
     assert json.loads(captured.out)["recording"] == str(mcap)
+    assert live.get("/tiles", 0) > 0 and live.get("/robots/1/state", 0) > 0, live
     c = counts(mcap)
     assert c["/allocation"] == 2 and c["/tiles"] >= 2 * 8 and c["/messages"] > 8
     assert "table" in html.read_text()
