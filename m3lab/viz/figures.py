@@ -54,7 +54,7 @@ def timeline_svg(events: EventLog, robots: list[str]) -> str:
         elif e.state in GONE and e.tile in placed_by:
             ax.plot([e.t], [row[placed_by.pop(e.tile)]], marker="x", color=STATE_STYLE[e.state][0], markersize=8)
     ax.set_yticks(range(len(robots)), [f"robot {r}" for r in robots])
-    ax.set_ylim(len(robots) - 0.5, -0.5)
+    ax.set_ylim(max(len(robots), 1) - 0.5, -0.5)
     ax.set_xlim(0, end * 1.02 if end else 1.0)
     ax.set_xlabel("time on the run's clock (s)")
     ax.grid(axis="x", alpha=0.3)

@@ -120,3 +120,10 @@ def test_the_report_shows_in_a_browser_without_a_console_error(tmp_path_factory,
     page.close()
     assert shot.stat().st_size > 10_000
     assert errors == []
+
+
+def test_a_run_with_no_events_still_reports_what_it_lacks():
+    page = render_report(EventLog(), title="nothing happened")
+    for said in ("No allocation in this run's events", "No placements in this run's events",
+                 "No camera frames in this run's events", "no robot poses in this run"):
+        assert said in page
