@@ -45,7 +45,7 @@ class RobotPose:
 
 @dataclass(frozen=True, slots=True)
 class TilePose:
-    """A tile's place: its centre (m) and yaw (rad) in the world frame."""
+    """A tile's place in the world frame: the centre of its bottom face (m) and its yaw (rad)."""
 
     x_m: float
     y_m: float
@@ -56,8 +56,8 @@ class TilePose:
 @dataclass(frozen=True, slots=True)
 class TileChange:
     """Tile `tile` is in `state` from `t` on; `robot` is the robot concerned (the planned owner,
-    the one building it, the one that placed it), `pose` where it is (None: where the structure
-    puts it)."""
+    the one building it, the one that placed it), `pose` where it is in the world frame (None:
+    where the structure puts it)."""
 
     t: float
     tile: int

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from m3lab.structure.model import Structure
-from m3lab.viz.events import EventLog, Image, RobotPose, TileChange
+from m3lab.viz.events import EventLog, Image, Pose2D, RobotPose, TileChange
 from m3lab.viz.style import STATE_STYLE
 from m3lab.viz.tables import GONE
 
@@ -62,31 +62,36 @@ def timeline_svg(events: EventLog, robots: list[str]) -> str:
     return _svg(fig)
 
 
-def final_states(events: EventLog) -> dict[int, str]:
-    """Each tile's last state."""
-    return {e.tile: e.state for e in events.of(TileChange)}
-
-
 def states_at(events: EventLog, t: float) -> dict[int, str]:
     """Each tile's state at time `t`."""
     return {e.tile: e.state for e in events.of(TileChange) if e.t <= t}
 
 
-def floor_svg(events: EventLog, structure: Structure | None) -> str:
-    """The floor from above: the tiles' footprints coloured by their last state, and each robot's
-    path (true: solid, estimated: dashed) with an arrow at its last pose."""
+def floor_svg(events: EventLog, structure: Structure | None, structure_pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> str:
+    """The floor from above in the world frame: the tiles' footprints coloured by their last
+    state (where the structure, placed at `structure_pose`, puts them, or where a tile's last
+    change says it lies), and each robot's path (true: solid, estimated: dashed) with an arrow
+    at its last pose."""
     from matplotlib.patches import Polygon as PolygonPatch
 
     fig = _figure(7, 6)
     ax = fig.add_subplot()
-    last = final_states(events)
+    last = {e.tile: e for e in events.of(TileChange)}
     if structure is not None:
+        sc, ss = math.cos(structure_pose.yaw_rad), math.sin(structure_pose.yaw_rad)
         for tid, tile in sorted(structure.tiles.items(), key=lambda kv: kv[1].position[2]):
             tt = structure.tile_types[tile.type]
-            c, s = math.cos(tile.yaw), math.sin(tile.yaw)
-            x0, y0 = tile.position[:2]
+            change = last.get(tid)
+            if change is not None and change.pose is not None:
+                x0, y0, yaw = change.pose.x_m, change.pose.y_m, change.pose.yaw_rad
+            else:
+                px, py = tile.position[:2]
+                x0 = structure_pose.x_m + sc * px - ss * py
+                y0 = structure_pose.y_m + ss * px + sc * py
+                yaw = tile.yaw + structure_pose.yaw_rad
+            c, s = math.cos(yaw), math.sin(yaw)
             poly = [(x0 + c * px - s * py, y0 + s * px + c * py) for px, py in tt.footprint]
-            colour, alpha = STATE_STYLE.get(last.get(tid, "planned"), STATE_STYLE["planned"])
+            colour, alpha = STATE_STYLE[change.state if change is not None else "planned"]
             ax.add_patch(PolygonPatch(poly, closed=True, facecolor=colour, alpha=max(alpha, 0.3), edgecolor="black",
                                       linewidth=0.5))
     poses = events.of(RobotPose)

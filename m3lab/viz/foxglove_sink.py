@@ -34,11 +34,10 @@ from m3lab.errors import ConfigError
 from m3lab.structure.model import Structure
 from m3lab.viz.events import (Allocation, BehaviourTransition, Event, Image, LaserScan, Pose2D, RobotPose, RobotState,
                               RunMessage, TileChange, check_time)
-from m3lab.viz.scene import STRUCTURE_FRAME, TileScene, tile_shapes, yaw_quaternion
+from m3lab.viz.scene import STRUCTURE_FRAME, WORLD_FRAME, TileScene, tile_shapes, yaw_quaternion
 
 log = logging.getLogger(__name__)
 
-WORLD_FRAME = "world"
 #: up to this many tiles, every tile change sends the whole scene, so a viewer that joins late
 #: sees every tile at once; above it, only the tile that changed (the scene grows by id)
 FULL_SCENE_MAX = 64
@@ -70,6 +69,7 @@ class FoxgloveSink:
         self.scene = TileScene(self.shapes)
         self.structure_pose = structure_pose
         self.tile_state: dict[int, tuple[str, Any]] = {}
+        self.tile_time: dict[int, float] = {}
         self._channels: dict[str, Any] = {}
         self._structure_placed = False
 
@@ -127,6 +127,9 @@ class FoxgloveSink:
         if not self._structure_placed:
             self._transform(e.t, STRUCTURE_FRAME, self.structure_pose)
             self._structure_placed = True
+        if e.t < self.tile_time.get(e.tile, -1.0):
+            return  # told late (a placement's start, logged at its end): the scene has moved on
+        self.tile_time[e.tile] = e.t
         self.tile_state[e.tile] = (e.state, e.pose)
         tiles = self.tile_state if len(self.shapes) <= FULL_SCENE_MAX else {e.tile: self.tile_state[e.tile]}
         entities = [self.scene.entity(tid, state, pose, e.t) for tid, (state, pose) in sorted(tiles.items())]

@@ -25,18 +25,25 @@ from m3lab.viz.events import Allocation, EventSink, RobotState, RunMessage, Tile
 class RunLogEvents:
     """Turns run-log lines into events on `sink`. Call `start` with the preplan first, then
     `line` for each line (or, as a run's sink, `message` / `placement` with robots as indices,
-    as m3lab.sim.runlog.RunLogWriter takes them)."""
+    as m3lab.sim.runlog.RunLogWriter takes them). With `tiles_from_log` False the tiles' states
+    come from elsewhere (a simulated lab's truth, m3lab.viz.from_world): the log then gives
+    the allocation, each placement's start (`building`, by whom), the robots' states and the
+    lines; where a tile ends up, and what goes, is the truth's to say."""
 
-    def __init__(self, sink: EventSink, ids: RobotIds, structure: Structure) -> None:
+    def __init__(self, sink: EventSink, ids: RobotIds, structure: Structure, tiles_from_log: bool = True) -> None:
         self.sink = sink
+        self.tiles_from_log = tiles_from_log
         self.ids = ids
         self.structure = structure
         self.state: dict[int, str] = {}
         self._lock = threading.RLock()
 
-    def _tile(self, t: float, tile: int, state: str, robot: str | None = None) -> None:
+    def _tile(self, t: float, tile: int, state: str, robot: str | None = None, said: bool = False) -> None:
+        """A tile's state by the log; `said` events are the log's own (the plan, a placement's
+        start), the others judge the world and are left to the truth without `tiles_from_log`."""
         self.state[tile] = state
-        self.sink.emit(TileChange(t, tile, state, robot))  # type: ignore[arg-type]
+        if self.tiles_from_log or said:
+            self.sink.emit(TileChange(t, tile, state, robot))  # type: ignore[arg-type]
 
     def start(self, plan_order: Mapping[str, Iterable[int]], t: float = 0.0) -> None:
         """The preplan: each robot's tiles in the order it is to build them; tiles laid
@@ -47,7 +54,7 @@ class RunLogEvents:
             tiles = tuple(tiles)
             self.sink.emit(Allocation(t, robot, tiles))
             for tile in tiles:
-                self._tile(t, tile, "planned", robot)
+                self._tile(t, tile, "planned", robot, said=True)
             self.sink.emit(RobotState(t, robot, "idle"))
 
     def line(self, line: dict) -> None:
@@ -72,7 +79,7 @@ class RunLogEvents:
     def _placement(self, line: dict) -> None:
         robot, tile = str(line["robot"]), int(line["tile"])
         start, end = float(line["start"]), float(line["end"])
-        self._tile(start, tile, "building", robot)
+        self._tile(start, tile, "building", robot, said=True)
         self.sink.emit(RobotState(start, robot, "placing", tile))
         self._tile(end, tile, "missing" if line.get("left_no_tile") else "standing", robot)
         self.sink.emit(RobotState(end, robot, "idle"))

@@ -15,7 +15,7 @@ from pathlib import Path
 from m3lab.cli.paths import prepare_output
 from m3lab.errors import ConfigError
 from m3lab.structure.model import Structure
-from m3lab.viz.events import EventLog, Image
+from m3lab.viz.events import EventLog, Image, Pose2D
 from m3lab.viz.figures import floor_svg, image_png_base64, states_at, timeline_svg
 from m3lab.viz.style import STATE_STYLE
 from m3lab.viz.tables import PHASES, allocation_updates, initial_allocation, manipulation_times, run_criteria
@@ -25,9 +25,11 @@ MAX_IMAGES = 12
 
 
 def render_report(events: EventLog, *, title: str, structure: Structure | None = None,
-                  summary: Mapping | None = None, robots: list[str] | None = None) -> str:
+                  summary: Mapping | None = None, robots: list[str] | None = None,
+                  structure_pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> str:
     """The report as one HTML page. `robots` orders the rows (default: as the events name them,
-    assembly robots first as the allocation gives them)."""
+    assembly robots first as the allocation gives them); `structure_pose` places the structure
+    on the floor, in the robots' world frame."""
     from m3lab.extras import require
 
     jinja2 = require("jinja2", "viz")
@@ -43,7 +45,7 @@ def render_report(events: EventLog, *, title: str, structure: Structure | None =
     return template.render(
         title=title, summary=dict(summary or {}), states=STATE_STYLE,
         timeline=timeline_svg(events, [r for r in order if r in _placing_robots(events)] or order),
-        floor=floor_svg(events, structure),
+        floor=floor_svg(events, structure, structure_pose),
         allocation=allocation, allocation_rows=_zip_longest(list(allocation.values())),
         updates=updates, update_robots=update_robots,
         manipulation_kind=kind, manipulation=times,

@@ -12,6 +12,8 @@ from m3lab.viz.style import rgba
 
 #: the frame the tiles are drawn in; a transform from "world" places it (identity by default)
 STRUCTURE_FRAME = "structure"
+#: the frame of a tile's own pose (TileChange.pose: a fallen tile where it lies) and of the robots
+WORLD_FRAME = "world"
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,8 +68,8 @@ class TileScene:
         self._points: dict[int, list] = {}
 
     def entity(self, tile: int, state: str, pose: TilePose | None, t: float):  # type: ignore[no-untyped-def]
-        """A Foxglove SceneEntity for one tile in its state (`pose` overrides where the structure
-        puts it: a fallen tile lies elsewhere)."""
+        """A Foxglove SceneEntity for one tile in its state, where the structure puts it, or at
+        `pose` in the world frame (a fallen tile lies elsewhere)."""
         fm = self.fm
         shape = self.shapes[tile]
         points = self._points.get(tile)
@@ -86,5 +88,5 @@ class TileScene:
                          orientation=fm.Quaternion(w=1.0)),
             billboard=True, font_size=12.0, scale_invariant=True, color=fm.Color(r=1.0, g=1.0, b=1.0, a=1.0),
             text=f"{tile} {state}")
-        return fm.SceneEntity(timestamp=fm.Timestamp.from_epoch_secs(t), frame_id=STRUCTURE_FRAME, id=f"tile/{tile}",
+        return fm.SceneEntity(timestamp=fm.Timestamp.from_epoch_secs(t), frame_id=STRUCTURE_FRAME if pose is None else WORLD_FRAME, id=f"tile/{tile}",
                               triangles=[body], texts=[label])

@@ -25,11 +25,15 @@ class RunViews:
 
     def __init__(self, structure: Structure, ids: RobotIds, *, record: str | Path | None = None,
                  report: str | Path | None = None, live_port: int | None = None, overwrite: bool = False,
-                 title: str = "", structure_pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:
+                 title: str = "", structure_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),
+                 tiles_from_log: bool = True) -> None:
+        """`tiles_from_log` False: the tiles' states come from a simulated lab's truth
+        (m3lab.viz.from_world.WorldEvents on this RunViews), not from the run log."""
         self.structure = structure
         self.ids = ids
         self.title = title or f"{structure.name}, {len(ids.assembly)} robots"
         self.overwrite = overwrite
+        self.structure_pose = structure_pose
         self.report_path = None if report is None else prepare_output(report, overwrite=overwrite, flag="--report")
         self.events = EventLog()
         self._lock = threading.Lock()  # a team's robots emit from their own threads
@@ -39,7 +43,7 @@ class RunViews:
 
             self.foxglove = FoxgloveOutputs(structure, record=record, live_port=live_port, overwrite=overwrite,
                                             structure_pose=structure_pose)
-        self.runlog = RunLogEvents(self, ids, structure)
+        self.runlog = RunLogEvents(self, ids, structure, tiles_from_log)
 
     @property
     def recording_path(self) -> Path | None:
@@ -66,7 +70,8 @@ class RunViews:
             from m3lab.viz.report import write_report
 
             write_report(self.report_path, self.events, overwrite=True, title=self.title, structure=self.structure,
-                         summary=summary, robots=[*self.ids.assembly, self.ids.scanner])
+                         summary=summary, robots=[*self.ids.assembly, self.ids.scanner],
+                         structure_pose=self.structure_pose)
             written["report"] = str(self.report_path)
         return written
 
