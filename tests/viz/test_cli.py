@@ -137,3 +137,17 @@ def test_team_records_and_serves_its_run(tmp_path, capsys):
     c = counts(mcap)
     assert c["/allocation"] == 2 and c["/tiles"] >= 2 * 8 and c["/messages"] > 8
     assert "table" in html.read_text()
+
+
+def test_team_with_its_live_view_port_taken_leaves_no_log(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        log = tmp_path / "team.jsonl"
+        assert main(["team", "--structure", "cube:2", "--robots", "2", "--live-view", str(port),
+                     "--log", str(log)]) == 2
+        assert f"--live-view {port}: cannot listen" in one_line(capsys)
+        assert not log.exists()

@@ -90,7 +90,13 @@ def run(args: argparse.Namespace) -> int:
                         patrol_s=base.patrol_s / k)
     check_view_outputs(args)
     log = _open_log(args)
-    views = _open_views(args, structure, plan)
+    try:
+        views = _open_views(args, structure, plan)
+    except BaseException:  # the live view could not listen: the log, still empty, is not left behind
+        if log is not None:
+            log.discard_if_unused()
+            log.close()
+        raise
     try:
         record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
                           faults=replace(faults, scan_s=faults.scan_s / k, check_s=faults.check_s / k),
