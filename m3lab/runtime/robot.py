@@ -142,9 +142,9 @@ class RobotProcess:
             if self.robot.role == "assembly":
                 if spec.urg is None or spec.arm is None:
                     raise ConfigError(f"{self.lab.path}: assembly robot {self.robot.id} needs devices.urg and devices.arm")
-                devices.urg = open_urg(spec.urg.url)
+                devices.urg = open_urg(spec.urg.url).open()
                 devices.closers.append(devices.urg.close)
-                devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits)
+                devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits).open()
                 devices.closers.append(devices.arm.close)
             else:
                 if spec.kinect is None:
@@ -278,6 +278,12 @@ class RobotProcess:
         self.estop(f"estop{': ' + record.reason if record.reason else ''}", received)
 
     def _on_pose(self, sample) -> None:  # type: ignore[no-untyped-def]
+        try:
+            self._pose(sample)
+        except Exception:  # noqa: BLE001 (Zenoh's thread: say it, never raise)
+            log.exception("a pose from the cameras could not be used")
+
+    def _pose(self, sample) -> None:  # type: ignore[no-untyped-def]
         from m3lab.behaviours.runner import odometry_pose
 
         pose = self._pose_intake.offer(bytes(sample.payload.to_bytes())) if self._pose_intake else None
@@ -288,8 +294,14 @@ class RobotProcess:
         if self._pose_deadman is not None:
             self._pose_deadman.feed()
         elif self.state in ("running", "stopping") and self.run is not None:
-            self._pose_deadman = Deadman(self.guard, self.settings.deadman_s, "pose from the overhead cameras")
-            self._deadmen.append(self._pose_deadman)
+            self._watch_poses()
+
+    def _watch_poses(self) -> None:
+        """Once the cameras have given a pose, a run without one for `deadman_s` makes the devices safe."""
+        with self._lock:
+            if self._pose_deadman is None:
+                self._pose_deadman = Deadman(self.guard, self.settings.deadman_s, "pose from the overhead cameras")
+                self._deadmen.append(self._pose_deadman)
 
     def _feed_peers(self, _msg=None) -> None:  # type: ignore[no-untyped-def]
         for d in self._deadmen:
@@ -408,8 +420,11 @@ class RobotProcess:
         else:
             self.placer = self._placer(run)
             run.runner.placer = self._place  # type: ignore[attr-defined]
+            run.runner.checker = _cannot_check  # type: ignore[attr-defined]
         if len(run.assign.robots) > 1:
             self._deadmen.append(Deadman(self.guard, self.settings.deadman_s, "peer message or presence"))
+        if self._camera_pose is not None:
+            self._watch_poses()
         run.t0 = time.monotonic()
         self._set("running", "")
         run.runner.start(go=(run.me == 0))  # type: ignore[attr-defined]
@@ -571,6 +586,13 @@ class RobotProcess:
         if self.frames is not None and self.devices is not None:
             return self.frames.to_world(odometry_pose(self.devices.create))
         return None
+
+
+def _cannot_check(tile: int, done) -> None:  # type: ignore[no-untyped-def]
+    """With error correction, a rebuilt tile's spot is looked at before placing (Check): the robot
+    has no perception for that yet, so the run ends with this error rather than guessing."""
+    raise M3labError(f"tile {tile}: looking at its spot before placing it again (a rebuild) needs a check "
+                     "of the spot that m3lab robot does not have yet")
 
 
 class _Scans:

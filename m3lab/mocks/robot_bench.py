@@ -1,0 +1,214 @@
+"""A simulated robot under a real `m3lab robot` process, and this side of the control channel:
+what the robot-process tests and bench/bench_robot.py drive (the operator's stand-in).
+
+`RobotBench.make(tmp_dir, structure)` serves a FakeRobot on ptys in this process, writes a lab
+file for it (robot `r1`, plus `r2` that only appears as a zone peer) with a fresh lab key and key
+prefix, listens on a free loopback port that the robot connects to, and records every command the
+simulated Create gets with its time.monotonic() (one clock for both processes on Linux). The
+simulator's truth stands in for the overhead cameras where a test needs poses (`publish_poses`,
+marked "simulator truth"): the demo's rendered frames do not exist yet.
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from m3lab.coordinator.team import free_tcp_ports
+from m3lab.drivers.create_oi import codec
+from m3lab.mocks.fake_robot import FakeRobot
+from m3lab.runtime.control import (
+    ESTOP_SENDER,
+    OPERATOR_SENDER,
+    Assign,
+    ControlKeys,
+    ControlOpener,
+    ControlSealer,
+    Estop,
+    Event,
+    Start,
+    Status,
+    plan_to_json,
+)
+
+CLI = [sys.executable, "-m", "m3lab.cli.main"]
+START = (0.3, 0.6, 0.2)
+STOP = codec.drive_direct(0, 0)
+PASSIVE = codec.start()
+MOTION = (codec.Opcode.DRIVE, codec.Opcode.DRIVE_DIRECT)
+
+LAB = """\
+cameras:
+  - {{name: overhead, device: 0, calibration: overhead.yaml}}
+robots:
+  - id: r1
+    role: assembly
+    devices: {{create: {{url: "{create}"}}, urg: {{url: "{urg}"}}, arm: {{url: "{arm}"}}}}
+    tag_id: 0
+    tag_size: 0.1
+    tag_height: 0.42
+    T_base_tag: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.42], [0, 0, 0, 1]]
+    start_pose: [{start}]
+  - id: r2
+    role: assembly
+    devices: {{create: {{url: /dev/null}}, urg: {{url: /dev/null}}, arm: {{url: /dev/null}}}}
+    tag_id: 1
+    tag_size: 0.1
+    tag_height: 0.42
+    T_base_tag: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.42], [0, 0, 0, 1]]
+caches:
+  - {{id: a, pose: [1.45, 0.8, 0.0], tile_type: block, approach: [0.8, 0.8, 0.0]}}
+park_poses: {{r1: [0.5, 0.3, 0.0]}}
+structure: {{file: "{structure}", pose: [1.9, 0.0, 0.0]}}
+network: {{endpoints: ["{endpoint}"], prefix: {prefix}, key_file: "{key_file}"}}
+allow_motion: true
+"""
+
+
+@dataclass
+class RobotBench:
+    """The simulated robot, its lab file, and this test as the operator on the lab network."""
+
+    fake: FakeRobot
+    lab: Path
+    key: bytes
+    keys: ControlKeys
+    endpoint: str
+    structure: Path
+    session: object = None
+    commands: list = field(default_factory=list)      # (time.monotonic(), command bytes) the fake Create got
+    statuses: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    proc: subprocess.Popen | None = None
+
+    def __post_init__(self) -> None:
+        import zenoh
+
+        from m3lab.coordinator.runtime import zenoh_config
+
+        self.session = zenoh.open(zenoh_config([self.endpoint], []))
+        self.sealer = ControlSealer(self.key, OPERATOR_SENDER)
+        self.opener = ControlOpener(self.key)
+        lock = threading.Lock()
+
+        def on_status(sample) -> None:  # type: ignore[no-untyped-def]
+            with lock:
+                record = self.opener.open(bytes(sample.payload.to_bytes()), (Status, Event))
+            (self.statuses if isinstance(record, Status) else self.events).append(record)
+
+        self._subs = [self.session.declare_subscriber(self.keys.all_status(), on_status),
+                      self.session.declare_subscriber(self.keys.all_events(), on_status)]
+        create = self.fake.create
+        execute = create._execute
+
+        def logged(command: bytes, now: float) -> bytes:
+            self.commands.append((time.monotonic(), command))
+            return execute(command, now)
+
+        create._execute = logged  # type: ignore[method-assign]
+
+    def start_robot(self, *extra: str) -> subprocess.Popen:
+        self.stderr = self.lab.with_name("robot.stderr")
+        with open(self.stderr, "w") as err:  # a file, not a pipe: a chatty robot never blocks on it
+            self.proc = subprocess.Popen([*CLI, "-v", "robot", "--lab", str(self.lab), "--robot", "r1", *extra],
+                                         stdout=subprocess.DEVNULL, stderr=err, text=True)
+        self.wait(lambda: self.state() == "idle", 60, "the robot's first status")
+        return self.proc
+
+    def state(self) -> str | None:
+        return self.statuses[-1].state if self.statuses else None
+
+    def send(self, record) -> None:  # type: ignore[no-untyped-def]
+        self.session.put(self.keys.cmd("r1"), self.sealer.seal(record))
+
+    def estop(self, sender: ControlSealer | None = None) -> float:
+        payload = (sender or ControlSealer(self.key, ESTOP_SENDER)).seal(Estop(reason="test"))
+        t = time.monotonic()
+        self.session.put(self.keys.estop(), payload)
+        return t
+
+    def wait(self, condition, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if self.proc is not None and self.proc.poll() is not None:
+                raise AssertionError(f"the robot process ended ({self.proc.returncode}) before {what}: "
+                                     f"{self.stderr.read_text()[-3000:]}")
+            assert time.monotonic() < deadline, (f"timed out waiting for {what}; last status {self.statuses[-1:]}; "
+                                                 f"the robot said: {self.stderr.read_text()[-3000:]}")
+            time.sleep(0.02)
+
+    def driving(self) -> bool:
+        return any(abs(w) > 1.0 for w in self.fake.create.wheel_mm_s)
+
+    def assignment(self, run_id: str = "run1", resume: bool = False) -> Assign:
+        return assignment(self.structure, run_id, resume)
+
+    def assign_and_start(self, run_id: str = "run1", resume: bool = False) -> None:
+        self.send(self.assignment(run_id, resume))
+        self.wait(lambda: self.state() == "assigned", 30, "assigned")
+        self.send(Start(run_id=run_id))
+        self.wait(lambda: self.state() == "running", 30, "running")
+
+    @classmethod
+    def make(cls, tmp_dir: Path, structure: Path) -> "RobotBench":
+        fake = FakeRobot.build(start=START, restock=True).start()
+        key = secrets.token_bytes(32)
+        key_file = tmp_dir / "lab.key"
+        key_file.write_text(key.hex())
+        key_file.chmod(0o600)
+        prefix = f"t{secrets.token_hex(4)}"
+        endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
+        lab = tmp_dir / "lab.yaml"
+        lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure,
+                                  endpoint=endpoint, prefix=prefix, key_file=key_file))
+        return cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
+
+    def close(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        for s in self._subs:
+            s.undeclare()
+        self.session.close()
+        self.fake.stop()
+
+
+def assignment(path: Path, run_id: str = "run1", resume: bool = False) -> Assign:
+    """A one-robot run of r1 building the structure file at `path`."""
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import make_plan
+    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.structure.loader import load_structure
+
+    structure = load_structure(str(path))
+    ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse("fixed:40")))
+    plan = make_plan(ctx, 1).plan
+    return Assign(run_id=run_id, robots=["r1"], structure_name=structure.name, structure=path.read_text(),
+                  plan=plan_to_json(plan), resume=resume)
+
+
+def first_stop_after(commands: list, t0: float) -> float:
+    """When the first Drive Direct (0, 0) at or after `t0` reached the simulated Create."""
+    return next(t for t, c in commands if t >= t0 and c == STOP)
+
+
+def publish_poses(bench: RobotBench, stop: threading.Event, dx: float = 0.0) -> None:
+    """The simulator's truth stands in for the overhead cameras (marked as such) until `stop`."""
+    from m3lab.behaviours.where import pose_key, pose_signer
+
+    signer = pose_signer(bench.key)
+    while not stop.wait(0.2):
+        x, y, yaw = bench.fake.pose
+        record = {"robot": "r1", "stamp": time.time(), "seen": True, "x": x + dx, "y": y, "yaw": yaw,
+                  "source": "simulator truth"}
+        bench.session.put(pose_key("r1", bench.keys.prefix), signer.seal(json.dumps(record).encode()))
