@@ -319,13 +319,13 @@ class RobotProcess:
                 log.error("the Create could not be stopped: %s", exc)
         stopped = time.monotonic()
         failures = self.guard.make_safe(reason)
-        log.warning("%s: received at monotonic %.6f s, wheels' stop sent at %.6f s (%.2f ms)", reason, received,
-                    stopped, 1e3 * (stopped - received))
+        log.warning("%s: received at monotonic %.6f s, the Create stopped and passive at %.6f s (%.2f ms)", reason,
+                    received, stopped, 1e3 * (stopped - received))
         self.estopped = True
         if self.run is not None and self.run.runner is not None:
             self.run.runner.halt()
         self.event({"kind": "estop", "robot": self.robot.id, "reason": reason, "t": self._t(),
-                    "received_monotonic_s": received, "stop_sent_monotonic_s": stopped}, always=True)
+                    "received_monotonic_s": received, "create_safe_monotonic_s": stopped}, always=True)
         self._set("estopped", reason + ("; failed: " + "; ".join(failures) if failures else ""))
 
     def _unlatch(self) -> None:

@@ -47,9 +47,9 @@ def test_estop_stops_the_wheels_now_and_motion_stays_refused_until_a_resume(benc
     assert all(c == STOP for c in motions), motions
     assert PASSIVE in [c for t, c in bench.commands if t >= t0] and not bench.driving()
     hook = next(e.record for e in bench.events if e.record.get("kind") == "estop")
-    assert hook["received_monotonic_s"] >= t0 - 1e-3 and hook["stop_sent_monotonic_s"] >= hook["received_monotonic_s"]
+    assert hook["received_monotonic_s"] >= t0 - 1e-3 and hook["create_safe_monotonic_s"] >= hook["received_monotonic_s"]
     print(f"estop -> stop bytes at the Create: {latency * 1e3:.1f} ms "
-          f"(robot: {1e3 * (hook['stop_sent_monotonic_s'] - hook['received_monotonic_s']):.2f} ms after receipt)")
+          f"(robot: {1e3 * (hook['create_safe_monotonic_s'] - hook['received_monotonic_s']):.2f} ms after receipt)")
     # a Start or a plain Assign does not move it again; an Assign with resume does
     bench.send(Start(run_id="run1"))
     bench.send(bench.assignment("run2"))
