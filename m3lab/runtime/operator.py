@@ -295,8 +295,10 @@ def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[st
     """Until every robot is in a final state or gone; each change shown, each line written."""
     absent_since: dict[str, float] = {}
     shown = ""
+    lost: set[str] = set()
     while not tracker.over():
         _drain(link, tracker, writer, 0.2)
+        _stop_the_rest_if_one_is_lost(link, tracker, lost, show)
         present, now = link.present(), time.monotonic()
         for r in tracker.robots:
             if r in present:
@@ -316,6 +318,29 @@ def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[st
     deadline = time.monotonic() + STATS_WAIT_S  # a robot's last records (its counters) may trail its Status
     while time.monotonic() < deadline and not all(r in tracker.stats for r in ended):
         _drain(link, tracker, writer, 0.1)
+
+
+def _stop_the_rest_if_one_is_lost(link, tracker: RunTracker, lost: set[str],  # type: ignore[no-untyped-def]
+                                  show: Callable[[str], None]) -> None:
+    """A robot that failed or is gone cannot finish its share, and the others' agents would wait for
+    it: say why, and stop the others (each finishes its placement and parks), so the run ends and
+    `--resume` can go on once the robot is back. Stop is resent with every new loss and while
+    a robot is still running."""
+    newly = {r for r in tracker.robots if r not in lost and (r in tracker.gone or tracker.in_run(r, {"failed"}))}
+    for r in sorted(newly):
+        error = tracker.status[r].error if r in tracker.status else ""
+        show(f"robot {r} {'is gone' if r in tracker.gone else 'failed'}{': ' + error if error else ''}; "
+             "the run cannot complete without it: stopping the others (they finish their placement and park)")
+    lost |= newly
+    if not lost:
+        return
+    now = time.monotonic()
+    if now - getattr(link, "_stops_sent_at", 0.0) < RESEND_S:
+        return
+    link._stops_sent_at = now  # type: ignore[attr-defined]
+    for r in tracker.robots:
+        if r not in lost and tracker.in_run(r, {"running", "assigned"}):
+            link.send(r, Stop(run_id=tracker.run_id))
 
 
 # -- stop and estop ------------------------------------------------------------------------------

@@ -194,3 +194,24 @@ def test_a_status_signed_by_another_robot_is_not_taken(lab) -> None:  # type: ig
         for r in robots:
             r.close()
     assert states["m3-a"] == "running" and states["m3-b"] == "idle"   # at rest: nothing to stop
+
+
+def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    robots = doubles(lab, "testbed", place_s=0.3)
+    log = tmp_path / "run.jsonl"
+    try:
+        thread, box = _run_in_thread(lab, log)
+        deadline = time.monotonic() + 30
+        while sum(r.placed for r in robots) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        robots[0].estopped = True        # its work loop ends without a word
+        robots[0]._set("failed")
+        thread.join(30)
+        assert not thread.is_alive()
+    finally:
+        for r in robots:
+            r.close()
+    assert box["code"] == 1
+    err = capsys.readouterr().err
+    assert "robot m3-a failed" in err and "stopping the others" in err
+    assert robots[1].state in ("parked", "done")

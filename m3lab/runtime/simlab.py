@@ -1,0 +1,149 @@
+"""A whole simulated lab as separate OS processes: what `m3lab demo` and the end-to-end test run.
+
+- a Zenoh router on loopback (the lab's zenohd stand-in, in this process);
+- `m3lab fake lab` (its own process): every robot's devices from one World, the Kinect and the
+  overhead cameras rendered; it writes the simulated lab's lab file;
+- one `m3lab robot` process per robot of that file;
+and then the operator's `m3lab run` (its own process, or the caller's). Every process this
+module starts is ended by its own pid (SIGTERM, then SIGKILL after a grace), on every exit.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import secrets
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from m3lab.errors import M3labError
+
+log = logging.getLogger(__name__)
+
+CLI = [sys.executable, "-m", "m3lab.cli.main"]
+
+
+class SimLabError(M3labError):
+    """A process of the simulated lab ended or did not come up."""
+
+
+@dataclass
+class SimulatedLab:
+    """`lab` is the lab file to simulate; everything written goes into `folder`."""
+
+    lab: Path
+    folder: Path
+    speedup: float = 8.0
+    wheel_speedup: float = 1.0
+    seed: int = 0
+    take_away: str = ""
+    robots: list[str] | None = None     # None: every robot of the lab file
+    endpoint: str = ""
+    sim_lab: Path | None = None
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    _router: object = None
+
+    def start(self, timeout_s: float = 120.0) -> "SimulatedLab":
+        from m3lab.coordinator.team import free_tcp_ports
+        from m3lab.runtime.network import open_router
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
+        self._router = open_router([self.endpoint])
+        source = self._lab_on_loopback()
+        out = self.folder / "sim-lab.yaml"
+        args = [*CLI, "fake", "lab", "--lab", str(source), "--out", str(out), "--overwrite", "--speedup",
+                str(self.speedup), "--wheel-speedup", str(self.wheel_speedup), "--seed", str(self.seed),
+                "--log", str(self.folder / "world.jsonl")]
+        if self.take_away:
+            args += ["--take-away", self.take_away]
+        self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
+                                                  text=True)
+        line = self._first_line(self.procs["fake lab"], timeout_s)
+        self.sim_lab = Path(json.loads(line)["lab"])
+        from m3lab.labconfig import load_lab_config
+
+        ids = [r.id for r in load_lab_config(self.sim_lab).robots]
+        for robot in self.robots or ids:
+            self.procs[robot] = subprocess.Popen([*CLI, "robot", "--lab", str(self.sim_lab), "--robot", robot],
+                                                 stdout=subprocess.DEVNULL,
+                                                 stderr=open(self.folder / f"robot-{robot}.err", "w"))
+        return self
+
+    def _lab_on_loopback(self) -> Path:
+        """The lab file with its network on this router, a fresh prefix and a key of this run only."""
+        doc = yaml.safe_load(self.lab.read_text())
+        key = self.folder / "lab.key"
+        key.write_text(secrets.token_hex(32))
+        key.chmod(0o600)
+        doc["network"] = {"endpoints": [self.endpoint], "prefix": f"sim{secrets.token_hex(3)}", "key_file": str(key)}
+        base = self.lab.resolve().parent
+        for camera in doc.get("cameras", []):
+            calibration = Path(camera["calibration"])
+            camera["calibration"] = str(calibration if calibration.is_absolute() else base / calibration)
+        structure = doc.get("structure")
+        if structure and ("/" in structure["file"] or structure["file"].endswith((".yaml", ".yml"))):
+            structure["file"] = str((base / structure["file"]).resolve())
+        path = self.folder / "lab.yaml"
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return path
+
+    def _first_line(self, proc: subprocess.Popen, timeout_s: float) -> str:
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise SimLabError(f"m3lab fake lab ended ({proc.returncode}): {self._tail('fake-lab.err')}")
+            if sel.select(timeout=0.5):
+                line = proc.stdout.readline()  # type: ignore[union-attr]
+                if line.strip():
+                    return line
+        raise SimLabError(f"m3lab fake lab wrote no lab file within {timeout_s:g} s")
+
+    def _tail(self, name: str) -> str:
+        try:
+            return (self.folder / name).read_text()[-1500:]
+        except OSError:
+            return ""
+
+    def check_alive(self) -> None:
+        """SimLabError naming a process of the lab that ended, with the end of its stderr."""
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                err = "fake-lab.err" if name == "fake lab" else f"robot-{name}.err"
+                raise SimLabError(f"{name} ended ({proc.returncode}): {self._tail(err)}")
+
+    def stop(self, grace_s: float = 15.0) -> None:
+        """Every process this lab started, by its pid: robots first (they make their devices safe)."""
+        order = [n for n in self.procs if n != "fake lab"] + (["fake lab"] if "fake lab" in self.procs else [])
+        for name in order:
+            proc = self.procs[name]
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for name in order:
+            proc = self.procs[name]
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
+                proc.kill()
+                proc.wait(10)
+        if self._router is not None:
+            self._router.close()  # type: ignore[attr-defined]
+            self._router = None
+
+    def __enter__(self) -> "SimulatedLab":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
