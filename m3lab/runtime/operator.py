@@ -33,7 +33,8 @@ log = logging.getLogger(__name__)
 
 RESEND_S = 1.0          # a command not yet confirmed is sent again this often
 LOST_AFTER_S = 10.0     # a robot whose liveliness token is gone this long has left the run
-STATS_WAIT_S = 3.0      # after the last robot ends, how long its last records may take to arrive
+SETTLE_S = 1.0          # after the last robot ends, its last records still arrive for this long at least
+STATS_WAIT_S = 3.0      # ... and for up to this long while a robot's counters (a stats Event) are missing
 
 
 class RunFailed(M3labError):
@@ -55,6 +56,9 @@ class RunRequest:
     timeout_s: float = 60.0           # waiting for robots, and for each confirmation
     resume: bool = False
     show: Callable[[str], None] = field(default=lambda line: None)
+    #: the live view, recording and report (m3lab.viz.views.RunViews), made once the plan is known:
+    #: views(structure, ids, plan) -> RunViews or None; fed the plan, every log line, the summary
+    views: Callable | None = None
 
 
 @dataclass
@@ -155,7 +159,14 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
                     no_trading=req.no_trading)
     tracker = RunTracker(ids, robots, run_id, {t: ids.name(r) for t, r in plan.owner.items()},
                          standing_before=frozenset(standing))
-    session, link = _open(lab, key, ids, OPERATOR_SENDER)
+    views = req.views(structure, ids, plan) if req.views is not None else None
+    try:
+        session, link = _open(lab, key, ids, OPERATOR_SENDER)
+    except BaseException:
+        if views is not None:
+            views.close()
+        raise
+    tracker.views, tracker.writer = views, writer
     try:
         wait_present(link, robots, req.timeout_s, req.show)
         req.show(f"run {run_id}: {len(ctx.to_build)} tiles of {structure.name} to build by {', '.join(robots)}")
@@ -168,8 +179,10 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
             tracker.rebase.offset_s[robot] = offset_s + time.monotonic() - t0
         _until_confirmed(link, tracker, robots, Start(run_id=run_id), {"running"} | FINAL, req.timeout_s, "the start",
                          started)
-        _follow(link, tracker, writer, len(structure.to_build()), req.show)
+        _follow(link, tracker, len(structure.to_build()), req.show)
     except BaseException:
+        if views is not None:
+            views.close()
         if writer is not None:
             if not req.resume:
                 writer.discard_if_unused()  # nothing happened: the same command again should not find it
@@ -184,6 +197,8 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
     result.update(run_id=run_id, robot_states={r: tracker.state(r) for r in robots},
                   events_rejected=tracker.bad_events, records_rejected=link.rejected)
     completed = tracker.completed()
+    if views is not None:
+        result.update(views.finish(result))
     if writer is not None:
         if completed:
             writer.summary(result)
@@ -252,8 +267,8 @@ def wait_present(link, robots: tuple[str, ...], timeout_s: float, show: Callable
         time.sleep(0.1)
 
 
-def _drain(link, tracker: RunTracker, writer=None, timeout_s: float = 0.1) -> bool:  # type: ignore[no-untyped-def]
-    """Take what arrived; True when a robot's state changed."""
+def _drain(link, tracker: RunTracker, timeout_s: float = 0.1) -> bool:  # type: ignore[no-untyped-def]
+    """Take what arrived, each log line written (and shown) at once; True when a robot's state changed."""
     changed = False
     try:
         record = link.inbox.get(timeout=timeout_s)
@@ -264,8 +279,10 @@ def _drain(link, tracker: RunTracker, writer=None, timeout_s: float = 0.1) -> bo
                 line = tracker.on_event(record)
                 if line is not None:
                     changed |= line["kind"] == "placement"
-                    if writer is not None:
-                        writer.line(line)
+                    if tracker.writer is not None:
+                        tracker.writer.line(line)
+                    if tracker.views is not None:
+                        tracker.views.runlog.line(line)
             record = link.inbox.get_nowait()
     except queue.Empty:
         return changed
@@ -291,13 +308,13 @@ def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command
             _drain(link, tracker)
 
 
-def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[str], None]) -> None:  # type: ignore[no-untyped-def]
+def _follow(link, tracker: RunTracker, to_build: int, show: Callable[[str], None]) -> None:  # type: ignore[no-untyped-def]
     """Until every robot is in a final state or gone; each change shown, each line written."""
     absent_since: dict[str, float] = {}
     shown = ""
     lost: set[str] = set()
     while not tracker.over():
-        _drain(link, tracker, writer, 0.2)
+        _drain(link, tracker, 0.2)
         _stop_the_rest_if_one_is_lost(link, tracker, lost, show)
         present, now = link.present(), time.monotonic()
         for r in tracker.robots:
@@ -314,10 +331,15 @@ def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[st
         if line != shown:
             show(line)
             shown = line
+    # a robot's last records may trail its final Status (another key: Zenoh orders per key only)
     ended = [r for r in tracker.robots if tracker.in_run(r, {"done", "parked"})]
-    deadline = time.monotonic() + STATS_WAIT_S  # a robot's last records (its counters) may trail its Status
-    while time.monotonic() < deadline and not all(r in tracker.stats for r in ended):
-        _drain(link, tracker, writer, 0.1)
+    start = time.monotonic()
+    while time.monotonic() - start < SETTLE_S or (time.monotonic() - start < STATS_WAIT_S
+                                                   and not all(r in tracker.stats for r in ended)):
+        _drain(link, tracker, 0.1)
+    line = tracker.progress(to_build)
+    if line != shown:
+        show(line)
 
 
 def _stop_the_rest_if_one_is_lost(link, tracker: RunTracker, lost: set[str],  # type: ignore[no-untyped-def]

@@ -35,6 +35,8 @@ class RunTracker:
     stats: dict[str, RobotStats] = field(default_factory=dict)
     bad_events: int = 0
     gone: set[str] = field(default_factory=set)
+    views: object = None             # m3lab.viz.views.RunViews, fed each log line as it is written
+    writer: object = None            # m3lab.sim.runlog.RunLogWriter: each log line as it comes
 
     def on_status(self, status: Status) -> bool:
         """Take a robot's Status; True when its state changed (worth showing)."""

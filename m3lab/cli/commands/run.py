@@ -30,7 +30,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     p.add_argument("--log", metavar="FILE.jsonl", help="write the run log as the run goes (with --resume: the log to go on with)")
-    p.add_argument("--overwrite", action="store_true", help="replace the --log file if it exists")
+    from m3lab.cli.argtypes import tcp_port
+    from m3lab.cli.commands.sim import add_view_arguments
+
+    add_view_arguments(p)
+    p.add_argument("--live-view", type=tcp_port, default=None, metavar="PORT",
+                   help="serve the run live to the Foxglove app at ws://127.0.0.1:PORT (m3lab.viz; docs/viz.md)")
+    p.add_argument("--overwrite", action="store_true", help="replace the --log, --record and --report files if they exist")
     p.add_argument("--timeout-s", type=positive_float, default=60.0, metavar="S",
                    help="wait this long for the robots to be present and for each to confirm a command (default 60)")
     p.add_argument("--resume", action="store_true",
@@ -44,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     lab = load_lab_config(args.lab)
     request = RunRequest(lab, args.structure, args.method, args.split, args.built_batch, args.no_trading,
-                         args.log, args.overwrite, args.timeout_s, args.resume, show=_shower())
+                         args.log, args.overwrite, args.timeout_s, args.resume, show=_shower(),
+                         views=views_of(args, lab))
     try:
         outcome = run_on_lab(request)
     except RunFailed as exc:
@@ -62,6 +69,27 @@ def run(args: argparse.Namespace) -> int:
               f"`m3lab run --lab {args.lab} --resume{hint}` goes on", file=sys.stderr)
         return 1
     return 0 if result["built_once"] else 1
+
+
+def views_of(args: argparse.Namespace, lab):  # type: ignore[no-untyped-def]
+    """The factory of the run's live view, recording and report (m3lab.viz), or None without them."""
+    if not (args.record or args.report or args.live_view is not None):
+        return None
+
+    def views(structure, ids, plan):  # type: ignore[no-untyped-def]
+        from m3lab.viz.events import Pose2D
+        from m3lab.viz.from_runlog import plan_order
+        from m3lab.viz.views import RunViews
+
+        made = RunViews(structure, ids, record=args.record, report=args.report, live_port=args.live_view,
+                        overwrite=args.overwrite, title=f"m3lab run: {structure.name} on {lab.path.name}",
+                        structure_pose=Pose2D(*lab.floor.structure_pose))
+        if made.live_port is not None:
+            print(f"m3lab run: live view on ws://127.0.0.1:{made.live_port} (open it in the Foxglove app)",
+                  file=sys.stderr, flush=True)
+        made.runlog.start(plan_order(plan, ids))
+        return made
+    return views
 
 
 def _shower():  # type: ignore[no-untyped-def]
