@@ -44,6 +44,7 @@ class SimulatedLab:
     seed: int = 0
     take_away: str = ""
     robots: list[str] | None = None     # None: every robot of the lab file
+    prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
     endpoint: str = ""
     sim_lab: Path | None = None
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
@@ -82,7 +83,7 @@ class SimulatedLab:
         key = self.folder / "lab.key"
         key.write_text(secrets.token_hex(32))
         key.chmod(0o600)
-        doc["network"] = {"endpoints": [self.endpoint], "prefix": f"sim{secrets.token_hex(3)}", "key_file": str(key)}
+        doc["network"] = {"endpoints": [self.endpoint], "prefix": self.prefix or f"sim{secrets.token_hex(3)}", "key_file": str(key)}
         base = self.lab.resolve().parent
         for camera in doc.get("cameras", []):
             calibration = Path(camera["calibration"])

@@ -1,33 +1,66 @@
-"""`m3lab demo`: the main demo on the built-in simulated testbed.
+"""`m3lab demo`: the paper's physical experiment (section 6) on the simulated lab, end to end.
 
-Until the full testbed demo (simulated devices under the behaviours) exists, the demo is the
-paper's Table 5 experiment: cubes of 27 to 512 tiles built by seven simulated robots with the
-online node trading: the paper's method and m3lab's (splits, placements told two at a time),
-printed beside the paper's own figures.
+It starts the simulated lab (`m3lab fake lab` on examples/lab.yaml: the testbed, two assembly
+robots, the scanning robot, two overhead cameras), the localizer on the rendered frames, one
+`m3lab robot` process per robot and `m3lab run`, each its own process (m3lab.runtime.demo).
+Tiles are taken away during the build (--take-away); the scanning robot finds them and they are
+rebuilt. It ends with one JSON line (--json) or a short summary. The paper's Table 5 experiment,
+the demo before, is `m3lab experiments --table 5`.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 
-from m3lab.cli.argtypes import positive_int
+from m3lab.cli.argtypes import positive_float, positive_int, seed, tcp_port
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     paragraph = " ".join(__doc__.strip().split("\n\n", 1)[1].split())
-    p = sub.add_parser("demo", help="run the main demo: the paper's Table 5, its printed figures beside m3lab's runs",
+    p = sub.add_parser("demo", help="run section 6's experiment on the simulated lab: robot processes, localizer, run",
                        description=paragraph)
-    p.add_argument("--seeds", type=positive_int, default=5, metavar="K", help="seeds per case (default 5)")
-    p.add_argument("--plot", metavar="DIR", help="also draw Fig. 5 and the Gantt charts into DIR")
-    p.add_argument("--overwrite", action="store_true", help="replace the pictures already in DIR")
+    p.add_argument("--out", metavar="DIR", default="demo-out",
+                   help="where the run log, recording, report and the processes' logs go (default demo-out)")
+    p.add_argument("--overwrite", action="store_true", help="reuse a --out directory that is not empty")
+    p.add_argument("--speedup", type=positive_float, default=8.0,
+                   help="the simulated servos this many times faster than real time (default 8; the wheels stay "
+                        "at 1x: the behaviours miss tiles above it, docs/simulated_lab.md)")
+    p.add_argument("--seed", type=seed, default=0, help="the simulated sensors' noise and the random take-aways")
+    p.add_argument("--robots", type=positive_int, default=None, help="assembly robots (default: the lab file's two)")
+    p.add_argument("--take-away", default="random:1", metavar="ID@T,...|random:N",
+                   help="tiles the simulated lab takes away during the build, as `m3lab sim --take-away` "
+                        "(default random:1)")
+    p.add_argument("--live-view", type=tcp_port, default=None, metavar="PORT",
+                   help="serve the run live to the Foxglove app at ws://127.0.0.1:PORT")
+    p.add_argument("--no-localizer", action="store_true", help="robots go by their start poses and odometry alone")
+    p.add_argument("--timeout-s", type=positive_float, default=3600.0, metavar="S", help="give up after S (default 3600)")
+    p.add_argument("--json", action="store_true", help="end with the one JSON line")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from m3lab.cli.main import main
+    from m3lab.errors import ConfigError
+    from m3lab.runtime.demo import EXAMPLE_LAB, DemoRequest, run_demo
 
-    argv = ["experiments", "--table", "5", "--seeds", str(args.seeds)]
-    if args.plot:
-        argv += ["--plot", args.plot] + (["--overwrite"] if args.overwrite else [])
-    print("m3lab demo: the paper's Table 5 (section 4, Appendix A): its printed figures beside m3lab's runs.\n")
-    return main(argv)
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise ConfigError(f"--out {out}: not empty (give --overwrite to reuse it)")
+    if not EXAMPLE_LAB.is_file():
+        raise ConfigError(f"{EXAMPLE_LAB}: the demo's lab file is not there (a source checkout ships examples/)")
+
+    def show(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    result = run_demo(DemoRequest(out, args.speedup, args.seed, args.robots, args.take_away, args.live_view,
+                                  args.timeout_s, not args.no_localizer), show)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"m3lab demo: {result['placed']}/{result['structure_size']} tiles standing by the truth, "
+              f"{result['violations']} violations, {result['taken_away']} taken away, {result['missing_detected']} "
+              f"found missing, {result['tiles_reawarded']} re-awarded, {result['wall_s']:.0f} s; "
+              f"report {result['report']}, recording {result['recording']}")
+    return 0 if result["completed"] and result["placed"] == result["structure_size"] else 1

@@ -1,0 +1,161 @@
+"""`m3lab demo`: section 6's physical experiment on the simulated lab, as separate OS processes.
+
+The simulated lab (`m3lab fake lab` on examples/lab.yaml: the testbed structure, two assembly
+robots, the scanning robot, two overhead cameras), the localizer (`m3lab localize --live
+--zenoh` on the rendered frames), one `m3lab robot` per robot, and `m3lab run` with its run log,
+MCAP recording and HTML report (m3lab.viz). Tiles are taken away during the build by the
+simulated lab (`--take-away`, the simulator's rule); the scanning robot's real inspection finds
+them, the auction gives them out again. At the end, one JSON line: the run's summary (the keys
+of `m3lab sim --json`) with what the truth says (the simulated lab's World log: tiles standing,
+placement errors, near misses).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+import m3lab
+from m3lab.errors import ConfigError
+from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
+
+#: the lab of the demo: section 6's testbed (shipped beside the package in a source checkout)
+EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "lab.yaml"
+
+
+@dataclass
+class DemoRequest:
+    out: Path
+    speedup: float = 8.0
+    seed: int = 0
+    robots: int | None = None          # assembly robots (default: the lab file's)
+    take_away: str = ""
+    live_view: int | None = None
+    timeout_s: float = 3600.0
+    localizer: bool = True
+    lab: Path = EXAMPLE_LAB
+
+
+def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
+    """The lab file with its first `robots` assembly robots (and the scanning robot)."""
+    if robots is None:
+        return source
+    doc = yaml.safe_load(source.read_text())
+    assembly = [r for r in doc["robots"] if r.get("role", "assembly") == "assembly"]
+    if not 1 <= robots <= len(assembly):
+        raise ConfigError(f"--robots {robots}: {source} has {len(assembly)} assembly robots (1..{len(assembly)})")
+    keep = {r["id"] for r in assembly[:robots]} | {r["id"] for r in doc["robots"] if r.get("role") == "scanning"}
+    doc["robots"] = [r for r in doc["robots"] if r["id"] in keep]
+    doc["park_poses"] = {k: v for k, v in (doc.get("park_poses") or {}).items() if k in keep}
+    base = source.resolve().parent
+    for camera in doc.get("cameras", []):
+        p = Path(camera["calibration"])
+        camera["calibration"] = str(p if p.is_absolute() else base / p)
+    path = folder / f"lab-{robots}-robots.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def truth(world_log: Path) -> dict:
+    """What the simulated lab's World says: tiles standing at the end, placement errors, near misses."""
+    standing: dict[int, float] = {}
+    errors: dict[int, float] = {}
+    near = collisions = 0
+    for raw in world_log.read_text().splitlines():
+        e = json.loads(raw)
+        kind = e.get("event")
+        if kind == "Release" and e.get("tile_id") is not None:
+            if e["state"] == "standing":
+                standing[int(e["tile_id"])] = e["time_s"]
+                if e.get("error_xy_m") is not None:
+                    errors[int(e["tile_id"])] = e["error_xy_m"]
+            else:
+                standing.pop(int(e["tile_id"]), None)
+        elif kind == "TakenAway":
+            standing.pop(int(e["tile_id"]), None)
+        elif kind == "NearMiss":
+            near += 1
+        elif kind == "Collision":
+            collisions += 1
+    err = list(errors.values())
+    return {"standing_ids": sorted(standing), "near_misses": near, "collisions": collisions,
+            "placement_error_median_m": statistics.median(err) if err else None,
+            "placement_error_max_m": max(err) if err else None}
+
+
+def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
+    from m3lab.structure.loader import load_structure
+
+    t0 = time.monotonic()
+    req.out.mkdir(parents=True, exist_ok=True)
+    lab_file = lab_with_robots(req.lab, req.robots, req.out)
+    # the localizer publishes on m3lab/pose/<id> (the default prefix); the router is this demo's own
+    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, seed=req.seed, take_away=req.take_away, prefix="m3lab")
+    localizer = None
+    with sim:
+        show(f"simulated lab up: {sim.sim_lab} ({len(sim.procs) - 1} robot processes)")
+        if req.localizer:
+            localizer = _start_localizer(sim)
+        args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
+                "--record", str(req.out / "run.mcap"), "--report", str(req.out / "report.html"),
+                "--overwrite", "--json", "--timeout-s", "300"]
+        if req.live_view is not None:
+            args += ["--live-view", str(req.live_view)]
+        operator = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            for line in operator.stderr:  # type: ignore[union-attr]
+                show(line.rstrip())
+            operator.wait(req.timeout_s)
+            summary = json.loads(operator.stdout.read() or "{}")  # type: ignore[union-attr]
+        finally:
+            if operator.poll() is None:
+                operator.terminate()
+                operator.wait(30)
+            if localizer is not None and localizer.poll() is None:
+                localizer.terminate()
+                try:
+                    localizer.wait(15)
+                except subprocess.TimeoutExpired:
+                    localizer.kill()
+                    localizer.wait(10)
+    if not summary:
+        raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary")
+    world = truth(req.out / "world.jsonl")
+    structure = load_structure(summary["structure"]) if summary.get("structure") else None
+    to_build = set(structure.to_build()) if structure else set()
+    return {"structure_size": summary.get("structure_size"),
+            "placed": len(to_build & set(world["standing_ids"])),
+            "violations": summary.get("violations"),
+            "taken_away": len([1 for raw in (req.out / "world.jsonl").read_text().splitlines()
+                               if json.loads(raw).get("event") == "TakenAway"]),
+            "missing_detected": summary.get("missing_detected"),
+            "tiles_reawarded": summary.get("tiles_reawarded"),
+            "messages_sent": summary.get("messages_sent"),
+            "robot_processes": len(sim.procs) - 1,
+            "wall_s": time.monotonic() - t0,
+            "completed": summary.get("completed", False),
+            "built_once": summary.get("built_once"),
+            "placement_error_median_m": world["placement_error_median_m"],
+            "placement_error_max_m": world["placement_error_max_m"],
+            "near_misses": world["near_misses"], "collisions": world["collisions"],
+            "report": summary.get("report"), "recording": summary.get("recording"),
+            "log": str(req.out / "run.jsonl")}
+
+
+def _start_localizer(sim: SimulatedLab) -> subprocess.Popen:
+    """`m3lab localize --live --zenoh` on the simulated lab's rendered cameras, on the demo's router,
+    signing its poses under the lab key."""
+    cfg = sim.folder / "localizer-zenoh.json5"
+    cfg.write_text(json.dumps({"mode": "client", "connect": {"endpoints": [sim.endpoint]},
+                               "scouting": {"multicast": {"enabled": False}}}))
+    env = {**os.environ, "M3LAB_LAB_KEY_FILE": str(sim.folder / "lab.key")}
+    return subprocess.Popen([*CLI, "localize", "--live", "--lab", str(sim.sim_lab), "--zenoh", "--zenoh-config", str(cfg),
+                             "--detector", "opencv"], stdout=subprocess.DEVNULL,
+                            stderr=open(sim.folder / "localizer.err", "w"), env=env)
