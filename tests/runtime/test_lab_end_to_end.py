@@ -83,6 +83,6 @@ def test_the_testbed_is_built_and_a_tile_taken_away_is_found_and_rebuilt(tmp_pat
     assert result["completed"] and result["built_once"] and result["placed"] == 12
     assert result["missing_detected"] >= 1 and result["tiles_reawarded"] >= 1
     world = [json.loads(x) for x in (tmp_path / "world.jsonl").read_text().splitlines()]
-    assert any(e.get("kind") == "taken_away" or "take" in str(e.get("kind", "")) for e in world)
+    assert any(e.get("event") == "TakenAway" and e["tile_id"] == 5 for e in world)
     verify = subprocess.run([*CLI, "replay", "--verify", str(log)], capture_output=True, text=True, timeout=120)
     assert verify.returncode == 0, verify.stdout + verify.stderr
