@@ -42,6 +42,7 @@ START = (0.3, 0.6, 0.2)
 STOP = codec.drive_direct(0, 0)
 PASSIVE = codec.start()
 MOTION = (codec.Opcode.DRIVE, codec.Opcode.DRIVE_DIRECT)
+SWITCH_INTERVAL_S = 0.0005   # as m3lab.mocks.fake_lab's device process
 
 LAB = """\
 cameras:
@@ -136,6 +137,8 @@ class RobotBench:
     def wait(self, condition, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
         deadline = time.monotonic() + timeout_s
         while not condition():
+            if self.statuses and self.statuses[-1].state == "failed":
+                raise AssertionError(f"the robot failed before {what}: {self.statuses[-1].error}")
             if self.proc is not None and self.proc.poll() is not None:
                 raise AssertionError(f"the robot process ended ({self.proc.returncode}) before {what}: "
                                      f"{self.stderr.read_text()[-3000:]}")
@@ -157,6 +160,10 @@ class RobotBench:
 
     @classmethod
     def make(cls, tmp_dir: Path, structure: Path) -> "RobotBench":
+        # the simulated devices answer from this process's threads, beside Zenoh's: switch threads
+        # often, or the arm's servos miss the AX's 34 ms reply window on a loaded machine
+        previous = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         fake = FakeRobot.build(start=START, restock=True).start()
         key = secrets.token_bytes(32)
         key_file = tmp_dir / "lab.key"
@@ -167,7 +174,9 @@ class RobotBench:
         lab = tmp_dir / "lab.yaml"
         lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure,
                                   endpoint=endpoint, prefix=prefix, key_file=key_file))
-        return cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
+        bench = cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
+        bench.switch_interval_before = previous
+        return bench
 
     def close(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -181,17 +190,18 @@ class RobotBench:
             s.undeclare()
         self.session.close()
         self.fake.stop()
+        sys.setswitchinterval(getattr(self, "switch_interval_before", sys.getswitchinterval()))
 
 
 def assignment(path: Path, run_id: str = "run1", resume: bool = False) -> Assign:
     """A one-robot run of r1 building the structure file at `path`."""
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
-    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
     from m3lab.structure.loader import load_structure
 
     structure = load_structure(str(path))
-    ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse("fixed:40")))
+    ctx = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
     plan = make_plan(ctx, 1).plan
     return Assign(run_id=run_id, robots=["r1"], structure_name=structure.name, structure=path.read_text(),
                   plan=plan_to_json(plan), resume=resume)

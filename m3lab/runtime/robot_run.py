@@ -5,9 +5,9 @@ them).
 
 The Assign names the run's robots in the internal order: the assembly robots (as many as the
 plan has, `plan.robots`), then the scanning robot when the run has error correction. The
-structure comes as its file's text, so every robot builds the same one; with `resume`, the
-tiles already standing (`built`) are taken as prebuilt, and the plan is the operator's plan of
-what is left.
+structure comes as its file's text, so every robot builds the same one; the tiles already
+standing (`built`) are taken as prebuilt, and the plan is the operator's plan of what is left,
+made with the paper's build times (m3lab.runtime.operator.with_standing, PAPER_DISTRIBUTION).
 """
 
 from __future__ import annotations
@@ -23,15 +23,19 @@ from m3lab.ids import SCANNER_ID, RobotIds
 from m3lab.runtime.control import Assign, plan_from_json
 from m3lab.structure.model import Structure
 
-#: the build times the agents' trading estimates use when the operator says nothing else
-BUILD_TIME = "fixed:40"
-
-
 def structure_from_text(text: str, name: str) -> Structure:
-    """The structure of a structure file's text, checked as a file is (schema, admissibility)."""
+    """The structure of a structure file's text, checked as a file is (schema, admissibility);
+    an empty text names a generated structure (`cube:N`), never a file on this machine."""
     from m3lab.errors import M3labError
-    from m3lab.structure.loader import load_structure
+    from m3lab.structure.loader import CUBE_SPEC, load_structure
 
+    if not text:
+        if not CUBE_SPEC.fullmatch(name):
+            raise Rejected("garbage", f"an Assign without a structure's text names {name!r}, not a cube:N")
+        try:
+            return load_structure(name)
+        except M3labError as exc:
+            raise Rejected("garbage", f"the structure {name!r} of the Assign: {exc}") from None
     with tempfile.TemporaryDirectory(prefix="m3lab-assign-") as tmp:
         path = Path(tmp) / "structure.yaml"
         path.write_text(text, encoding="utf-8")
@@ -40,7 +44,7 @@ def structure_from_text(text: str, name: str) -> Structure:
         except M3labError as exc:
             raise Rejected("garbage", f"the structure {name!r} of the Assign: {str(exc).replace(str(path), 'its text')}") \
                 from None
-    return replace(structure, name=name) if name else structure
+    return structure
 
 
 @dataclass
@@ -70,7 +74,8 @@ class RobotRun:
 def prepare_run(assign: Assign, robot_id: str) -> RobotRun:
     """Check an Assign and make its planning context; Rejected("garbage") names what is wrong."""
     from m3lab.planning.context import PlanningContext
-    from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
+    from m3lab.runtime.operator import with_standing
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
 
     try:
         check_key_chunk(assign.run_id, "the run id")
@@ -81,9 +86,10 @@ def prepare_run(assign: Assign, robot_id: str) -> RobotRun:
         unknown = sorted(set(assign.built) - set(structure.tiles))
         if unknown:
             raise Rejected("garbage", f"built tiles {unknown} are not tiles of {structure.name!r}")
-        structure = replace(structure, prebuilt=frozenset(structure.prebuilt) | frozenset(assign.built))
     plan = plan_from_json(assign.plan)
-    ctx = PlanningContext.of(structure, expected_times(structure, BuildTimeDistribution.parse(BUILD_TIME)))
+    # as the operator planned it (m3lab.runtime.operator): the standing tiles prebuilt, the paper's times
+    structure = with_standing(structure, assign.built)
+    ctx = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
     planned = set(plan.owner)
     if planned != set(ctx.to_build):
         raise Rejected("garbage", f"the plan owns tiles {sorted(planned ^ set(ctx.to_build))[:10]} that the "
@@ -107,10 +113,19 @@ def make_agent(run: RobotRun, cache_xy: tuple[float, float] | None):  # type: ig
     from m3lab.errors import ConfigError
     from m3lab.planning.roots import ring_neighbours
 
+    a = run.assign
     try:
-        settings = replace(method_settings(run.assign.method), error_correction=run.correcting)
+        settings = replace(method_settings(a.method), error_correction=run.correcting)
     except ConfigError as exc:
         raise Rejected("garbage", str(exc)) from None
+    if a.split is not None:
+        settings = replace(settings, split=a.split)
+    if a.built_batch is not None:
+        if a.built_batch < 1:
+            raise Rejected("garbage", f"built_batch {a.built_batch}: need at least 1")
+        settings = replace(settings, built_batch=a.built_batch)
+    if a.no_trading:
+        settings = replace(settings, trading=False, split=False)  # as `m3lab team --no-trading`
     plan = run.plan
     if run.scanning:
         return InspectorAgent(plan.robots, plan.robots, run.ctx, None)  # type: ignore[attr-defined]

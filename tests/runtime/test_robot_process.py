@@ -40,11 +40,12 @@ def test_estop_stops_the_wheels_now_and_motion_stays_refused_until_a_resume(benc
     bench.wait(bench.driving, 60, "the wheels to turn")
     t0 = bench.estop()
     bench.wait(lambda: bench.state() == "estopped", 10, "estopped")
-    latency = first_stop_after(bench.commands, t0) - t0
+    stopped = first_stop_after(bench.commands, t0)
+    latency = stopped - t0
     assert latency < 0.5, f"estop to the Create's stop: {latency * 1e3:.1f} ms"
     time.sleep(1.0)
-    motions = [c for t, c in bench.commands if t >= t0 and c[0] in MOTION]
-    assert all(c == STOP for c in motions), motions
+    motions = [c for t, c in bench.commands if t >= stopped and c[0] in MOTION]
+    assert all(c == STOP for c in motions), f"motion after the estop's stop: {motions}"
     assert PASSIVE in [c for t, c in bench.commands if t >= t0] and not bench.driving()
     hook = next(e.record for e in bench.events if e.record.get("kind") == "estop")
     assert hook["received_monotonic_s"] >= t0 - 1e-3 and hook["create_safe_monotonic_s"] >= hook["received_monotonic_s"]

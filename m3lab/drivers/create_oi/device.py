@@ -280,17 +280,33 @@ class Create:
         return out[0], out[1]
 
     def _motion(self, command: bytes, wheels_mm_s: tuple[float, float]) -> None:
-        if self.motion_refused and wheels_mm_s != (0.0, 0.0):
-            raise DeviceError(f"motion refused on {self.url}: {self.motion_refused}")
-        limited = self._limited(wheels_mm_s)
-        if limited != wheels_mm_s:
-            self.limited_commands += 1
-            wheels_mm_s = (float(round(limited[0])), float(round(limited[1])))
-            command = codec.drive_direct(int(wheels_mm_s[0]), int(wheels_mm_s[1]))
-        self._send(command)
-        self._last_was_drive = command[0] == codec.Opcode.DRIVE
-        self._commanded = wheels_mm_s
-        self._last_motion = time.monotonic()
+        # the refusal is checked and the command written under the write lock, so a command that
+        # passed the check before make_safe() (another thread: an estop) is written before
+        # make_safe's stop, never after it; a port that fails is reopened outside the lock, and
+        # the command checked again before it is sent again
+        while True:
+            with self._write_lock:
+                if self.motion_refused and wheels_mm_s != (0.0, 0.0):
+                    raise DeviceError(f"motion refused on {self.url}: {self.motion_refused}")
+                limited = self._limited(wheels_mm_s)
+                sent_wheels, sent = wheels_mm_s, command
+                if limited != wheels_mm_s:
+                    self.limited_commands += 1
+                    sent_wheels = (float(round(limited[0])), float(round(limited[1])))
+                    sent = codec.drive_direct(int(sent_wheels[0]), int(sent_wheels[1]))
+                generation = self._generation
+                try:
+                    self._send(sent, reopen=False)
+                except PortGone as exc:
+                    if self.motion_refused or self._closed:
+                        raise
+                    why = str(exc)
+                else:
+                    self._last_was_drive = sent[0] == codec.Opcode.DRIVE
+                    self._commanded = sent_wheels
+                    self._last_motion = time.monotonic()
+                    break
+            self._reopen(generation, why)
         self._moved.set()
 
     def _watch(self) -> None:
