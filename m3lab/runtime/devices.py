@@ -21,10 +21,12 @@ def open_create(guard: Safeguard, url: str, model: str, limits: MotionLimits) ->
     return guard.watch(Create(url, model, **limits.create_kwargs()))
 
 
-def open_arm(guard: Safeguard, url: str, config, limits: MotionLimits) -> Arm:  # type: ignore[no-untyped-def]
+def open_arm(guard: Safeguard, url: str, config, limits: MotionLimits,  # type: ignore[no-untyped-def]
+             retries: int = 1) -> Arm:
+    """`retries`: how many times a transaction whose status packet did not come is tried again."""
     from m3lab.drivers.crustcrawler.arm import Arm
 
-    return guard.watch(Arm(url, config, **limits.arm_kwargs()))
+    return guard.watch(Arm(url, config, retries=retries, **limits.arm_kwargs()))
 
 
 def open_urg(url: str) -> Urg:

@@ -59,6 +59,9 @@ log = logging.getLogger(__name__)
 
 #: the Create's stream: odometry and the battery (voltage is in the odometry set already)
 BATTERY_PACKETS = (25, 26)
+#: a robot runs for hours: a servo's status packet that did not come is asked for again this many
+#: times before the transaction (and the cycle) fails (`m3lab behave` keeps the driver's 1)
+ARM_RETRIES = 3
 
 
 @dataclass(frozen=True)
@@ -144,7 +147,8 @@ class RobotProcess:
                     raise ConfigError(f"{self.lab.path}: assembly robot {self.robot.id} needs devices.urg and devices.arm")
                 devices.urg = open_urg(spec.urg.url).open()
                 devices.closers.append(devices.urg.close)
-                devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits).open()
+                devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits,
+                                       ARM_RETRIES).open()
                 devices.closers.append(devices.arm.close)
             else:
                 if spec.kinect is None:
