@@ -1,10 +1,10 @@
 """A simulated robot under a real `m3lab robot` process, and this side of the control channel:
 what the robot-process tests and bench/bench_robot.py drive (the operator's stand-in).
 
-`RobotBench.make(tmp_dir, structure)` serves a FakeRobot on ptys in this process, writes a lab
+`RobotBench.make(tmp_dir, structure)` serves a FakeRobot on ptys in a child process, writes a lab
 file for it (robot `r1`, plus `r2` that only appears as a zone peer) with a fresh lab key and key
-prefix, listens on a free loopback port that the robot connects to, and records every command the
-simulated Create gets with its time.monotonic() (one clock for both processes on Linux). The
+prefix, listens on a free loopback port that the robot connects to; the child records every
+command the simulated Create gets with its time.monotonic() (one clock for all processes on Linux). The
 simulator's truth stands in for the overhead cameras where a test needs poses (`publish_poses`,
 marked "simulator truth"): the demo's rendered frames do not exist yet.
 """
@@ -72,18 +72,111 @@ allow_motion: true
 """
 
 
+def _serve_fake(conn, start: tuple[float, float, float]) -> None:  # type: ignore[no-untyped-def]
+    """The child process: the simulated robot, and answers to the bench's questions about it."""
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    fake = FakeRobot.build(start=start, restock=True).start()
+    log: list[tuple[float, bytes]] = []
+    execute = fake.create._execute
+
+    def logged(command: bytes, now: float) -> bytes:
+        log.append((time.monotonic(), command))
+        return execute(command, now)
+
+    fake.create._execute = logged  # type: ignore[method-assign]
+    conn.send(fake.paths)
+    try:
+        while True:
+            ask, arg = conn.recv()
+            if ask == "stop":
+                break
+            if ask == "commands":
+                conn.send(log[arg:])
+            elif ask == "state":
+                c = fake.create
+                conn.send((fake.pose, tuple(c.wheel_mm_s), c.mode))
+            elif ask == "tiles":
+                conn.send([(t.position.tolist(), t.held) for t in fake.arm.tiles])
+    finally:
+        fake.stop()
+        conn.send(None)
+
+
+@dataclass
+class Tile:
+    position: object   # numpy array, world frame (truth)
+    held: bool
+
+
+class RemoteFake:
+    """A FakeRobot served by a child process (so its replies never wait for this process's threads:
+    the arm's AX servos must answer within 34 ms), asked about over a pipe; the same attributes
+    the bench reads of a FakeRobot: paths, pose, create.wheel_mm_s and mode, arm.tiles."""
+
+    def __init__(self, start: tuple[float, float, float]) -> None:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve_fake, args=(child, start), daemon=True)
+        self._proc.start()
+        self._lock = threading.Lock()
+        self.paths: dict[str, str] = self._conn.recv()
+        self.create, self.arm = _RemoteCreate(self), _RemoteArm(self)
+
+    def ask(self, what: str, arg: object = None):  # type: ignore[no-untyped-def]
+        with self._lock:
+            self._conn.send((what, arg))
+            return self._conn.recv()
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.ask("state")[0]
+
+    def stop(self) -> None:
+        if self._proc.is_alive():
+            with self._lock:
+                self._conn.send(("stop", None))
+                self._conn.recv()
+            self._proc.join(10)
+
+
+class _RemoteCreate:
+    def __init__(self, fake: RemoteFake) -> None:
+        self.fake = fake
+
+    @property
+    def wheel_mm_s(self) -> tuple[float, float]:
+        return self.fake.ask("state")[1]
+
+    @property
+    def mode(self) -> int:
+        return self.fake.ask("state")[2]
+
+
+class _RemoteArm:
+    def __init__(self, fake: RemoteFake) -> None:
+        self.fake = fake
+
+    @property
+    def tiles(self) -> list[Tile]:
+        import numpy as np
+
+        return [Tile(np.array(p), held) for p, held in self.fake.ask("tiles")]
+
+
 @dataclass
 class RobotBench:
     """The simulated robot, its lab file, and this test as the operator on the lab network."""
 
-    fake: FakeRobot
+    fake: RemoteFake
     lab: Path
     key: bytes
     keys: ControlKeys
     endpoint: str
     structure: Path
     session: object = None
-    commands: list = field(default_factory=list)      # (time.monotonic(), command bytes) the fake Create got
+    _commands: list = field(default_factory=list)
     statuses: list = field(default_factory=list)
     events: list = field(default_factory=list)
     proc: subprocess.Popen | None = None
@@ -105,14 +198,12 @@ class RobotBench:
 
         self._subs = [self.session.declare_subscriber(self.keys.all_status(), on_status),
                       self.session.declare_subscriber(self.keys.all_events(), on_status)]
-        create = self.fake.create
-        execute = create._execute
 
-        def logged(command: bytes, now: float) -> bytes:
-            self.commands.append((time.monotonic(), command))
-            return execute(command, now)
-
-        create._execute = logged  # type: ignore[method-assign]
+    @property
+    def commands(self) -> list[tuple[float, bytes]]:
+        """(time.monotonic(), command bytes) of everything the simulated Create has got so far."""
+        self._commands.extend(self.fake.ask("commands", len(self._commands)))
+        return list(self._commands)
 
     def start_robot(self, *extra: str) -> subprocess.Popen:
         self.stderr = self.lab.with_name("robot.stderr")
@@ -160,11 +251,7 @@ class RobotBench:
 
     @classmethod
     def make(cls, tmp_dir: Path, structure: Path) -> "RobotBench":
-        # the simulated devices answer from this process's threads, beside Zenoh's: switch threads
-        # often, or the arm's servos miss the AX's 34 ms reply window on a loaded machine
-        previous = sys.getswitchinterval()
-        sys.setswitchinterval(SWITCH_INTERVAL_S)
-        fake = FakeRobot.build(start=START, restock=True).start()
+        fake = RemoteFake(START)
         key = secrets.token_bytes(32)
         key_file = tmp_dir / "lab.key"
         key_file.write_text(key.hex())
@@ -174,9 +261,7 @@ class RobotBench:
         lab = tmp_dir / "lab.yaml"
         lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure,
                                   endpoint=endpoint, prefix=prefix, key_file=key_file))
-        bench = cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
-        bench.switch_interval_before = previous
-        return bench
+        return cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
 
     def close(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -190,7 +275,6 @@ class RobotBench:
             s.undeclare()
         self.session.close()
         self.fake.stop()
-        sys.setswitchinterval(getattr(self, "switch_interval_before", sys.getswitchinterval()))
 
 
 def assignment(path: Path, run_id: str = "run1", resume: bool = False) -> Assign:

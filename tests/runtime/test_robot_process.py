@@ -1,4 +1,4 @@
-"""`m3lab robot` as its own OS process on the simulated robot (`FakeRobot`, served from this process
+"""`m3lab robot` as its own OS process on the simulated robot (`FakeRobot`, served by a child process
 on ptys), driven by sealed control records from this test as the operator: estop, SIGTERM,
 forged records, Stop, a lost pose, zones that a killed peer frees, and (slow) a whole build."""
 
