@@ -27,7 +27,7 @@ from m3lab.errors import ConfigError, M3labError
 from m3lab.labconfig import LabConfig
 from m3lab.runtime.control import (ESTOP_SENDER, OPERATOR_SENDER, Assign, ControlKeys, Estop, Event, Start, Status,
                                    Stop, plan_to_json)
-from m3lab.runtime.tracker import FINAL, RunTracker
+from m3lab.runtime.tracker import FINAL, RunTracker, standing_tiles
 
 log = logging.getLogger(__name__)
 
@@ -108,22 +108,13 @@ def with_standing(structure, standing: Iterable[int]):  # type: ignore[no-untype
     return replace(structure, prebuilt=built, root_candidates=[t for t in structure.root_candidates if t not in built])
 
 
-def standing_in_log(log_) -> set[int]:  # type: ignore[no-untyped-def]
-    """Tiles that stand by a (cut short) run log: placed and not announced missing after."""
-    from m3lab.ids import RobotIds
-
-    tracker = RunTracker(RobotIds(()), (), "", {})
-    tracker.placements, tracker.messages = list(log_.placements), list(log_.messages)
-    return tracker.standing()
-
-
 def run_on_lab(req: RunRequest) -> RunOutcome:
     from m3lab.coordinator.auth import new_run_id
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.runtime.events import Rebase
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
-    from m3lab.sim.runlog import RunLogWriter, check_placements
+    from m3lab.sim.runlog import RunLogWriter
     from m3lab.structure.loader import load_structure
 
     lab = req.lab
@@ -138,7 +129,7 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
         spec, s = prior.settings["structure"], prior.settings
         req = replace(req, method=s["method"], split=s.get("split"), built_batch=s.get("built_batch"),
                       no_trading=s.get("no_trading", False))
-        standing, offset_s = standing_in_log(prior), prior.last_time_s()
+        standing, offset_s = standing_tiles(prior.placements, prior.messages), prior.last_time_s()
         prior_lines = (prior.placements, prior.messages)
     else:
         spec = structure_spec(req)
@@ -193,7 +184,7 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
         session.close()
     all_placements = sorted(prior_lines[0] + tracker.placements, key=lambda p: p["start"])
     all_messages = sorted(prior_lines[1] + tracker.messages, key=lambda m: m["t"])
-    result = _result(ctx, structure, plan, ids, all_placements, all_messages, tracker, check_placements)
+    result = _result(structure, plan, ids, all_placements, all_messages, tracker)
     result.update(run_id=run_id, robot_states={r: tracker.state(r) for r in robots},
                   events_rejected=tracker.bad_events, records_rejected=link.rejected)
     completed = tracker.completed()
@@ -225,12 +216,13 @@ def _resumed(req: RunRequest):  # type: ignore[no-untyped-def]
     return writer, prior
 
 
-def _result(ctx, structure, plan, ids, placements, messages, tracker, check_placements) -> dict:  # type: ignore[no-untyped-def]
+def _result(structure, plan, ids, placements, messages, tracker: RunTracker) -> dict:  # type: ignore[no-untyped-def]
+    """Appendix A of the whole run (all its parts, when resumed), on the whole structure."""
     from m3lab.planning.context import PlanningContext
     from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S
     from m3lab.runtime.summary import appendix_a
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
-    from m3lab.sim.runlog import RunLog
+    from m3lab.sim.runlog import RunLog, check_placements
 
     full = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
     problems = check_placements(RunLog({}, "", messages, placements), structure, LAB_CLOCK_TOLERANCE_S)

@@ -8,6 +8,7 @@ state, and whether the run is over (every robot done, parked, estopped or failed
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.messages import MsgType
@@ -80,18 +81,8 @@ class RunTracker:
         return all(self.in_run(r, {"done"}) for r in self.robots)
 
     def standing(self) -> set[int]:
-        """Tiles standing by the robots' reports: placed (and not seen to leave nothing), and not
-        announced missing by the scanning robot after their last placement."""
-        last_end: dict[int, float] = {}
-        for p in self.placements:
-            if not p.get("left_no_tile"):
-                last_end[int(p["tile"])] = max(last_end.get(int(p["tile"]), 0.0), p["end"])
-        missing_at: dict[int, float] = {}
-        for m in self.messages:
-            if int(m["type"]) == MsgType.MISSING and m["data"]:
-                missing_at[int(m["data"][0])] = max(missing_at.get(int(m["data"][0]), 0.0), m["t"])
-        standing = {t for t in self.standing_before if t not in missing_at}
-        return standing | {t for t, end in last_end.items() if missing_at.get(t, -1.0) < end}
+        """Tiles standing by the robots' reports (standing_tiles)."""
+        return standing_tiles(self.placements, self.messages, self.standing_before)
 
     def trades(self) -> int:
         """Tiles placed by another robot than the plan's, and tiles given away in trades."""
@@ -108,3 +99,19 @@ class RunTracker:
                                                      self.status[r].tile is not None else "") for r in self.robots)
         return (f"{len(self.standing())}/{to_build} tiles, {self.trades()} traded, {self.missing_found()} missing found"
                 f" | {robots}")
+
+
+def standing_tiles(placements: list[dict], messages: list[dict], before: Iterable[int] = ()) -> set[int]:
+    """Tiles standing by a run's log lines: placed (and not seen to leave nothing), and not
+    announced missing by the scanning robot after their last placement; `before`, the tiles that
+    stood when the run (part) began, unless announced missing since."""
+    last_end: dict[int, float] = {}
+    for p in placements:
+        if not p.get("left_no_tile"):
+            last_end[int(p["tile"])] = max(last_end.get(int(p["tile"]), 0.0), p["end"])
+    missing_at: dict[int, float] = {}
+    for m in messages:
+        if int(m["type"]) == MsgType.MISSING and m["data"]:
+            missing_at[int(m["data"][0])] = max(missing_at.get(int(m["data"][0]), 0.0), m["t"])
+    standing = {t for t in before if t not in missing_at}
+    return standing | {t for t, end in last_end.items() if missing_at.get(t, -1.0) < end}
