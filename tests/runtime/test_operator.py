@@ -215,3 +215,18 @@ def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys)
     err = capsys.readouterr().err
     assert "robot m3-a failed" in err and "stopping the others" in err
     assert robots[1].state in ("parked", "done")
+
+
+def test_resume_needs_the_log_of_a_run_of_this_lab_that_was_cut_short(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert run_cli("run", "--lab", str(lab.path), "--resume") == 2
+    assert "--resume: give the --log" in capsys.readouterr().err
+    ended = tmp_path / "ended.jsonl"
+    assert main(["sim", "--structure", "cube:2", "--robots", "2", "--log", str(ended)]) == 0
+    capsys.readouterr()
+    assert run_cli("run", "--lab", str(lab.path), "--resume", "--log", str(ended)) == 2
+    assert "that run ended" in capsys.readouterr().err
+    lines = ended.read_text().splitlines()
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text("\n".join(lines[:-1]) + "\n")   # a sim log cut short: not a run of this lab
+    assert run_cli("run", "--lab", str(lab.path), "--resume", "--log", str(cut)) == 2
+    assert "not a run of this lab" in capsys.readouterr().err
