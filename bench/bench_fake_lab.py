@@ -36,7 +36,7 @@ PLACE = (1.5 - 0.085 + 0.04, 1.0)   # the base's face at x 1.415 m, 4 cm behind 
 def one_cycle(speedup: float, wheel_speedup: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         lab = load_lab_config(LAB)
-        with FakeLab(lab, tmp, speedup=speedup, wheel_speedup=wheel_speedup) as sim:
+        with FakeLab(lab, tmp, speedup=speedup, wheel_speedup=wheel_speedup, sensors=False) as sim:
             path = sim.write(Path(tmp) / "sim.yaml")
             t0 = time.monotonic()
             proc = subprocess.run([sys.executable, "-m", "m3lab.cli.main", "behave", "cycle", "--lab", str(path),
