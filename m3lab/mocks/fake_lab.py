@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import sys
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -66,6 +67,10 @@ class FakeLab:
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
+        # seven device threads share one interpreter, and each must answer within its driver's
+        # timeout (an AX servo's status within 34 ms): hand the interpreter over every 0.5 ms, not 5
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             for k, robot in enumerate(self.lab.robots):
                 devices = robot.devices
@@ -142,6 +147,8 @@ class FakeLab:
     def stop(self) -> None:
         if self.operator is not None:
             self.operator.stop()
+        if getattr(self, "_switch_interval", None) is not None:
+            sys.setswitchinterval(self._switch_interval)
         for device in self.devices.values():
             device.stop()
         for name, (_, stop) in self.servers.items():
@@ -244,9 +251,6 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     import sys
     import threading
 
-    # the device threads answer within a driver's timeout (an AX servo's status in 34 ms) while a
-    # camera or Kinect frame renders in another thread: hand the interpreter over every 0.5 ms, not 5
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
