@@ -62,21 +62,3 @@ def polygons_overlap(a: Polygon, b: Polygon) -> bool:
             if max(pa) <= min(pb) or max(pb) <= min(pa):
                 return False
     return True
-
-
-def polygon_distance(a: Polygon, b: Polygon) -> float:
-    """The gap between two convex polygons (0 when they touch or overlap)."""
-    if polygons_overlap(a, b):
-        return 0.0
-    return min(min(_point_segment(p, q0, q1) for p in src for q0, q1 in _sides(dst)) for src, dst in ((a, b), (b, a)))
-
-
-def _sides(poly: Polygon) -> list[tuple[Point, Point]]:
-    return [(poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly))]
-
-
-def _point_segment(p: Point, a: Point, b: Point) -> float:
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    L2 = dx * dx + dy * dy
-    t = 0.0 if L2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / L2))
-    return math.hypot(p[0] - a[0] - t * dx, p[1] - a[1] - t * dy)

@@ -9,7 +9,6 @@ robot that would drive into another is held where it is (a `Collision`), after `
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable, Iterable
