@@ -343,22 +343,32 @@ def cameras_over(points: list[tuple[float, float]], count: int, tag_height_m: fl
 
 @dataclass
 class LabSensors:
-    """The running servers of one lab: the scanning robot's Kinect and every overhead camera."""
+    """The running servers of one lab: the scanning robot's Kinect and every overhead camera.
+
+    In this process (`kinects`, `cameras`: the servers themselves), or in a child process
+    (`process`: `m3lab.mocks.sensor_process.SensorProcess`, whose servers are known by URL).
+    """
 
     kinects: dict[str, KinectFrameServer] = field(default_factory=dict)
     cameras: dict[str, OverheadCameraServer] = field(default_factory=dict)
     truth: TruthHistory = field(default_factory=TruthHistory)  # what the cameras showed, for localization_error
     calibration_files: dict[str, Path] = field(default_factory=dict)  # cameras rendered through a calibration made here
+    process: object | None = None  # a SensorProcess when the servers run apart
 
-    def servers(self) -> dict[str, KinectFrameServer | OverheadCameraServer]:
-        """`<robot>.kinect` and `camera.<name>` -> its server (the names `FakeLab.add_server` takes)."""
+    def servers(self) -> dict[str, object]:
+        """`<robot>.kinect` and `camera.<name>` -> its server, each with `url` and `stop()` (the
+        names and the two things `FakeLab.add_server` takes)."""
+        if self.process is not None:
+            return self.process.servers()  # type: ignore[attr-defined]
         return {**{f"{r}.kinect": s for r, s in self.kinects.items()}, **{f"camera.{n}": s for n, s in self.cameras.items()}}
 
     def urls(self) -> dict[str, str]:
         """`<robot>.kinect` and `camera.<name>` -> the source URL to write into the lab file."""
-        return {name: server.url for name, server in self.servers().items()}
+        return {name: server.url for name, server in self.servers().items()}  # type: ignore[attr-defined]
 
     def stop(self) -> None:
+        if self.process is not None:
+            self.process.stop()  # type: ignore[attr-defined]
         for server in [*self.kinects.values(), *self.cameras.values()]:
             server.stop()
 
@@ -370,11 +380,12 @@ class LabSensors:
 
 
 def serve_for_lab(snapshot: SnapshotFn, lab, folder: str | Path, tag_images: Mapping[int, np.ndarray] | None = None,  # type: ignore[no-untyped-def]
-                  seed: int = 0) -> LabSensors:
+                  seed: int = 0, separate_process: bool = True) -> LabSensors:
     """The sensors of a lab file (`m3lab fake lab`'s): a Kinect for each robot that has one or scans,
     and every camera, rendered through its calibration when that file has the camera's pose, else
     through a camera of `cameras_over` the lab, whose calibration is written to `folder/cams/`
-    (`LabSensors.calibration_files` names it for the simulated lab's lab file)."""
+    (`LabSensors.calibration_files` names it for the simulated lab's lab file). They run in a
+    process of their own unless `separate_process` is False (see m3lab.mocks.sensor_process)."""
     from m3lab.drivers.overhead_cams.calibration_file import load_calibration, save_calibration
 
     kinects = {r.id: kinect_mount(r) for r in lab.robots if r.role == "scanning" or r.devices.kinect is not None}
@@ -395,16 +406,22 @@ def serve_for_lab(snapshot: SnapshotFn, lab, folder: str | Path, tag_images: Map
             log.info("camera %s: %s has no pose; the simulated lab renders it through %s", camera.name, camera.calibration, path)
         else:
             cameras[camera.name] = load_calibration(camera.calibration)
-    sensors = serve_lab_sensors(snapshot, kinects, cameras, tag_images, seed)
+    sensors = serve_lab_sensors(snapshot, kinects, cameras, tag_images, seed, separate_process)
     sensors.calibration_files = written
     return sensors
 
 
 def serve_lab_sensors(snapshot: SnapshotFn, kinect_robots: Mapping[str, KinectMount],
                       cameras: Mapping[str, CameraCalibration], tag_images: Mapping[int, np.ndarray] | None = None,
-                      seed: int = 0) -> LabSensors:
-    """Start a Kinect server per robot in `kinect_robots` (id -> mount) and a camera server per camera."""
+                      seed: int = 0, separate_process: bool = False) -> LabSensors:
+    """Start a Kinect server per robot in `kinect_robots` (id -> mount) and a camera server per camera,
+    here or (`separate_process`) in a child process fed snapshots over a pipe."""
     sensors = LabSensors()
+    if separate_process:
+        from m3lab.mocks.sensor_process import SensorProcess
+
+        sensors.process = SensorProcess(snapshot, kinect_robots, cameras, tag_images, seed, sensors.truth)
+        return sensors
     try:
         for k, (robot, mount) in enumerate(kinect_robots.items()):
             sensors.kinects[robot] = KinectFrameServer(snapshot, robot, mount, seed=seed + k).start()

@@ -284,3 +284,34 @@ def test_kinect_on_a_unix_socket(world, tmp_path):
         with open_kinect(server.url) as kinect:
             assert kinect.grab().depth.shape == (480, 640)
     assert not path.exists()  # the server removes its socket
+
+
+def test_thinning_no_readings_gives_none():
+    """A scan through the served Kinect found it: an alignment that moves every reading off S_a left
+    nothing to thin, and the inspection raised a ValueError instead of refusing the view."""
+    from m3lab.perception.inspection.pipeline import voxel_thinned
+
+    assert voxel_thinned(np.zeros((0, 3)), 0.005).shape == (0, 3)
+
+
+def test_servers_in_a_child_process_are_fed_the_world(world):
+    """The fake lab's way: the renderers run apart (the Kinect's ray casting holds the GIL), asking
+    this process for snapshots; the truth of each camera frame is kept here."""
+    cams = two_overhead_cameras()
+    sensors = serve_lab_sensors(world.snapshot, {"scanner": KinectMount()}, {"west": cams[0]}, separate_process=True)
+    try:
+        urls = sensors.urls()
+        assert set(urls) == {"scanner.kinect", "camera.west"} and sensors.process is not None
+        with open_kinect(urls["scanner.kinect"]) as kinect:
+            assert (kinect.grab().depth < 2047).sum() > 100_000
+        camera = Camera("west", urls["camera.west"], cams[0].image_size)
+        stamp = camera.grab()
+        assert camera.retrieve(stamp).image.shape == (720, 1280)
+        assert sensors.truth.at(stamp) is not None  # what that frame showed
+        kinect = open_kinect(urls["scanner.kinect"])
+    finally:
+        sensors.stop()
+    with pytest.raises(DeviceError):
+        kinect.grab()
+    with pytest.raises(DeviceError):
+        camera.read()

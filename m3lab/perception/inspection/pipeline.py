@@ -140,6 +140,8 @@ def candidate_points(points_world: np.ndarray, virtual: VirtualStructure, settin
 
 def voxel_thinned(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """One point per voxel (the first), so that dense near surfaces do not outweigh far ones."""
+    if len(points) == 0:
+        return points  # an alignment that moved every reading off S_a: the caller refuses the view
     cells = np.floor(points / voxel_m).astype(np.int64)
     cells -= cells.min(axis=0)
     span = cells.max(axis=0) + 1
