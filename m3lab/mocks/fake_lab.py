@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import sys
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -25,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from m3lab.errors import ConfigError
 from m3lab.labconfig import LabConfig
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_robot import BodyOnCreate, FakeRobot
@@ -34,39 +36,59 @@ from m3lab.world.lab import world_from_lab
 
 log = logging.getLogger(__name__)
 
+SWITCH_INTERVAL_S = 0.0005
+#: how often an idle device thread wakes (a byte wakes it at once): 3 ms keeps the Create's 15 ms
+#: stream within 3 ms and an idle lab of seven devices at about a sixth of a core (1 ms: a third)
+TICK_S = 0.003
+
 
 class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
 
     def __init__(self, lab: LabConfig, folder: str | Path, speedup: float = 1.0, seed: int = 0,
-                 world: World | None = None) -> None:
+                 world: World | None = None, wheel_speedup: float | None = None, sensors: bool = True,
+                 tag_dir: Path | None = None, sensors_in_process: bool = False) -> None:
+        """`speedup`: the servos' (and, unless `wheel_speedup` says otherwise, the wheels') physics
+        run this many times faster than real time. `sensors`: serve the Kinect and the cameras
+        too (`serve_sensors`), with the official tag images of `tag_dir`."""
         self.lab = lab
         self.folder = Path(folder)
         self.speedup = speedup
+        self.wheel_speedup = speedup if wheel_speedup is None else wheel_speedup
         self.seed = seed
         self.world = world or world_from_lab(lab)
         self.robots: dict[str, FakeRobot] = {}
         self.devices: dict[str, PtyDevice] = {}        # "<robot>.<device>" -> its pty
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
-        self.sensors = None  # m3lab.mocks.lab_sensors.LabSensors, once started
+        self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
+        self.operator = None                           # m3lab.world.operator.TakeAwayOperator, once started
+        self.sensors = None                            # m3lab.mocks.lab_sensors.LabSensors, if served in this process
+        self.sensor_process = None                     # m3lab.mocks.sensor_process.SensorProcess, if served apart
+        self.with_sensors, self.tag_dir, self.sensors_in_process = sensors, tag_dir, sensors_in_process
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
+        # seven device threads share one interpreter, and each must answer within its driver's
+        # timeout (an AX servo's status within 34 ms): hand the interpreter over every 0.5 ms, not 5
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             for k, robot in enumerate(self.lab.robots):
                 devices = robot.devices
                 if robot.role == "assembly":
                     fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
                                               _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
-                                              link_dir=self._links(robot.id), speedup=self.speedup)
+                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S)
+                    fake.create.speedup = self.wheel_speedup
                     self.robots[robot.id] = fake
                     for name, device in fake.devices.items():
                         self._serve(f"{robot.id}.{name}", device)
                 elif devices.create is not None:
-                    create = FakeCreate(_create_model(devices), speedup=self.speedup)
-                    self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id),
-                                                                link=self._links(robot.id) / "create"))
-            self._serve_sensors()
+                    create = FakeCreate(_create_model(devices), speedup=self.wheel_speedup)
+                    self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id), None,
+                                                                TICK_S, link=self._links(robot.id) / "create"))
+            if self.with_sensors:
+                self.serve_sensors()
         except BaseException:
             self.stop()
             raise
@@ -90,12 +112,45 @@ class FakeLab:
     def _serve(self, name: str, device: PtyDevice) -> None:
         self.devices[name] = device.start()
 
+    def serve_sensors(self) -> FakeLab:
+        """Serve every robot's Kinect and every overhead camera, rendered from the world
+        (m3lab.mocks.lab_sensors.serve_for_lab, which also makes a calibration for a camera the lab
+        has none for). The renderers run in a child process fed the world's snapshots
+        (m3lab.mocks.sensor_process), so that rendering never delays a serial device's reply;
+        `sensors_in_process` keeps them here (for tests that read the renderers' own record)."""
+        if self.sensors_in_process:
+            from m3lab.mocks.lab_sensors import load_tag_images, serve_for_lab
+
+            tags = load_tag_images(self.tag_dir) if self.tag_dir is not None else None
+            self.sensors = serve_for_lab(self.world.snapshot, self.lab, self.folder, tags, seed=self.seed)
+            urls, stop, self.calibrations = self.sensors.urls(), self.sensors.stop, dict(self.sensors.calibration_files)
+        else:
+            from m3lab.mocks.sensor_process import SensorProcess
+
+            process = SensorProcess(self.world, self.lab.path, self.folder, self.tag_dir, self.seed).start()
+            self.sensor_process = process  # its `truth`: what the cameras showed (m3lab.mocks.localization_error)
+            urls, stop, self.calibrations = process.urls, process.stop, dict(process.calibration_files)
+        for k, (name, url) in enumerate(urls.items()):
+            self.add_server(name, url, stop if k == 0 else _nothing)   # one stop ends them all
+        return self
+
+    def take_away(self, spec, horizon_s: float = 300.0) -> FakeLab:  # type: ignore[no-untyped-def]
+        """Take tiles away during the run as `spec` (m3lab.sim.takeaway.TakeAwaySpec) says, by the simulator's rule."""
+        from m3lab.world.operator import TakeAwayOperator
+
+        self.operator = TakeAwayOperator(self.world, spec, horizon_s, self.seed).start()
+        return self
+
     def add_server(self, name: str, url: str, stop: Callable[[], None]) -> None:
         """A sensor served another way (`<robot>.kinect`, `camera.<name>`): its URL goes into the
         lab file, and `stop()` is called when the lab stops."""
         self.servers[name] = (url, stop)
 
     def stop(self) -> None:
+        if self.operator is not None:
+            self.operator.stop()
+        if getattr(self, "_switch_interval", None) is not None:
+            sys.setswitchinterval(self._switch_interval)
         for device in self.devices.values():
             device.stop()
         for name, (_, stop) in self.servers.items():
@@ -140,8 +195,7 @@ class FakeLab:
             entry["start_pose"] = list(self.world.robot_pose(robot.id))
         for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
             entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])
-            made = self.sensors.calibration_files.get(camera.name) if self.sensors is not None else None
-            entry["calibration"] = str((made or camera.calibration).resolve())
+            entry["calibration"] = str(self.calibrations.get(camera.name, camera.calibration).resolve())
         if self.lab.structure is not None:
             name = self.lab.structure.file  # a built-in name, or a path already resolved against the lab file
             doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name
@@ -153,7 +207,8 @@ class FakeLab:
     def write(self, path: str | Path) -> Path:
         path = Path(path)
         header = (f"# The simulated lab of {self.lab.path} (m3lab fake lab): every device is served by one\n"
-                  f"# process from one simulated world; devices' physics at {self.speedup:g}x real time.\n")
+                  f"# process from one simulated world; servos at {self.speedup:g}x real time, wheels at "
+                  f"{self.wheel_speedup:g}x.\n")
         path.write_text(header + yaml.safe_dump(self.lab_file(), sort_keys=False, default_flow_style=None))
         return path
 
@@ -161,7 +216,11 @@ class FakeLab:
         """The one JSON line `m3lab fake lab` prints: the lab file, the devices (their links) and the other servers."""
         return json.dumps({"lab": str(path), "devices": {n: d.path for n, d in self.devices.items()}, "ptys": self.ptys,
                            "servers": {n: url for n, (url, _) in self.servers.items()},
-                           "speedup": self.speedup})
+                           "speedup": self.speedup, "wheel_speedup": self.wheel_speedup})
+
+
+def _nothing() -> None:
+    pass
 
 
 def event_record(event: object) -> dict[str, Any]:
@@ -186,7 +245,8 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 
 
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
-          timeout_s: float | None = None) -> int:
+          timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
+          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
     its lab file to `out` and every world event to `events` as it happens."""
     import signal
@@ -197,7 +257,14 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     folder = out.with_name(out.stem + "-devices")
-    sim = FakeLab(lab, folder, speedup, seed)
+    sim = FakeLab(lab, folder, speedup, seed, wheel_speedup=wheel_speedup, sensors=sensors, tag_dir=tags)
+    spec = None
+    if take_away:
+        from m3lab.sim.takeaway import TakeAwaySpec
+
+        if sim.world.structure is None:
+            raise ConfigError(f"--take-away {take_away!r}: the lab file {lab.path} names no structure")
+        spec = TakeAwaySpec.parse(take_away, sim.world.structure)  # refused before anything is served
     log_file = open(events, "a", buffering=1) if events is not None else None  # noqa: SIM115 (closed below)
 
     def record(event: object) -> None:
@@ -211,6 +278,8 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     try:
         with sim:
             path = sim.write(out)
+            if spec is not None:
+                sim.take_away(spec, take_away_horizon_s)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)
     finally:
