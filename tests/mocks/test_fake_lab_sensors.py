@@ -13,6 +13,7 @@ from m3lab.cli.main import main
 from m3lab.drivers.kinect_freenect.source import open_kinect
 from m3lab.labconfig import load_lab_config
 from m3lab.mocks.fake_lab import FakeLab
+from m3lab.mocks.localization_error import localization_error
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "lab.yaml"
 
@@ -35,6 +36,8 @@ def test_fake_lab_serves_kinect_and_cameras_from_its_world(tmp_path, capsys):
         assert main(["localize", "--live", "--lab", str(path), "--frames", "1", "--detector", "opencv"]) == 0
         records = {r["robot"]: r for r in map(json.loads, capsys.readouterr().out.splitlines())}
         truth = sim.world.snapshot()
+        summary = localization_error(sim.world.snapshot, records.values(), sim.sensor_process.truth)
+    assert summary["samples"] == len(lab.robots) and summary["position_error_p95_m"] < 0.01
     assert set(records) == {r.id for r in lab.robots}
     for robot_id, record in records.items():
         x, y, yaw = truth.robots[robot_id].pose
