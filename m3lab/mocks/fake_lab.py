@@ -63,6 +63,7 @@ class FakeLab:
         self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
         self.operator = None                           # m3lab.world.operator.TakeAwayOperator, once started
         self.sensors = None                            # m3lab.mocks.lab_sensors.LabSensors, if served in this process
+        self.sensor_process = None                     # m3lab.mocks.sensor_process.SensorProcess, if served apart
         self.with_sensors, self.tag_dir, self.sensors_in_process = sensors, tag_dir, sensors_in_process
 
     # -- serving -------------------------------------------------------------------------------
@@ -127,6 +128,7 @@ class FakeLab:
             from m3lab.mocks.sensor_process import SensorProcess
 
             process = SensorProcess(self.world, self.lab.path, self.folder, self.tag_dir, self.seed).start()
+            self.sensor_process = process  # its `truth`: what the cameras showed (m3lab.mocks.localization_error)
             urls, stop, self.calibrations = process.urls, process.stop, dict(process.calibration_files)
         for k, (name, url) in enumerate(urls.items()):
             self.add_server(name, url, stop if k == 0 else _nothing)   # one stop ends them all

@@ -17,6 +17,7 @@ import threading
 from pathlib import Path
 
 from m3lab.errors import DeviceError
+from m3lab.mocks.localization_error import TruthHistory
 from m3lab.world import World
 
 log = logging.getLogger(__name__)
@@ -33,6 +34,7 @@ class SensorProcess:
         self.rate_hz = rate_hz
         self.urls: dict[str, str] = {}
         self.calibration_files: dict[str, Path] = {}
+        self.truth = TruthHistory()  # every snapshot sent, by host clock: what the frames after it show
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_child, args=(child, str(Path(lab_file).resolve()), str(Path(folder).resolve()),
@@ -44,7 +46,7 @@ class SensorProcess:
 
     def start(self) -> SensorProcess:
         self._process.start()
-        self._conn.send(self.world.snapshot())
+        self._conn.send(self._shown(self.world.snapshot()))
         if not self._conn.poll(START_TIMEOUT_S):
             self.stop()
             raise DeviceError(f"the lab's sensors did not start within {START_TIMEOUT_S:.0f} s")
@@ -63,10 +65,14 @@ class SensorProcess:
                 seen = self.world.version
                 try:
                     with self._send_lock:
-                        self._conn.send(self.world.snapshot())
+                        self._conn.send(self._shown(self.world.snapshot()))
                 except (BrokenPipeError, OSError):
                     log.warning("the lab's sensor process has gone")
                     return
+
+    def _shown(self, snapshot):  # type: ignore[no-untyped-def]
+        self.truth.record(snapshot)
+        return snapshot
 
     def stop(self) -> None:
         self._stop.set()

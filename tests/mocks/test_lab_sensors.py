@@ -284,3 +284,12 @@ def test_kinect_on_a_unix_socket(world, tmp_path):
         with open_kinect(server.url) as kinect:
             assert kinect.grab().depth.shape == (480, 640)
     assert not path.exists()  # the server removes its socket
+
+
+def test_thinning_no_readings_gives_none():
+    """A scan through the served Kinect found it: an alignment that moves every reading off S_a left
+    nothing to thin, and the inspection raised a ValueError instead of refusing the view."""
+    from m3lab.perception.inspection.pipeline import voxel_thinned
+
+    assert voxel_thinned(np.zeros((0, 3)), 0.005).shape == (0, 3)
+
