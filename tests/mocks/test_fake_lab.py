@@ -89,3 +89,18 @@ def test_a_lab_robot_with_nowhere_to_stand_is_refused_in_one_line(tmp_path):
                            "--timeout-s", "0.5"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "m3-2 has no start_pose and no park pose" in proc.stderr
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--take-away", "1@3"], "placed beforehand"),
+    (["--take-away", "99@3"], "not a tile of 'testbed'"),
+    (["--take-away", "random:x"], "random:N"),
+    (["--tags", "/nonexistent/tags"], "no such folder"),
+    (["--speedup", "0"], "--speedup"),
+])
+def test_bad_flags_are_refused_in_one_line_before_anything_is_served(tmp_path, flags, message):
+    out = tmp_path / "sim.yaml"
+    proc = subprocess.run([*CLI, "fake", "lab", "--lab", str(LAB), "--out", str(out), "--timeout-s", "0.5",
+                           "--no-sensors", *flags], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
+    assert not out.exists() and proc.stdout == ""
