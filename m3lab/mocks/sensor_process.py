@@ -17,6 +17,7 @@ import threading
 from pathlib import Path
 
 from m3lab.errors import DeviceError
+from m3lab.mocks.localization_error import TruthHistory
 from m3lab.world import World
 
 log = logging.getLogger(__name__)
@@ -25,15 +26,18 @@ START_TIMEOUT_S = 60.0
 
 
 class SensorProcess:
-    def __init__(self, world: World, kinects: dict, cameras: dict[str, Path], tag_dir: Path | None = None,
+    def __init__(self, world: World, lab_file: Path, folder: Path, tag_dir: Path | None = None,
                  seed: int = 0, rate_hz: float = 30.0) -> None:
-        """`kinects`: robot id -> KinectMount; `cameras`: name -> calibration file."""
+        """The sensors of the lab file `lab_file` (m3lab.mocks.lab_sensors.serve_for_lab; calibrations
+        it makes go in `folder/cams/`), showing `world`."""
         self.world = world
         self.rate_hz = rate_hz
         self.urls: dict[str, str] = {}
+        self.calibration_files: dict[str, Path] = {}
+        self.truth = TruthHistory()  # every snapshot sent, by host clock: what the frames after it show
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_child, args=(child, kinects, {n: str(p) for n, p in cameras.items()},
+        self._process = ctx.Process(target=_child, args=(child, str(Path(lab_file).resolve()), str(Path(folder).resolve()),
                                                          None if tag_dir is None else str(tag_dir), seed),
                                     name="m3lab lab sensors", daemon=True)
         self._stop = threading.Event()
@@ -42,7 +46,7 @@ class SensorProcess:
 
     def start(self) -> SensorProcess:
         self._process.start()
-        self._conn.send(self.world.snapshot())
+        self._conn.send(self._shown(self.world.snapshot()))
         if not self._conn.poll(START_TIMEOUT_S):
             self.stop()
             raise DeviceError(f"the lab's sensors did not start within {START_TIMEOUT_S:.0f} s")
@@ -50,7 +54,7 @@ class SensorProcess:
         if isinstance(reply, str):
             self.stop()
             raise DeviceError(f"the lab's sensors did not start: {reply}")
-        self.urls = reply
+        self.urls, self.calibration_files = reply
         self._feeder.start()
         return self
 
@@ -61,10 +65,14 @@ class SensorProcess:
                 seen = self.world.version
                 try:
                     with self._send_lock:
-                        self._conn.send(self.world.snapshot())
+                        self._conn.send(self._shown(self.world.snapshot()))
                 except (BrokenPipeError, OSError):
                     log.warning("the lab's sensor process has gone")
                     return
+
+    def _shown(self, snapshot):  # type: ignore[no-untyped-def]
+        self.truth.record(snapshot)
+        return snapshot
 
     def stop(self) -> None:
         self._stop.set()
@@ -81,22 +89,21 @@ class SensorProcess:
             self._process.join(timeout=2.0)
 
 
-def _child(conn, kinects: dict, cameras: dict[str, str], tag_dir: str | None, seed: int) -> None:  # type: ignore[no-untyped-def]
+def _child(conn, lab_file: str, folder: str, tag_dir: str | None, seed: int) -> None:  # type: ignore[no-untyped-def]
     """The child: serve the sensors on the latest snapshot until told to stop (None) or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent stops it
-    from m3lab.drivers.overhead_cams.calibration_file import load_calibration
-    from m3lab.mocks.lab_sensors import load_tag_images, serve_lab_sensors
+    from m3lab.labconfig import load_lab_config
+    from m3lab.mocks.lab_sensors import load_tag_images, serve_for_lab
 
     latest = [conn.recv()]
     try:
-        calibrations = {name: load_calibration(path) for name, path in cameras.items()}
         tags = load_tag_images(tag_dir) if tag_dir else None
-        sensors = serve_lab_sensors(lambda: latest[0], kinects, calibrations, tags, seed=seed)
+        sensors = serve_for_lab(lambda: latest[0], load_lab_config(lab_file), folder, tags, seed=seed)
     except Exception as exc:  # noqa: BLE001 - told to the parent, which reports it in one line
         conn.send(f"{type(exc).__name__}: {exc}")
         return
     try:
-        conn.send(sensors.urls())
+        conn.send((sensors.urls(), dict(sensors.calibration_files)))
         while True:
             message = conn.recv()
             if message is None:
