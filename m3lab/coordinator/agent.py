@@ -28,10 +28,10 @@ import heapq
 
 from m3lab.coordinator.correction import Checked, CheckStats, ErrorCorrection
 from m3lab.coordinator.ending import Ending
-from m3lab.coordinator.events import Build, Output, PlacementDone, StartSignal, TimerFired
+from m3lab.coordinator.events import Build, Output, PeerLost, PlacementDone, StartSignal, TimerFired
 from m3lab.coordinator.failure import FailureDetector, FailureHandling
 from m3lab.coordinator.messages import (
-    BROADCAST_START, ERROR_CORRECTION, POINT_TO_POINT, Message, MsgType,
+    BROADCAST_START, ERROR_CORRECTION, POINT_TO_POINT, UNSEQUENCED, Message, MsgType,
 )
 from m3lab.coordinator.placements import PlacementNews
 from m3lab.coordinator.reliable import ReliableLink
@@ -42,8 +42,8 @@ from m3lab.planning.context import PlanningContext
 from m3lab.planning.forest import Forest
 from m3lab.planning.plan import Plan
 
-__all__ = ["AgentSettings", "AssemblyAgent", "Build", "Output", "PendingTrade", "PlacementDone", "StartSignal",
-           "TimerFired"]
+__all__ = ["AgentSettings", "AssemblyAgent", "Build", "Output", "PeerLost", "PendingTrade", "PlacementDone",
+           "StartSignal", "TimerFired"]
 
 
 class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, FailureHandling):
@@ -102,6 +102,9 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
         self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         self.detector: FailureDetector | None = None   # with settings.failure, from my start
         self.awarded_work: list[int] = []   # without trading, with settings.failure: tiles awarded to me
+        self.trades_held = 0                # with trading, a failure's round: no trade or split until type 19
+        self.claim_due: int | None = None   # the round whose type 18 (my unbuilt tiles) I still owe
+        self.declared_failed_me = False     # the scanning robot told me it declared me failed: I stopped
         for t in self.forest.members[me]:
             self._count(t)
 
@@ -122,9 +125,12 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
             self._start(now, out)
         elif isinstance(event, Checked):
             self._on_checked(event, now, out)
+        elif isinstance(event, PeerLost):
+            self._on_peer_lost(event.peer, now, out)
         else:
             raise TypeError(f"unknown event {event!r}")
         if self.started and not self.stopped:
+            self._maybe_claim(out)
             self._next(now, out)
         out.stopped = self.stopped
         return out
@@ -185,7 +191,8 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
         if self.settings.failure is not None:
             self.detector = FailureDetector(self.me, set(), self.settings.failure)
             self.detector.watch(set(self.n1), now)
-            out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
+            if self.settings.failure.heartbeats:
+                out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
         self._broadcast(MsgType.START, BROADCAST_START, (), out)
         if self.settings.start_repeats:
             out.timers.append((self.settings.end_repeat_s, ("start",)))
@@ -216,6 +223,8 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
         if self.detector is not None:
             self.detector.heard(msg.src, now)
+        if msg.seq == UNSEQUENCED and self._told_declared_failed(msg):
+            return
         if msg.type == MsgType.HEARTBEAT or msg.src in self.declared_failed:
             return  # a robot declared failed places nothing and is heard no more until re-admitted
         if msg.type == MsgType.ACK:
@@ -246,13 +255,14 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
         ready = self._peek_ready()
         unbuilt = self.own_unbuilt
         only_root = bool(unbuilt) and unbuilt == [self.forest.roots[self.me]]
-        if self.pending is None and unbuilt and (ready is None or self._below_average() or (s.hold_root and only_root)):
+        trade = not self.trades_held  # held while a failed robot's tiles are being found (failure.py)
+        if trade and self.pending is None and unbuilt and (ready is None or self._below_average() or (s.hold_root and only_root)):
             self._propose_trade(now, out)
-        if s.split and self.pending is None and unbuilt and (ready is None or (s.hold_root and only_root)):
+        if trade and s.split and self.pending is None and unbuilt and (ready is None or (s.hold_root and only_root)):
             self._ask_for_split(out, wait=False)  # idle, or about to close my tree: a split is work too
             if self.pending_split is not None:
                 return
-        if (s.split and s.steal_urgent and ready is not None and self.pending is None
+        if (trade and s.split and s.steal_urgent and ready is not None and self.pending is None
                 and (self.urgent_ask is not None or (self.pending_split is None and self._ask_for_urgent(ready, out)))):
             return  # a kind 3 ask is out: its answer may bring a tile to place before `ready`
         if ready is not None and not (self.pending is not None and self.pending.trade.parent == ready):
@@ -263,7 +273,7 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
         if self.pending is not None:
             return
         if not unbuilt:
-            if s.split and self._ask_for_split(out):
+            if trade and s.split and self._ask_for_split(out):
                 return
             if self._awaiting_inspection():
                 return
@@ -318,5 +328,7 @@ _HANDLERS = {
     MsgType.MISSING: AssemblyAgent._on_missing,
     MsgType.AWARD: AssemblyAgent._on_award,
     MsgType.COMPLETE: AssemblyAgent._on_complete,
+    MsgType.ROBOT_FAILED: AssemblyAgent._on_robot_failed,
+    MsgType.CLAIMS_CLOSED: AssemblyAgent._on_claims_closed,
 }
-assert set(_HANDLERS) == POINT_TO_POINT | ERROR_CORRECTION - {MsgType.PLACED_REPORT, MsgType.BID}
+assert set(_HANDLERS) == POINT_TO_POINT | ERROR_CORRECTION - {MsgType.PLACED_REPORT, MsgType.BID, MsgType.OWNED}

@@ -29,6 +29,14 @@ class StartSignal:
 
 
 @dataclass(frozen=True, slots=True)
+class PeerLost:
+    """The transport says that robot `peer` is gone (over Zenoh: its liveliness token was
+    dropped, its session closed or its lease ran out): it is declared failed at once."""
+
+    peer: int
+
+
+@dataclass(frozen=True, slots=True)
 class Build:
     tile: int
 

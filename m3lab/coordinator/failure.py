@@ -19,9 +19,26 @@ failed:
   first (`correction.Check`), so a placement the robot made but could not report is found
   standing, not placed twice.
 
-A robot declared failed places nothing until it is re-admitted. In the simulator it stays
-silent. A robot that came back would have to be re-admitted with a new boot epoch and start
-with no tiles (its tiles have gone to auction); re-admission is not built.
+With node trading the scanning robot does not know who owns what (a trade does not tell it), so
+the survivors say (types 17 to 19): on declaring robot R failed it tells every live robot
+(type 17, `ROBOT_FAILED` (R, round)); each adopts the declaration (forgets R, re-links), holds
+its trades and splits (asks none, refuses those asked of it) and, once no request of its own is
+out (so no tile is on its way to it), answers with its unbuilt tiles (type 18, `OWNED`). Every
+placement report a robot sent before goes first on the same channel. With every live robot's
+answer in, R's tiles are exactly the tiles not standing, not reported, not up for auction and
+claimed by nobody: a tile R gave away whose hand-over was lost, or that R was given, is
+claimed by whoever holds it and by nobody else. The scanning robot tells everyone that
+trading may go on (type 19, `CLAIMS_CLOSED`) and auctions R's tiles as above. A robot's new N1
+neighbours after a re-link are sent its unbuilt tiles and where they hang (type 4), so that
+their models of its tree, the ones trades are chosen from, are exact again.
+
+A robot declared failed places nothing. A live robot declared failed (a silence longer than
+`failure_after_s`, a partition) is not re-admitted: the scanning robot answers anything it
+hears from it with an unsequenced type 17 naming it, and a robot that gets one naming itself
+stops at once (`AssemblyAgent.declared_failed_me`). Its tiles have gone to auction, so a
+partition that outlasts the detection builds nothing twice but the tile it was placing at that
+moment (whose rebuild's look finds it standing if it is already in place). Re-admission would
+need a new boot epoch on both sides and no tiles to start with; it is not built.
 """
 
 from __future__ import annotations
@@ -29,13 +46,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from m3lab.coordinator.events import Output
-from m3lab.coordinator.messages import BROADCAST_END, UNSEQUENCED, Message, MsgType
+from m3lab.coordinator.messages import BROADCAST_END, NO_PARENT, UNSEQUENCED, Message, MsgType
 
 
 @dataclass(frozen=True)
 class FailureSettings:
     heartbeat_s: float = 2.0        # each robot's heartbeat period
     failure_after_s: float = 30.0   # a watched peer silent this long is declared failed (15 heartbeats: see docs/failures.md)
+    heartbeats: bool = True         # False: no heartbeats; the transport reports a peer gone (PeerLost, Zenoh liveliness)
 
 
 @dataclass
@@ -64,6 +82,11 @@ class FailureDetector:
         beats = [Message(self.me, dst, MsgType.HEARTBEAT, UNSEQUENCED, ()) for dst in sorted(to)]
         self.heartbeats_sent += len(beats)
         return beats
+
+    def declare(self, peer: int, now: float) -> None:
+        """Declare `peer` failed on another robot's word (the scanning robot's type 17)."""
+        self.watched.discard(peer)
+        self.declared.setdefault(peer, now)
 
     def silent(self, now: float) -> list[int]:
         """The watched peers silent for `failure_after_s`, now declared failed."""
@@ -114,14 +137,21 @@ class FailureHandling:
             self._declare_failed(peer, now, out)
         out.timers.append((self.settings.failure.heartbeat_s, ("hb",)))
 
+    def _on_peer_lost(self, peer: int, now: float, out: Output) -> None:
+        """The transport's word that an assembly robot is gone (`PeerLost`): declared failed now."""
+        if self.detector is not None and peer != self.me and 0 <= peer < self.robots and peer not in self.detector.declared:
+            self.detector.declare(peer, now)
+            self._declare_failed(peer, now, out)
+
     def _declare_failed(self, peer: int, now: float, out: Output) -> None:
         """A neighbour silent too long: stop sending to it, count it as finished (it needs
         nothing more, and the team must end), and re-link the N1 ring around it. Its tiles are the
-        scanning robot's to auction."""
+        scanning robot's to auction. A trade or split asked of it will never be answered."""
         assert self.detector is not None
         self.link.forget(peer)
         self.known_finished.add(peer)
         ring = relinked_ring(self.n1, peer, self.me, self.n1_of, set(self.detector.declared))
+        new = [r for r in ring if r not in self.n1]
         for r in ring:
             self.untold.setdefault(r, [])
         self.untold.pop(peer, None)
@@ -129,9 +159,64 @@ class FailureHandling:
         self.n1_of[self.me] = ring
         self.detector.watch(set(ring), now)
         self.version += 1
+        if self.pending is not None and self.pending.trade.giver == peer:
+            self.pending = None
+        if self.pending_split is not None and self.pending_split[1] == peer:
+            self.pending_split = None
+            self.urgent_ask = None
+        if self.settings.trading:
+            for r in new:
+                self._show_tree(r, out)
         if self.finished:
             self._broadcast(MsgType.END, BROADCAST_END, tuple(sorted(self.known_finished)), out)
         self._maybe_stop(out)
+
+    def _show_tree(self, robot: int, out: Output) -> None:
+        """Type 4 to a new N1 neighbour: my unbuilt tiles and where they hang, root first (its
+        model of my tree is the preplan's; trades are chosen from it)."""
+        f = self.forest
+        root = f.roots[self.me]
+        tiles = sorted(self.own_unbuilt, key=lambda t: (t != root, t))
+        if not tiles:
+            return
+        pairs: list[int] = []
+        for t in tiles:
+            p = f.parent.get(t)
+            pairs += [t, NO_PARENT if p is None else p]
+        self._tell_built(robot, out)
+        self._send(robot, MsgType.NODES_RECEIVED, tuple(pairs), out)
+
+    # ---- the hand-over of a failed robot's tiles, with trading (types 17 to 19) ----------------
+
+    def _on_robot_failed(self, msg: Message, now: float, out: Output) -> None:
+        """Type 17 from the scanning robot: adopt its declaration, hold my trades, and answer
+        with my unbuilt tiles once nothing is on its way to me (`_maybe_claim`)."""
+        peer, rnd = msg.data
+        self._on_peer_lost(peer, now, out)
+        self.trades_held = max(self.trades_held, rnd)
+        self.claim_due = rnd
+
+    def _on_claims_closed(self, msg: Message, now: float, out: Output) -> None:
+        if msg.data[0] >= self.trades_held:
+            self.trades_held = 0
+            self.version += 1  # a trade search may find something again
+
+    def _maybe_claim(self, out: Output) -> None:
+        """Send type 18 once no trade or split of mine is out: a tile given to me is then mine."""
+        if self.claim_due is None or self.pending is not None or self.pending_split is not None:
+            return
+        if self.inspector is not None:
+            self._send(self.inspector, MsgType.OWNED, (self.claim_due, *self.own_unbuilt), out)
+        self.claim_due = None
+
+    def _told_declared_failed(self, msg: Message) -> bool:
+        """An unsequenced type 17 naming me, from the scanning robot: I was declared failed (a
+        silence it took for a failure); my tiles have gone to auction, so I stop placing."""
+        if msg.type == MsgType.ROBOT_FAILED and msg.src == self.inspector and msg.data[:1] == (self.me,):
+            self.declared_failed_me = True
+            self.stopped = True
+            return True
+        return False
 
 
 def parse_failures(text: str, ids, flag: str = "--fail") -> dict[int, float]:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from m3lab.coordinator.agent import Output, StartSignal, TimerFired
+from m3lab.coordinator.agent import Output, PeerLost, StartSignal, TimerFired
 from m3lab.coordinator.failure import FailureDetector, FailureSettings
 from m3lab.coordinator.messages import LOOK_AGAIN, Message, MsgType
 from m3lab.coordinator.reliable import ReliableLink, RetrySettings
@@ -98,17 +98,27 @@ class InspectorAgent:
         self.failed_robots: set[int] = set()
         self.failed_tiles: list[int] = []   # a failed robot's tiles to auction, one auction at a time
         self.failed_open: int | None = None
+        # with trading, the survivors say what they own (types 17 to 19, m3lab.coordinator.failure)
+        self.ask_owners = False
+        self.claim_round = 0
+        self.claims: dict[int, tuple[int, ...]] = {}   # robot -> its unbuilt tiles, this round
+        self.claims_waiting: set[int] = set()          # live robots whose type 18 has not come yet
+        self.told_failed_at: dict[int, float] = {}     # a robot declared failed, heard again: when I last told it
 
-    def watch_failures(self, owner: dict[int, int], settings: FailureSettings) -> None:
-        """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent."""
+    def watch_failures(self, owner: dict[int, int], settings: FailureSettings, ask_owners: bool = False) -> None:
+        """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent.
+        `owner` is each tile's owner from the plan, exact without trading; with trading
+        (`ask_owners`) the survivors are asked what they own instead."""
         self.owner = dict(owner)
         self.detector = FailureDetector(self.me, set(), settings)
+        self.ask_owners = ask_owners
 
     def handle(self, event: object, now: float) -> Output:
         out = Output()
         if self.stopped:
             return out
-        if self.detector is not None and not self.detector.watched and not self.detector.declared:
+        if (self.detector is not None and self.detector.settings.heartbeats and not self.detector.watched
+                and not self.detector.declared):
             self.detector.watch(set(range(self.robots)), now)  # from my first event on
             out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         if isinstance(event, Message):
@@ -119,11 +129,16 @@ class InspectorAgent:
             self._on_timer(event.token, now, out)
         elif isinstance(event, StartSignal):
             pass
+        elif isinstance(event, PeerLost):
+            if self.detector is not None and 0 <= event.peer < self.robots and event.peer not in self.failed_robots:
+                self.detector.declare(event.peer, now)
+                self._declare_failed(event.peer, now, out)
         else:
             raise TypeError(f"unknown event {event!r}")
         self._maybe_patrol(out)
         self._maybe_scan(out)
-        if self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning and not self.failed_tiles:
+        if (self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning and not self.failed_tiles
+                and not self.claims_waiting):
             if not self.complete_sent:
                 self.complete_sent = True
                 for r in range(self.robots):
@@ -146,8 +161,11 @@ class InspectorAgent:
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
         if self.detector is not None:
             self.detector.heard(msg.src, now)
-        if msg.type == MsgType.HEARTBEAT or msg.src in self.failed_robots:
-            return  # a robot declared failed is heard no more until re-admitted
+        if msg.src in self.failed_robots:
+            self._tell_declared_failed(msg.src, now, out)
+            return  # a robot declared failed is heard no more: it is told so, and stops
+        if msg.type == MsgType.HEARTBEAT:
+            return
         if msg.type == MsgType.ACK:
             self.link.acknowledged(msg)
             return
@@ -190,6 +208,8 @@ class InspectorAgent:
                 auction.bids[msg.src] = msg.data[2] if len(msg.data) > 2 else None
                 if len(auction.bids) >= self.robots:
                     self._award(auction, now, out)
+        elif msg.type == MsgType.OWNED:
+            self._on_owned(msg, now, out)
 
     def _on_scan(self, event: ScanDone, now: float, out: Output) -> None:
         self.scanning = False
@@ -313,14 +333,56 @@ class InspectorAgent:
             auction.bids[robot] = None
             if len(auction.bids) >= self.robots:
                 self._award(auction, now, out)
+        self.claims_waiting.discard(robot)
         if self.complete_sent:
             return
+        if self.ask_owners:
+            self._ask_owners(robot, out)
+            return
+        self._queue_failed_tiles([t for t in self.ctx.to_build if self.owner.get(t) == robot])
+        self._next_failed_auction(now, out)
+
+    def _queue_failed_tiles(self, tiles: list[int]) -> None:
+        """Queue for auction, lowest first, those of `tiles` not seen, reported or up for auction."""
         z = {t: tile.position[2] for t, tile in self.ctx.structure.tiles.items()}
-        self.failed_tiles += sorted((t for t in self.ctx.to_build
-                                     if self.owner.get(t) == robot and t not in self.present and t not in self.reported
+        self.failed_tiles += sorted((t for t in tiles
+                                     if t not in self.present and t not in self.reported
                                      and t not in self.auctions and t not in self.failed_tiles),
                                     key=lambda t: (z[t], t))
+
+    def _ask_owners(self, robot: int, out: Output) -> None:
+        """With trading: ask every live robot what it owns (type 17); a new failure starts a new round."""
+        self.claim_round += 1
+        self.claims = {}
+        self.claims_waiting = set(range(self.robots)) - self.failed_robots
+        for r in sorted(self.claims_waiting):
+            self._send(r, MsgType.ROBOT_FAILED, (robot, self.claim_round), out)
+
+    def _on_owned(self, msg: Message, now: float, out: Output) -> None:
+        """Type 18. With every live robot's answer in, the failed robots' tiles are the tiles
+        nobody claims (not seen, reported or up for auction): auction them, and let trading go on."""
+        if msg.data[0] != self.claim_round or msg.src not in self.claims_waiting:
+            return
+        self.claims[msg.src] = tuple(msg.data[1:])
+        self.claims_waiting.discard(msg.src)
+        if self.claims_waiting:
+            return
+        claimed = {t for tiles in self.claims.values() for t in tiles}
+        # an award may still be on its way to its winner, whose answer then left it out
+        claimed |= {t for t, w in {t: w for _, t, w in self.awards}.items() if w not in self.failed_robots}
+        self._queue_failed_tiles([t for t in self.ctx.to_build if t not in claimed])
+        for r in sorted(set(range(self.robots)) - self.failed_robots):
+            self._send(r, MsgType.CLAIMS_CLOSED, (self.claim_round,), out)
         self._next_failed_auction(now, out)
+
+    def _tell_declared_failed(self, robot: int, now: float, out: Output) -> None:
+        """A robot I declared failed is heard again (a silence, not a failure): tell it, at most
+        once a heartbeat period, so that it stops placing (its tiles have gone to auction)."""
+        period = self.detector.settings.heartbeat_s if self.detector is not None else 0.0
+        last = self.told_failed_at.get(robot)
+        if last is None or now - last >= period:
+            self.told_failed_at[robot] = now
+            out.messages.append(self.link.unsequenced(robot, MsgType.ROBOT_FAILED, (robot, 0)))
 
     def _next_failed_auction(self, now: float, out: Output) -> None:
         """A failed robot's tiles are auctioned one after another, lowest first: each bid then

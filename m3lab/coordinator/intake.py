@@ -48,6 +48,19 @@ class KeySpace:
     def outbox(self, dst: int, src: int) -> str:
         return f"{self.prefix}/{self.run_id}/robot/{dst}/from/{src}"
 
+    def alive(self, robot: int) -> str:
+        """The key of robot `robot`'s Zenoh liveliness token: it goes when the robot's session does."""
+        return f"{self.prefix}/{self.run_id}/alive/{robot}"
+
+    def alive_all(self) -> str:
+        return f"{self.prefix}/{self.run_id}/alive/*"
+
+    def robot_alive(self, key: str) -> int | None:
+        """The robot a liveliness key names, if it is one of this run's."""
+        head = f"{self.prefix}/{self.run_id}/alive/"
+        tail = key[len(head):] if key.startswith(head) else ""
+        return int(tail) if tail.isdigit() else None
+
     def sender_in(self, key: str, me: int) -> int | None:
         """The sender a key names, if it is one of this robot's inbox keys."""
         head = f"{self.prefix}/{self.run_id}/robot/{me}/from/"
@@ -183,6 +196,18 @@ def _layout(mtype: MsgType, data: list[int]) -> tuple[list[int], list[int]]:
     if mtype == MsgType.AWARD:
         need(n == 3 and data[1] >= 0, "(tile, round, robot)")
         return data[:1], data[2:]
+    if mtype == MsgType.ROBOT_FAILED:
+        need(n == 2 and data[1] >= 0, "(robot, round)")
+        return [], data[:1]
+    if mtype == MsgType.OWNED:
+        need(n >= 1 and data[0] >= 1, "(round, tiles...)")
+        return data[1:], []
+    if mtype == MsgType.CLAIMS_CLOSED:
+        need(n == 1 and data[0] >= 1, "(round,)")
+        return [], []
+    if mtype == MsgType.HEARTBEAT:
+        need(n == 0, "()")
+        return [], []
     if mtype == MsgType.START:
         return [], []
     if mtype == MsgType.END:
@@ -213,8 +238,9 @@ def _split_layout(data: list[int], need: Callable[[bool, str], None]) -> tuple[l
 
 
 #: the types each kind of receiver handles (anything else there is a wrong type)
-ASSEMBLY_ACCEPTS = frozenset(MsgType) - {MsgType.PLACED_REPORT, MsgType.BID}
-INSPECTOR_ACCEPTS = frozenset({MsgType.ACK, MsgType.START, MsgType.END, MsgType.PLACED_REPORT, MsgType.BID})
+ASSEMBLY_ACCEPTS = frozenset(MsgType) - {MsgType.PLACED_REPORT, MsgType.BID, MsgType.OWNED}
+INSPECTOR_ACCEPTS = frozenset({MsgType.ACK, MsgType.START, MsgType.END, MsgType.PLACED_REPORT, MsgType.BID,
+                               MsgType.HEARTBEAT, MsgType.OWNED})
 
 
 class Intake:

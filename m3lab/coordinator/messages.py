@@ -37,6 +37,10 @@ class MsgType(IntEnum):
     BID = 14              # robot -> VI: (node, round, bid in ms) or (node, round) for no bid (I have finished)
     AWARD = 15            # VI -> every robot: (node, round, winning robot)
     COMPLETE = 16         # VI -> every robot: every tile is seen in place; robots may finish: ()
+    ROBOT_FAILED = 17     # VI -> every live robot: (robot, round): declared failed; hold trades, answer type 18.
+                          #   Unsequenced to the robot itself, if it is heard again: you were declared failed, stop
+    OWNED = 18            # robot -> VI: (round, tiles...): my unbuilt tiles, once nothing is on its way to me
+    CLAIMS_CLOSED = 19    # VI -> every live robot: (round,): the failed robot's tiles are known; trade again
     START = 100           # broadcast: start building
     END = 101             # broadcast: the robots known to have finished: (ids...)
     HEARTBEAT = 102       # robot -> N1 and VI, unsequenced, never acked: I am alive (m3lab.coordinator.failure): ()
@@ -52,9 +56,10 @@ LOOK_AGAIN = 1   # a type 11's second field: not a placement, a robot's look fou
 POINT_TO_POINT = frozenset({MsgType.BUILT, MsgType.TRADE_REQUEST, MsgType.TRADE_ANSWER, MsgType.NODES_RECEIVED,
                             MsgType.NODES_LOST, MsgType.SUPPORT_BUILT, MsgType.CONFIRM_REQUEST,
                             MsgType.SPLIT_REQUEST, MsgType.BUILT_LIST})
-#: section 3.5's error correction: sent point to point and acknowledged, counted apart
+#: section 3.5's error correction, and the hand-over of a failed robot's tiles with trading
+#: (m3lab.coordinator.failure): sent point to point and acknowledged, counted apart
 ERROR_CORRECTION = frozenset({MsgType.PLACED_REPORT, MsgType.SENSED_PRESENT, MsgType.MISSING, MsgType.BID, MsgType.AWARD,
-                              MsgType.COMPLETE})
+                              MsgType.COMPLETE, MsgType.ROBOT_FAILED, MsgType.OWNED, MsgType.CLAIMS_CLOSED})
 
 
 @dataclass(frozen=True, slots=True)

@@ -120,6 +120,8 @@ class WallClockRunner:
         self._clock = clock or (lambda: time.monotonic() - t0)
         self._on_delivery = on_delivery
         self.error: BaseException | None = None
+        self.killed = False   # `kill`: the robot's process is gone (m3lab team --fail); it handles nothing more
+        self.alive_token = None   # its Zenoh liveliness token, while it has one
         self.thread = threading.Thread(target=self._loop, name=f"robot-{agent.me}", daemon=True)
 
     def now(self) -> float:
@@ -133,13 +135,17 @@ class WallClockRunner:
             self.events.put(StartSignal())
         self.thread.start()
 
+    def kill(self) -> None:
+        """Stop at once, as a robot whose process died: no event is handled from now on."""
+        self.killed = True
+
     def join(self, timeout: float) -> bool:
         self.thread.join(timeout)
         return not self.thread.is_alive()
 
     def _loop(self) -> None:
         try:
-            while not self.agent.stopped:
+            while not self.agent.stopped and not self.killed:
                 wait = 0.05
                 if self._timers:
                     wait = max(0.0, min(wait, self._timers[0][0] - self.now()))
@@ -153,9 +159,12 @@ class WallClockRunner:
                     _, _, token = heapq.heappop(self._timers)
                     self._handle(TimerFired(token))
         except BaseException as exc:  # surfaced to the caller by join()
-            self.error = exc
+            if not self.killed:  # a killed robot's transport closes under it: that is the failure, not an error
+                self.error = exc
 
     def _handle(self, event: object) -> None:
+        if self.killed:
+            return
         now = self.now()
         if self._on_delivery is not None and isinstance(event, Message):
             self._on_delivery(event, now)

@@ -57,9 +57,9 @@ class Splits:
         """
         kind = msg.data[0]
         if kind in (0, 3):
-            tiles = self._choose_split() if kind == 0 else self._choose_urgent(msg.data[1])
+            tiles = None if self.trades_held else self._choose_split() if kind == 0 else self._choose_urgent(msg.data[1])
             if tiles is None:
-                busy = 1 if self._may_split_later() else 0  # 0: never ask me again
+                busy = 1 if self.trades_held or self._may_split_later() else 0  # 0: never ask me again
                 self._send(msg.src, MsgType.SPLIT_REQUEST, (2, msg.seq, busy), out)
                 return
             f = self.forest

@@ -14,7 +14,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from m3lab.coordinator.agent import AgentSettings, AssemblyAgent
+from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, PeerLost
 from m3lab.coordinator.correction import Checked
 from m3lab.coordinator.inspector import InspectorAgent, InspectorSettings
 from m3lab.coordinator.auth import Signer, Verifier, envelope_limit, new_run_id
@@ -46,6 +46,15 @@ class TeamRecord:
     intake: IntakeStats = field(default_factory=IntakeStats)  # what the robots' intakes accepted and rejected
     run_id: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock)
+    # what `m3lab.sim.run`'s summaries read from a simulator's trace, the same here (team clock, wall s)
+    agents: list[AssemblyAgent] = field(default_factory=list)
+    order_violations: int = 0       # a tile placed before one that hangs under it in the placer's tree
+    placed_on_standing: int = 0     # a placement onto a tile that stands
+    taken: list[tuple[float, int]] = field(default_factory=list)    # (time, tile) the world took away
+    not_taken: list[int] = field(default_factory=list)
+    fail_planned: dict[int, float] = field(default_factory=dict)    # robot -> when its session is to be closed
+    failed_at: dict[int, float] = field(default_factory=dict)       # robot -> when its session was closed
+    lost: list[int] = field(default_factory=list)   # placements a failed robot was making: no tile
 
 
 def free_tcp_ports(n: int) -> list[int]:
@@ -66,7 +75,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
              base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
              faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0,
              key: bytes | None = None, prefix: str = "m3lab", run_id: str | None = None,
-             join: list[str] | None = None, sink=None) -> TeamRecord:
+             join: list[str] | None = None, sink=None, fail: dict[int, float] | None = None) -> TeamRecord:
     """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
     in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
     Messages are signed under `key` (None: a random key for this run, which only this process
@@ -77,10 +86,22 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     one more node over Zenoh; `faults` (m3lab.sim.engine.PlacementFaults) makes placements leave
     no tile, and its scans are answered after `faults.scan_s` from the tiles the placers put down.
     `sink` (a m3lab.sim.runlog.RunLogWriter) gets each delivery and each placement as it ends.
+
+    `fail` maps assembly robots to the team-clock time at which each one's session is closed
+    (the placement it is making is lost); every node declares a Zenoh liveliness token and
+    watches the others', and a token that goes is the agents' `PeerLost`
+    (`settings.failure` with `heartbeats=False`). `faults.take_away` takes tiles away as the
+    simulator's world does (`m3lab.sim.takeaway`), with its times on the team clock.
     """
     import zenoh
 
     from m3lab.sim.engine import PlacementFaults, cache_positions
+    from m3lab.sim.takeaway import TakeAways
+
+    fail = dict(fail or {})
+    if fail and (settings.failure is None or settings.failure.heartbeats or not settings.error_correction):
+        raise ConfigError("robot failures over Zenoh need error correction and failure settings without heartbeats "
+                          "(liveliness tokens detect them)")
 
     faults = faults or PlacementFaults()
     correcting = settings.error_correction
@@ -89,7 +110,7 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
     nodes = plan.robots + (1 if correcting else 0)
 
     n1 = ring_neighbours(ctx.structure, plan.roots)
-    record = TeamRecord(run_id=run_id or new_run_id())
+    record = TeamRecord(run_id=run_id or new_run_id(), fail_planned=dict(fail))
     key = key or secrets.token_bytes(32)
     keys = KeySpace(record.run_id, prefix)
     tiles = frozenset(ctx.structure.tiles)
@@ -100,6 +121,9 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         return ZenohTransport(r, sessions[r], runner.deliver, keys, Signer(key, record.run_id, r), intake)
 
     placed: set[int] = set(ctx.structure.prebuilt)
+    being_placed: set[int] = set()   # placed or checked now: not taken away from under a robot
+    takeaways = TakeAways(faults.take_away, ctx.structure, sum(durations.values()) / plan.robots, seed)
+    dead: set[int] = set()
     t0 = time.monotonic()
 
     def clock() -> float:
@@ -124,14 +148,23 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         if correcting:
             agent.inspector, agent.cache_xy = plan.robots, caches[r]
 
-        def placer(tile: int, done, robot=r) -> None:
+        def placer(tile: int, done, robot=r, agent=agent) -> None:
             start = clock()
             with record.lock:
                 if any(s not in placed for s in ctx.cons_pred[tile]):
                     record.violations += 1
+                if any(c not in record.placements for c in agent.forest.children.get(tile, ())):
+                    record.order_violations += 1   # read in the agent's own thread, as it places
+                if tile in placed:
+                    record.placed_on_standing += 1
+                being_placed.add(tile)
 
             def finish() -> None:
                 with record.lock:
+                    being_placed.discard(tile)
+                    if robot in dead:
+                        record.lost.append(tile)   # its session closed while placing: no tile
+                        return
                     earlier = len(record.placements.get(tile, []))
                     left_no_tile = faults.leaves_nothing(seed, tile, earlier + 1)
                     if left_no_tile:
@@ -148,8 +181,12 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             threading.Timer(durations[tile], finish).start()
 
         def checker(tile: int, done) -> None:
+            with record.lock:
+                being_placed.add(tile)
+
             def answer() -> None:
                 with record.lock:
+                    being_placed.discard(tile)
                     gone = tuple(s for s in ctx.cons_pred[tile] if s not in placed)
                     checked = Checked(tile, tile in placed, gone)
                 done(checked)
@@ -159,8 +196,11 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         runner = WallClockRunner(agent, placer, clock, log_delivery if record_log or sink else None, checker=checker)
         runner.transport = link(runner, r, ASSEMBLY_ACCEPTS)
         runners.append(runner)
+        record.agents.append(agent)
     if correcting:
         record.inspector = InspectorAgent(plan.robots, plan.robots, ctx, inspector_settings)
+        if settings.failure is not None:
+            record.inspector.watch_failures(plan.owner, settings.failure, ask_owners=settings.trading)
 
         scans = itertools.count(1)
 
@@ -176,10 +216,20 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         runner = WallClockRunner(record.inspector, None, clock, log_delivery if record_log or sink else None, scanner)
         runner.transport = link(runner, plan.robots, INSPECTOR_ACCEPTS)
         runners.append(runner)
+    watchers = {r: _watch_liveliness(sessions[r], keys, runners[r]) for r in range(nodes)} \
+        if settings.failure is not None else {}
     time.sleep(0.5)  # let the peers connect before the start broadcast
+    world_done = threading.Event()
+    killers: list[threading.Timer] = []
     try:
         for r, runner in enumerate(runners):
             runner.start(go=(r == 0))
+        for r, at in fail.items():  # at team-clock time `at`
+            killers.append(threading.Timer(max(at - clock(), 0.0), _close_robot, (r, runners[r], sessions[r], record, dead)))
+            killers[-1].start()
+        if takeaways.pending:
+            threading.Thread(target=_take_away, args=(takeaways, placed, being_placed, record, clock, world_done),
+                             daemon=True).start()
         deadline = time.monotonic() + timeout_s
         for runner in runners:
             if not runner.join(max(0.0, deadline - time.monotonic())):
@@ -187,10 +237,56 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
             if runner.error is not None:
                 raise runner.error
     finally:
-        for runner in runners:
-            if runner.transport is not None:
+        world_done.set()
+        for k in killers:
+            k.cancel()
+        for r, w in watchers.items():
+            if r not in dead:
+                w.undeclare()
+        for r, runner in enumerate(runners):
+            if runner.transport is not None and r not in dead:
                 runner.transport.close()
-        for s in sessions:
-            s.close()
+        for r, s in enumerate(sessions):
+            if r not in dead:
+                s.close()
+    record.taken = list(takeaways.taken)
+    record.not_taken = takeaways.not_taken()
     record.log.sort(key=lambda e: e["t"])
     return record
+
+
+def _watch_liveliness(session, keys: KeySpace, runner: WallClockRunner):
+    """Declare this node's liveliness token and watch every other node's: a token that goes (its
+    session closed, or its lease ran out on a lost link) is the agent's `PeerLost`."""
+    import zenoh
+
+    runner.alive_token = session.liveliness().declare_token(keys.alive(runner.agent.me))
+
+    def changed(sample) -> None:  # type: ignore[no-untyped-def]  # in Zenoh's thread: never raises
+        peer = keys.robot_alive(str(sample.key_expr))
+        if sample.kind == zenoh.SampleKind.DELETE and peer is not None and peer != runner.agent.me:
+            runner.deliver(PeerLost(peer))
+
+    # with history: a token declared before this subscriber is known to it, so its end is told too
+    return session.liveliness().declare_subscriber(keys.alive_all(), changed, history=True)
+
+
+def _close_robot(robot: int, runner: WallClockRunner, session, record: TeamRecord, dead: set[int]) -> None:
+    """`--fail`: robot `robot` stops at once and its Zenoh session closes (its token goes with it)."""
+    with record.lock:
+        dead.add(robot)
+        record.failed_at[robot] = runner.now()
+    runner.kill()
+    if runner.transport is not None:
+        runner.transport.close()
+    session.close()
+
+
+def _take_away(takeaways, placed: set[int], being_placed: set[int], record: TeamRecord, clock, done: threading.Event) -> None:
+    """The stand-in world's take-aways, as the simulator's: until the structure is declared complete."""
+    while not done.wait(0.005) and takeaways.pending:
+        if record.inspector is not None and record.inspector.complete_sent:
+            return
+        with record.lock:
+            for tile in takeaways.due(clock(), placed, being_placed):
+                placed.discard(tile)

@@ -92,6 +92,7 @@ class Trading:
         f = self.forest
         ok = (
             self.settings.trading
+            and not self.trades_held  # a failed robot's tiles are being found: nothing moves meanwhile
             and all(f.owner.get(t) == self.me and t not in f.built and t != self.building for t in tiles)
             and sorted(f.unbuilt_subtree(head)) == sorted(tiles)
             and not (self.pending is not None and self.pending.trade.parent in tiles)

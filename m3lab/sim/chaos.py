@@ -112,11 +112,11 @@ def with_correction_faults(spec: ChaosSpec) -> ChaosSpec:
 
 
 def with_failure(spec: ChaosSpec) -> ChaosSpec:
-    """A third of the specs without trading and without a partition lose one robot at a random
-    time in the first 300 s (own stream). `--fail` needs the preplanned method for now, and a
-    partition longer than the detection time would declare live robots failed."""
+    """A third of the specs without a partition, with trading or not, lose one robot at a random
+    time in the first 300 s (own stream). A partition longer than the detection time would
+    declare live robots failed, which stop when told so but may place a tile meanwhile."""
     rng = random.Random(f"chaos-fail:{spec.index}:{spec.seed}")
-    if spec.trading or spec.partition or spec.robots < 2 or rng.random() >= 1 / 3:
+    if spec.partition or spec.robots < 2 or rng.random() >= 1 / 3:
         return spec
     return replace(spec, fail=f"{rng.randrange(spec.robots) + 1}@{round(rng.uniform(0.0, 300.0), 1)}")
 

@@ -209,7 +209,7 @@ def simulate(
             a.inspector = inspector.me
             a.cache_xy = cache
         if agent_settings.failure is not None:
-            inspector.watch_failures(plan.owner, agent_settings.failure)
+            inspector.watch_failures(plan.owner, agent_settings.failure, ask_owners=agent_settings.trading)
     dead: set[int] = set()   # robots that have gone silent (fail)
     failed: list[int] = []
     net = Network(network, seed)

@@ -108,7 +108,7 @@ def summarize(structure: Structure, ctx: PlanningContext, cfg: SimConfig, actual
         "tiles_reawarded": len(trace.inspector.awards) if trace.inspector else 0,
         "error_correction_messages": correction_sent,
         **correction_summary(trace),
-        **failure_summary(trace, cfg.fail),
+        **failure_summary(trace.agents, cfg.fail),
         "robots_gave_up_ending": sum(1 for a in trace.agents if a.gave_up),
         "violations": trace.violations,
         "order_violations": trace.order_violations,
@@ -126,20 +126,21 @@ def no_trading(cfg: SimConfig) -> SimConfig:
     return replace(cfg, agent=replace(cfg.agent, trading=False, split=False))
 
 
-def failure_summary(trace: RunTrace, fail: dict[int, float]) -> dict:
+def failure_summary(agents: list, fail: dict[int, float]) -> dict:
     """Robot failures: which robots failed, when their N1 neighbours declared them failed
-    (per failure, from its time to the last live neighbour's declaration), heartbeats sent."""
+    (per failure, from its time to the last live neighbour's declaration), heartbeats sent.
+    `agents` are the assembly robots' agents (the simulator's, or a team's over Zenoh)."""
     detected = []
     for robot, at in sorted(fail.items(), key=lambda kv: (kv[1], kv[0])):
-        declared = {a.me: a.detector.declared[robot] for a in trace.agents
+        declared = {a.me: a.detector.declared[robot] for a in agents
                     if a.me not in fail and a.detector is not None and robot in a.detector.declared}
-        by_n1 = [declared[r] for r in trace.agents[robot].n1 if r in declared]
+        by_n1 = [declared[r] for r in agents[robot].n1 if r in declared]
         times = by_n1 or list(declared.values())
         detected.append(max(times) - at if times else None)
     return {
         "robots_failed": sorted(fail),
         "failure_detected_s": detected,
-        "heartbeats": sum(a.detector.heartbeats_sent for a in trace.agents if a.detector is not None),
+        "heartbeats": sum(a.detector.heartbeats_sent for a in agents if a.detector is not None),
     }
 
 

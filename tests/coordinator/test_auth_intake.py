@@ -176,3 +176,30 @@ def test_the_key_comes_from_a_private_file_or_the_environment(tmp_path) -> None:
     assert load_lab_key({"M3LAB_LAB_KEY_FILE": str(path)}) == KEY
     with pytest.raises(ConfigError, match="No such file"):
         load_lab_key({"M3LAB_LAB_KEY_FILE": str(tmp_path / "none")})
+
+
+def test_every_type_a_robot_may_be_sent_has_a_layout_and_passes_the_intake() -> None:
+    """Over Zenoh a message with no layout is dropped as a wrong type: the failure types (102
+    heartbeats, 17 to 19) must pass, to the robots and to the scanning robot."""
+    good = {MsgType.BUILT: (5,), MsgType.TRADE_REQUEST: (1, 5), MsgType.TRADE_ANSWER: (1, 3),
+            MsgType.NODES_RECEIVED: (5, -1), MsgType.NODES_LOST: (1, 5), MsgType.SUPPORT_BUILT: (5, 6),
+            MsgType.ACK: (1,), MsgType.CONFIRM_REQUEST: (5, 0), MsgType.SPLIT_REQUEST: (0,),
+            MsgType.BUILT_LIST: (5, 6), MsgType.PLACED_REPORT: (5,), MsgType.SENSED_PRESENT: (5,),
+            MsgType.MISSING: (5, 1), MsgType.BID: (5, 1, 900), MsgType.AWARD: (5, 1, 0), MsgType.COMPLETE: (),
+            MsgType.ROBOT_FAILED: (2, 1), MsgType.OWNED: (1, 5, 6), MsgType.CLAIMS_CLOSED: (1,),
+            MsgType.START: (), MsgType.END: (0, 2), MsgType.HEARTBEAT: ()}
+    assert set(good) == set(MsgType)
+    for mtype, data in good.items():
+        for me, accepts in ((1, ASSEMBLY_ACCEPTS), (3, INSPECTOR_ACCEPTS)):
+            door = intake(me=me, accepts=accepts)
+            src = 3 if me == 1 else 0
+            got = door.accept(*sealed(Message(src, me, mtype, 1, data)))
+            assert (got is not None) == (mtype in accepts), (mtype, me, door.stats.rejected)
+    assert MsgType.HEARTBEAT in INSPECTOR_ACCEPTS and MsgType.OWNED in INSPECTOR_ACCEPTS
+    assert {MsgType.ROBOT_FAILED, MsgType.CLAIMS_CLOSED, MsgType.HEARTBEAT} <= ASSEMBLY_ACCEPTS
+    door = intake()
+    assert door.accept(*sealed(Message(3, 1, MsgType.ROBOT_FAILED, 1, (9, 1)))) is None  # robot 9 is not on the team
+    assert door.stats.rejected["unknown_robot"] == 1
+    door = intake(me=3, accepts=INSPECTOR_ACCEPTS)
+    assert door.accept(*sealed(Message(0, 3, MsgType.OWNED, 2, (0, 5)))) is None         # round 0 is no round
+    assert door.stats.rejected["garbage"] == 1

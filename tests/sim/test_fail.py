@@ -57,15 +57,27 @@ def test_bad_fail_values_are_one_line_exit_2(capsys, bad: str) -> None:
     assert "--fail" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_fail_with_trading_is_refused_with_the_reason(capsys) -> None:
-    assert main(["sim", "--structure", "cube:4", "--robots", "4", "--fail", "2@60"]) == 2
-    assert "--no-trading" in capsys.readouterr().err
+@pytest.mark.parametrize("extra", [("--fail", "2@60"), ("--fail", "2@60", "--method", "paper"),
+                                   ("--fail", "3@40,1@120", "--loss", "0.2", "--duplication", "0.2", "--jitter", "2"),
+                                   ("--fail", "4@80", "--missed-placements", "0.1", "--take-away", "random:2")])
+def test_a_robot_failing_with_trading_leaves_a_complete_structure(capsys, extra: tuple[str, ...]) -> None:
+    assert main(["sim", "--structure", "cube:4", "--robots", "4", *extra, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["built_once"] and out["violations"] == 0 and out["order_violations"] == 0
+    assert out["placed_on_standing"] == 0
+    failed = [r.split("@")[0] for r in extra[1].split(",")]
+    assert out["robots_failed"] == sorted(failed)
+    # from T: its last heartbeat went out up to one period before it fell silent
+    assert all(d is not None and AFTER - HEARTBEAT <= d <= AFTER + HEARTBEAT + 4.0 for d in out["failure_detected_s"])
+    assert out["tiles_reawarded"] > 0
 
 
-def test_chaos_specs_with_a_failure_pass() -> None:
+@pytest.mark.parametrize("trading", [False, True])
+def test_chaos_specs_with_a_failure_pass(trading: bool) -> None:
+    """Invariants after every event (check_run), loss, duplication, jitter, misses, take-aways."""
     from m3lab.sim.chaos import SMALL, chaos_specs, check_run, passed, tally
 
-    specs = [s for s in chaos_specs(400, seed=21, structures=SMALL) if s.fail][:6]
+    specs = [s for s in chaos_specs(400, seed=21, structures=SMALL) if s.fail and s.trading == trading][:6]
     assert len(specs) == 6
     counts = tally([check_run(s) for s in specs])
     assert passed(counts), counts["failed_runs"]

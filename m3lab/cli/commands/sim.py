@@ -158,7 +158,7 @@ def add_failure_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fail", default="", metavar="R@T,...",
                    help="assembly robot R (its id) goes silent at time T (s) and the placement it was making is "
                         "lost; its neighbours detect it by heartbeat and the scanning robot auctions its unbuilt "
-                        "tiles (turns on error correction; needs --no-trading for now). The scanning robot's "
+                        "tiles (turns on error correction). The scanning robot's "
                         "failure is out of scope")
     p.add_argument("--heartbeat-s", type=positive_float, default=FailureSettings.heartbeat_s, metavar="S",
                    help=f"with --fail: each robot's heartbeat period, s (default {FailureSettings.heartbeat_s:g})")
@@ -176,9 +176,6 @@ def with_failures(cfg: SimConfig, args: argparse.Namespace) -> SimConfig:
     fail = parse_failures(getattr(args, "fail", "") or "", RobotIds.default(args.robots))
     if not fail:
         return cfg
-    if cfg.agent.trading:
-        raise ConfigError("--fail needs --no-trading for now: the scanning robot auctions a failed robot's tiles "
-                          "from the owners it knows, which trades change without telling it")
     heartbeat = getattr(args, "heartbeat_s", FailureSettings.heartbeat_s)
     after = getattr(args, "failure_after_s", FailureSettings.failure_after_s)
     if not after > heartbeat:

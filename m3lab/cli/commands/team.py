@@ -36,6 +36,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_method_arguments(p)
     p.add_argument("--no-trading", action="store_true", help="follow the preplanned order, no trades")
     add_fault_arguments(p)
+    p.add_argument("--fail", default="", metavar="R@T,...",
+                   help="close assembly robot R's Zenoh session at time T (s at full scale, divided by --speedup "
+                        "as the build times are); the placement it was making is lost; the others see its "
+                        "liveliness token go and the scanning robot auctions its unbuilt tiles (turns on error "
+                        "correction). The scanning robot's failure is out of scope")
     p.add_argument("--log", metavar="FILE.jsonl",
                    help="write the settings, every delivered message and every placement, in wall time, as "
                         "`m3lab sim --log` does (`m3lab replay FILE` reads it; --verify checks its placements)")
@@ -46,19 +51,23 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 #: the options of `m3lab team` that a run log records
 TEAM_SETTINGS = ("structure", "robots", "build_time", "seed", "method", "split", "built_batch", "speedup",
                  "no_trading", "missed_placements", "remove", "sensing_undetermined", "sensing_false_missing",
-                 "scan_s")
+                 "scan_s", "take_away", "fail")
 
 
 def run(args: argparse.Namespace) -> int:
     from m3lab.coordinator.auth import load_lab_key
+    from m3lab.coordinator.failure import FailureSettings, parse_failures
     from m3lab.coordinator.inspector import InspectorSettings
+    from m3lab.ids import RobotIds
     from m3lab.coordinator.team import run_team
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
     from m3lab.sim.buildtimes import BuildTimeDistribution, actual_times, expected_times
     from m3lab.structure.loader import load_structure
 
-    nodes = args.robots + (1 if args.missed_placements or args.remove else 0)
+    ids = RobotIds.default(args.robots)
+    fail = parse_failures(args.fail or "", ids)
+    nodes = args.robots + (1 if args.missed_placements or args.remove or args.take_away or fail else 0)
     if args.port is not None and args.port + nodes - 1 > 65535:
         raise ConfigError(f"--port {args.port}: {nodes} robots need ports {args.port}..{args.port + nodes - 1}, "
                           "beyond 65535")
@@ -73,11 +82,13 @@ def run(args: argparse.Namespace) -> int:
     if args.no_trading:
         s = replace(s, trading=False, split=False)
     faults = faults_from(args, structure)
-    if faults.take_away.any:
-        raise ConfigError("--take-away: the world takes tiles away in the simulator only (m3lab sim); "
-                          "the team's timed stand-in world does not")
-    if faults.any:
+    if faults.any or fail:
         s = correcting(s)
+    if faults.take_away.any:  # a support may go after it was seen: look before every placement
+        s = replace(s, check_before_placing=True)
+    if fail:  # the liveliness tokens detect a failure: no heartbeats
+        s = replace(s, failure=FailureSettings(heartbeats=False))
+    take_away = replace(faults.take_away, named=tuple((t, when / k) for t, when in faults.take_away.named))
     retry = replace(s.retry, timeout_s=s.retry.timeout_s / k, max_timeout_s=s.retry.max_timeout_s / k)
     settings = replace(s, retry=retry, stuck_after_s=s.stuck_after_s / k, refused_cooldown_s=s.refused_cooldown_s / k,
                        end_repeat_s=s.end_repeat_s / k, grace_s=max(s.grace_s / k, 0.5))
@@ -87,13 +98,16 @@ def run(args: argparse.Namespace) -> int:
     log = _open_log(args)
     try:
         record = run_team(ctx, plan, durations, settings, base_port=args.port, timeout_s=args.timeout_s,
-                          faults=replace(faults, scan_s=faults.scan_s / k, check_s=faults.check_s / k),
-                          inspector_settings=inspector, seed=args.seed, key=key, sink=log)
+                          faults=replace(faults, scan_s=faults.scan_s / k, check_s=faults.check_s / k, take_away=take_away),
+                          inspector_settings=inspector, seed=args.seed, key=key, sink=log,
+                          fail={r: at / k for r, at in fail.items()})
     except BaseException:
         if log is not None:
             log.close()
         raise
     misses = {t: record.failed.count(t) for t in set(record.failed)}
+    for _, t in record.taken:  # a tile taken away stands again only if placed once more
+        misses[t] = misses.get(t, 0) + 1
     ends = {}
     for placements in record.placements.values():
         for robot, _, end in placements:
@@ -104,7 +118,10 @@ def run(args: argparse.Namespace) -> int:
                             and len(record.placements) == len(ctx.to_build),
               "placements_failed": len(record.failed),
               "missing_detected": len(record.inspector.missing_found) if record.inspector else 0,
-              "violations": record.violations, "makespan_wall_s": max(ends.values(), default=0.0),
+              "tiles_reawarded": len(record.inspector.awards) if record.inspector else 0,
+              **team_fault_summary(record, ids),
+              "violations": record.violations, "order_violations": record.order_violations,
+              "makespan_wall_s": max(ends.values(), default=0.0),
               "makespan_scaled_s": max(ends.values(), default=0.0) * k,
               "run_id": record.run_id, "messages_accepted": record.intake.accepted,
               "messages_rejected": {kind: n for kind, n in record.intake.rejected.items() if n}}
@@ -121,6 +138,17 @@ def run(args: argparse.Namespace) -> int:
             rejected = ", ".join(f"{n} {kind}" for kind, n in result["messages_rejected"].items())
             print(f"messages rejected and never acted on: {rejected}")
     return 0
+
+
+def team_fault_summary(record, ids) -> dict:
+    """The keys `sim --json` has for take-aways, checks and failures, from a team's record (the
+    same summaries, on the team clock: wall seconds), with robot ids as the conventions give them."""
+    from m3lab.sim.run import correction_summary, failure_summary
+
+    fail = {r: record.failed_at.get(r, at) for r, at in record.fail_planned.items()}  # when it was, if it was
+    failures = failure_summary(record.agents, fail)
+    failures["robots_failed"] = [ids.name(r) for r in failures["robots_failed"]]
+    return {**correction_summary(record), **failures, "placements_lost": len(record.lost)}
 
 
 def _open_log(args: argparse.Namespace):
