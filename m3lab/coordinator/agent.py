@@ -1,7 +1,8 @@
 """One assembly robot's coordinator: a sans-I/O state machine (sections 3.2 to 3.2.2).
 
 `handle(event, now)` takes a Message, a TimerFired, a PlacementDone ("my placement of tile X
-finished"), a StartSignal or a Checked, and returns an Output: messages to send, timers to set
+finished"), a StartSignal, a Checked (the look before placing) or a PeerLost (the transport's
+word that a robot is gone), and returns an Output: messages to send, timers to set
 and actions ("build X", "check X"). The same agent runs in the discrete-event simulator in
 simulated time and on a robot over the network in wall time; it never sees anything but these
 events.
@@ -15,7 +16,8 @@ one object, and its parts are mixins, each in its own module:
 - `splits`: splits and kind 3 asks (type 9);
 - `correction`: section 3.5's error correction (types 11 to 16) and the look before placing;
 - `ending`: finishing, the end broadcast and stopping (type 101);
-- `failure`: heartbeats and declaring a peer failed (type 102).
+- `failure`: heartbeats (type 102), declaring a peer failed, and with trading the hand-over of
+  a failed robot's tiles (types 17 to 19).
 
 What a robot keeps (section 3.2.1): a min-heap of its ready tiles with priority
 P = d_ci - c_ki + w * t_si; for every other tile of its own, the counts of unbuilt children
@@ -47,6 +49,8 @@ __all__ = ["AgentSettings", "AssemblyAgent", "Build", "Output", "PeerLost", "Pen
 
 
 class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, FailureHandling):
+    """One assembly robot's coordinator; its parts are the mixins above, its entry `handle`."""
+
     def __init__(self, me: int, ctx: PlanningContext, plan: Plan, n1: tuple[int, ...],
                  settings: AgentSettings | None = None) -> None:
         self.me = me
