@@ -150,7 +150,9 @@ class FailureHandling:
         assert self.detector is not None
         self.link.forget(peer)
         self.known_finished.add(peer)
-        ring = relinked_ring(self.n1, peer, self.me, self.n1_of, set(self.detector.declared))
+        # only its neighbours re-link around it (the scanning robot's word reaches every robot)
+        ring = relinked_ring(self.n1, peer, self.me, self.n1_of, set(self.detector.declared)) if peer in self.n1 \
+            else self.n1
         new = [r for r in ring if r not in self.n1]
         for r in ring:
             self.untold.setdefault(r, [])

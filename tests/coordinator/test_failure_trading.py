@@ -122,3 +122,24 @@ def test_a_robot_declared_failed_is_told_and_stops():
     c = agents[1]
     c.handle(Message(0, 1, MsgType.ROBOT_FAILED, UNSEQUENCED, (1, 0)), 46.0)
     assert not c.stopped
+
+
+def test_only_the_failed_robots_neighbours_re_link_and_show_their_trees():
+    ctx, plan, agents, vi = team()
+    for a in agents:
+        a.n1_of = {0: (1,), 1: (0, 2), 2: (1,)}   # a line 0 - 1 - 2: robot 2 is not robot 0's neighbour
+        a.n1 = a.n1_of[a.me]
+        a.untold = {r: [] for r in a.n1}
+    out = agents[0].handle(Message(VI, 0, MsgType.ROBOT_FAILED, 1, (2, 1)), 40.0)
+    assert agents[0].n1 == (1,) and not of_type(out, MsgType.NODES_RECEIVED)
+    out = agents[0].handle(Message(VI, 0, MsgType.ROBOT_FAILED, 2, (1, 2)), 41.0)
+    assert agents[0].n1 == () and 1 in agents[0].link.forgotten
+    # robot 1's neighbours 0 and 2, with 1 gone, become each other's; 0 shows 2 its tree (type 4)
+    a = agents[0]
+    a.n1, a.n1_of = (1,), {0: (1,), 1: (0, 2), 2: (1,)}
+    a.detector.declared.clear()
+    a.link.forgotten.clear()
+    out = a.handle(Message(VI, 0, MsgType.ROBOT_FAILED, 3, (1, 3)), 42.0)
+    assert a.n1 == (2,)
+    [shown] = of_type(out, MsgType.NODES_RECEIVED)
+    assert shown.dst == 2 and sorted(shown.data[0::2]) == a.own_unbuilt
