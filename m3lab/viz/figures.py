@@ -14,7 +14,10 @@ import numpy as np
 from m3lab.structure.model import Structure
 from m3lab.viz.events import EventLog, Image, Pose2D, RobotPose, TileChange
 from m3lab.viz.style import STATE_STYLE
-from m3lab.viz.tables import GONE
+from m3lab.viz.tables import GONE, phase_spans
+
+#: the fetch-and-place phases' colours on the timeline (m3lab.viz.tables.PHASES)
+PHASE_COLOURS = {"travel": "#bcbd22", "align": "#17becf", "pick": "#2ca02c", "place": "#9467bd"}
 
 
 def _svg(fig) -> str:  # type: ignore[no-untyped-def]
@@ -34,7 +37,9 @@ def _figure(width_in: float, height_in: float):  # type: ignore[no-untyped-def]
 
 def timeline_svg(events: EventLog, robots: list[str]) -> str:
     """One row per robot: a bar per placement from its start to its end (blue if it left the tile
-    standing, red if it left nothing), and a cross where a standing tile it had placed went."""
+    standing, red if it left nothing), a cross where a standing tile it had placed went, and,
+    when the run has behaviour transitions, a thin strip beneath with each fetch-and-place
+    phase (travel, align, pick, place)."""
     fig = _figure(10, 0.55 * max(len(robots), 1) + 1.4)
     ax = fig.add_subplot()
     row = {r: i for i, r in enumerate(robots)}
@@ -53,8 +58,16 @@ def timeline_svg(events: EventLog, robots: list[str]) -> str:
                 placed_by[e.tile] = robot
         elif e.state in GONE and e.tile in placed_by:
             ax.plot([e.t], [row[placed_by.pop(e.tile)]], marker="x", color=STATE_STYLE[e.state][0], markersize=8)
+    spans = [s for s in phase_spans(events) if s[0] in row]
+    for robot, phase, t0, t1 in spans:
+        ax.broken_barh([(t0, t1 - t0)], (row[robot] + 0.38, 0.14), facecolors=PHASE_COLOURS[phase], linewidth=0)
+    if spans:
+        from matplotlib.patches import Patch
+
+        ax.legend(handles=[Patch(color=c, label=p) for p, c in PHASE_COLOURS.items()], fontsize=7, ncol=4,
+                  loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     ax.set_yticks(range(len(robots)), [f"robot {r}" for r in robots])
-    ax.set_ylim(max(len(robots), 1) - 0.5, -0.5)
+    ax.set_ylim(max(len(robots), 1) - 0.45 + (0.1 if spans else 0), -0.5)
     ax.set_xlim(0, end * 1.02 if end else 1.0)
     ax.set_xlabel("time on the run's clock (s)")
     ax.grid(axis="x", alpha=0.3)

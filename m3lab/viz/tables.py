@@ -91,12 +91,11 @@ class PhaseTimes:
         return cls(len(values), statistics.median(values), min(values), max(values))
 
 
-def manipulation_times(events: EventLog) -> tuple[str, dict[str, dict[str, PhaseTimes | None]]]:
-    """Each robot's times per phase: ("phases", robot -> phase -> times) from the FetchAndPlace
-    transitions when the run has them, else ("placement", robot -> {"placement": times}) from
-    its placements' start and end. A state's time runs from the transition into it (a
-    transition with `source` "" starts the machine) to the one out of it."""
-    spans: dict[str, dict[str, list[float]]] = {}
+def phase_spans(events: EventLog) -> list[tuple[str, str, float, float]]:
+    """(robot, phase, start, end) of each FetchAndPlace state a robot went through, by time. A
+    state's time runs from the transition into it (a transition with `source` "" starts the
+    machine) to the one out of it."""
+    spans = []
     entered: dict[tuple[str, str], tuple[str, float]] = {}
     phase_of = {state: phase for phase, states in PHASES.items() for state in states}
     for e in events.of(BehaviourTransition):
@@ -105,8 +104,18 @@ def manipulation_times(events: EventLog) -> tuple[str, dict[str, dict[str, Phase
         key = (e.robot, e.machine)
         before = entered.get(key)
         if before is not None and before[0] == e.source and e.source in phase_of:
-            spans.setdefault(e.robot, {}).setdefault(phase_of[e.source], []).append(e.t - before[1])
+            spans.append((e.robot, phase_of[e.source], before[1], e.t))
         entered[key] = (e.target, e.t)
+    return spans
+
+
+def manipulation_times(events: EventLog) -> tuple[str, dict[str, dict[str, PhaseTimes | None]]]:
+    """Each robot's times per phase: ("phases", robot -> phase -> times) from the FetchAndPlace
+    transitions when the run has them (`phase_spans`), else ("placement", robot ->
+    {"placement": times}) from its placements' start and end."""
+    spans: dict[str, dict[str, list[float]]] = {}
+    for robot, phase, t0, t1 in phase_spans(events):
+        spans.setdefault(robot, {}).setdefault(phase, []).append(t1 - t0)
     if spans:
         return "phases", {r: {p: PhaseTimes.of(v.get(p, [])) for p in PHASES} for r, v in spans.items()}
     started: dict[int, tuple[str, float]] = {}
