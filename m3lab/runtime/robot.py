@@ -638,7 +638,13 @@ class _CycleZones:
         self.held: list[str] = []
 
     def frames(self, tile: int, current):  # type: ignore[no-untyped-def]
-        return self.robot.corrector.anchor(current or self.robot.frames)
+        fix = self.robot.corrector
+        before = fix.reanchored
+        frames = fix.anchor(current or self.robot.frames)
+        if fix.reanchored > before:
+            log.info("tile %d: the world frame re-anchored on the cameras (odometry was %.3f m off)", tile,
+                     fix.last_error_m)
+        return frames
 
     def _take(self, zone: str) -> None:
         robot = self.robot

@@ -183,5 +183,6 @@ def test_assign_and_start_build_the_two_block_structure_with_poses_from_the_came
     tiles = [t for t in bench.fake.arm.tiles if not t.held]
     for ty in (-0.02, 0.02):
         want = np.array([1.9 + 0.04, ty, 0.05])
-        assert min(np.linalg.norm(t.position - want) for t in tiles) <= 0.015, want
+        assert min(np.linalg.norm(t.position - want) for t in tiles) <= 0.015, \
+            (want, [t.position.round(3).tolist() for t in tiles], bench.stderr.read_text()[-1500:])
     assert not math.isnan(bench.statuses[-1].battery_v or math.nan)
