@@ -33,7 +33,8 @@ log = logging.getLogger(__name__)
 
 RESEND_S = 1.0          # a command not yet confirmed is sent again this often
 LOST_AFTER_S = 10.0     # a robot whose liveliness token is gone this long has left the run
-STATS_WAIT_S = 3.0      # after the last robot ends, how long its last records may take to arrive
+SETTLE_S = 1.0          # after the last robot ends, its last records still arrive for this long at least
+STATS_WAIT_S = 3.0      # ... and for up to this long while a robot's counters (a stats Event) are missing
 
 
 class RunFailed(M3labError):
@@ -55,6 +56,9 @@ class RunRequest:
     timeout_s: float = 60.0           # waiting for robots, and for each confirmation
     resume: bool = False
     show: Callable[[str], None] = field(default=lambda line: None)
+    #: the live view, recording and report (m3lab.viz.views.RunViews), made once the plan is known:
+    #: views(structure, ids, plan) -> RunViews or None; fed the plan, every log line, the summary
+    views: Callable | None = None
 
 
 @dataclass
@@ -149,21 +153,36 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
                     "error_correction": ids.scanner in robots, "no_trading": req.no_trading,
                     "split": req.split, "built_batch": req.built_batch}
         writer = RunLogWriter(req.log_path, settings, overwrite=req.overwrite)
-    assign = Assign(run_id=run_id, robots=list(ids.assembly) + [ids.scanner], structure_name=spec,
+    assign = Assign(run_id=run_id, robots=list(robots), structure_name=spec,
                     structure=structure_text(spec), plan=plan_to_json(plan), method=req.method,
-                    resume=bool(standing), built=sorted(standing), split=req.split, built_batch=req.built_batch,
+                    resume=req.resume, built=sorted(standing), split=req.split, built_batch=req.built_batch,
                     no_trading=req.no_trading)
     tracker = RunTracker(ids, robots, run_id, {t: ids.name(r) for t, r in plan.owner.items()},
                          standing_before=frozenset(standing))
-    session, link = _open(lab, key, ids, OPERATOR_SENDER)
+    views = req.views(structure, ids, plan) if req.views is not None else None
+    try:
+        session, link = _open(lab, key, ids, OPERATOR_SENDER)
+    except BaseException:
+        if views is not None:
+            views.close()
+        raise
+    tracker.views, tracker.writer = views, writer
     try:
         wait_present(link, robots, req.timeout_s, req.show)
         req.show(f"run {run_id}: {len(ctx.to_build)} tiles of {structure.name} to build by {', '.join(robots)}")
         _until_confirmed(link, tracker, robots, assign, {"assigned"}, req.timeout_s, "its assignment")
-        tracker.rebase = Rebase.now(offset_s)
-        _until_confirmed(link, tracker, robots, Start(run_id=run_id), {"running"} | FINAL, req.timeout_s, "the start")
-        _follow(link, tracker, writer, len(structure.to_build()), req.show)
+        # each robot's clock starts when it accepts Start: the last Start sent to it before it said so
+        t0 = time.monotonic()
+        tracker.rebase = Rebase({r: offset_s for r in robots})
+
+        def started(robot: str) -> None:
+            tracker.rebase.offset_s[robot] = offset_s + time.monotonic() - t0
+        _until_confirmed(link, tracker, robots, Start(run_id=run_id), {"running"} | FINAL, req.timeout_s, "the start",
+                         started)
+        _follow(link, tracker, len(structure.to_build()), req.show)
     except BaseException:
+        if views is not None:
+            views.close()
         if writer is not None:
             if not req.resume:
                 writer.discard_if_unused()  # nothing happened: the same command again should not find it
@@ -178,6 +197,8 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
     result.update(run_id=run_id, robot_states={r: tracker.state(r) for r in robots},
                   events_rejected=tracker.bad_events, records_rejected=link.rejected)
     completed = tracker.completed()
+    if views is not None:
+        result.update(views.finish(result))
     if writer is not None:
         if completed:
             writer.summary(result)
@@ -206,12 +227,13 @@ def _resumed(req: RunRequest):  # type: ignore[no-untyped-def]
 
 def _result(ctx, structure, plan, ids, placements, messages, tracker, check_placements) -> dict:  # type: ignore[no-untyped-def]
     from m3lab.planning.context import PlanningContext
+    from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S
     from m3lab.runtime.summary import appendix_a
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
     from m3lab.sim.runlog import RunLog
 
     full = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
-    problems = check_placements(RunLog({}, "", messages, placements), structure)
+    problems = check_placements(RunLog({}, "", messages, placements), structure, LAB_CLOCK_TOLERANCE_S)
     return appendix_a(full, plan, ids, placements, messages, tracker.stats, problems)
 
 
@@ -245,8 +267,8 @@ def wait_present(link, robots: tuple[str, ...], timeout_s: float, show: Callable
         time.sleep(0.1)
 
 
-def _drain(link, tracker: RunTracker, writer=None, timeout_s: float = 0.1) -> bool:  # type: ignore[no-untyped-def]
-    """Take what arrived; True when a robot's state changed."""
+def _drain(link, tracker: RunTracker, timeout_s: float = 0.1) -> bool:  # type: ignore[no-untyped-def]
+    """Take what arrived, each log line written (and shown) at once; True when a robot's state changed."""
     changed = False
     try:
         record = link.inbox.get(timeout=timeout_s)
@@ -257,15 +279,19 @@ def _drain(link, tracker: RunTracker, writer=None, timeout_s: float = 0.1) -> bo
                 line = tracker.on_event(record)
                 if line is not None:
                     changed |= line["kind"] == "placement"
-                    if writer is not None:
-                        writer.line(line)
+                    if tracker.writer is not None:
+                        tracker.writer.line(line)
+                    if tracker.views is not None:
+                        tracker.views.runlog.line(line)
             record = link.inbox.get_nowait()
     except queue.Empty:
         return changed
 
 
 def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command, states: set[str],  # type: ignore[no-untyped-def]
-                     timeout_s: float, what: str) -> None:
+                     timeout_s: float, what: str, sent: Callable[[str], None] = lambda robot: None) -> None:
+    """Send `command` to every robot not yet in `states`, again every RESEND_S (`sent(robot)`
+    just before each send), until all are; RunFailed naming the others after `timeout_s`."""
     deadline = time.monotonic() + timeout_s
     while True:
         waiting = [r for r in robots if not tracker.in_run(r, states)]
@@ -275,18 +301,21 @@ def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command
             raise RunFailed(f"robots did not confirm {what} within {timeout_s:g} s: "
                             + ", ".join(f"{r} ({tracker.state(r)})" for r in waiting))
         for r in waiting:
+            sent(r)
             link.send(r, command)
         resend = time.monotonic() + RESEND_S
         while time.monotonic() < resend and any(not tracker.in_run(r, states) for r in robots):
             _drain(link, tracker)
 
 
-def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[str], None]) -> None:  # type: ignore[no-untyped-def]
+def _follow(link, tracker: RunTracker, to_build: int, show: Callable[[str], None]) -> None:  # type: ignore[no-untyped-def]
     """Until every robot is in a final state or gone; each change shown, each line written."""
     absent_since: dict[str, float] = {}
     shown = ""
+    lost: set[str] = set()
     while not tracker.over():
-        _drain(link, tracker, writer, 0.2)
+        _drain(link, tracker, 0.2)
+        _stop_the_rest_if_one_is_lost(link, tracker, lost, show)
         present, now = link.present(), time.monotonic()
         for r in tracker.robots:
             if r in present:
@@ -302,10 +331,38 @@ def _follow(link, tracker: RunTracker, writer, to_build: int, show: Callable[[st
         if line != shown:
             show(line)
             shown = line
+    # a robot's last records may trail its final Status (another key: Zenoh orders per key only)
     ended = [r for r in tracker.robots if tracker.in_run(r, {"done", "parked"})]
-    deadline = time.monotonic() + STATS_WAIT_S  # a robot's last records (its counters) may trail its Status
-    while time.monotonic() < deadline and not all(r in tracker.stats for r in ended):
-        _drain(link, tracker, writer, 0.1)
+    start = time.monotonic()
+    while time.monotonic() - start < SETTLE_S or (time.monotonic() - start < STATS_WAIT_S
+                                                   and not all(r in tracker.stats for r in ended)):
+        _drain(link, tracker, 0.1)
+    line = tracker.progress(to_build)
+    if line != shown:
+        show(line)
+
+
+def _stop_the_rest_if_one_is_lost(link, tracker: RunTracker, lost: set[str],  # type: ignore[no-untyped-def]
+                                  show: Callable[[str], None]) -> None:
+    """A robot that failed or is gone cannot finish its share, and the others' agents would wait for
+    it: say why, and stop the others (each finishes its placement and parks), so the run ends and
+    `--resume` can go on once the robot is back. Stop is resent with every new loss and while
+    a robot is still running."""
+    newly = {r for r in tracker.robots if r not in lost and (r in tracker.gone or tracker.in_run(r, {"failed"}))}
+    for r in sorted(newly):
+        error = tracker.status[r].error if r in tracker.status else ""
+        show(f"robot {r} {'is gone' if r in tracker.gone else 'failed'}{': ' + error if error else ''}; "
+             "the run cannot complete without it: stopping the others (they finish their placement and park)")
+    lost |= newly
+    if not lost:
+        return
+    now = time.monotonic()
+    if now - getattr(link, "_stops_sent_at", 0.0) < RESEND_S:
+        return
+    link._stops_sent_at = now  # type: ignore[attr-defined]
+    for r in tracker.robots:
+        if r not in lost and tracker.in_run(r, {"running", "assigned"}):
+            link.send(r, Stop(run_id=tracker.run_id))
 
 
 # -- stop and estop ------------------------------------------------------------------------------
@@ -339,9 +396,13 @@ def _present(link, lab: LabConfig) -> tuple[tuple[str, ...], dict[str, str]]:  #
     return tuple(r for r in robots if r in here), {r: "not present" for r in robots if r not in here}
 
 
+#: states in which a robot is at rest: nothing for `m3lab stop` to do
+AT_REST = frozenset({"parked", "idle", "done", "failed", "estopped"})
+
+
 def stop_robots(lab: LabConfig, timeout_s: float) -> dict[str, str]:
-    """Every present robot finishes the placement in hand and drives to its park pose: each
-    robot's last state ("parked" when it did)."""
+    """Every present robot in a run finishes the placement in hand and drives to its park pose:
+    each robot's last state ("parked" when it did; a robot at rest already is left as it is)."""
     session, link = _open(lab, lab_key(lab), lab.robot_ids(), OPERATOR_SENDER, events=False)
     try:
         time.sleep(0.3)  # the liveliness tokens' history arrives
@@ -349,9 +410,10 @@ def stop_robots(lab: LabConfig, timeout_s: float) -> dict[str, str]:
 
         def resend(waiting: list[str], seen: dict[str, Status]) -> None:
             for r in waiting:
-                link.send(r, Stop(run_id=seen[r].run_id if r in seen else ""))
+                if r in seen and seen[r].state in ("running", "assigned"):   # a Stop names the robot's run
+                    link.send(r, Stop(run_id=seen[r].run_id))
 
-        return {**absent, **_follow_states(link, robots, {"parked"}, resend, timeout_s, RESEND_S)}
+        return {**absent, **_follow_states(link, robots, set(AT_REST), resend, timeout_s, RESEND_S)}
     finally:
         link.close()
         session.close()

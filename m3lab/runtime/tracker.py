@@ -27,7 +27,7 @@ class RunTracker:
     robots: tuple[str, ...]          # the robots taking part (the lab's; the scanner if it has one)
     run_id: str
     planned_owner: dict[int, str]    # tile -> the robot the plan gave it to
-    rebase: Rebase = field(default_factory=Rebase.now)
+    rebase: Rebase = field(default_factory=Rebase)
     standing_before: frozenset[int] = frozenset()   # a resumed run: tiles that stood when it began
     status: dict[str, Status] = field(default_factory=dict)
     placements: list[dict] = field(default_factory=list)
@@ -35,6 +35,8 @@ class RunTracker:
     stats: dict[str, RobotStats] = field(default_factory=dict)
     bad_events: int = 0
     gone: set[str] = field(default_factory=set)
+    views: object = None             # m3lab.viz.views.RunViews, fed each log line as it is written
+    writer: object = None            # m3lab.sim.runlog.RunLogWriter: each log line as it comes
 
     def on_status(self, status: Status) -> bool:
         """Take a robot's Status; True when its state changed (worth showing)."""

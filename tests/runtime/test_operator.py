@@ -150,7 +150,9 @@ def test_stop_parks_every_robot_after_the_placement_in_hand(lab, tmp_path, capsy
         deadline = time.monotonic() + 30
         while sum(r.placed for r in robots) < 2 and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert stop_robots(lab, timeout_s=10) == {"m3-a": "parked", "m3-b": "parked"}
+        states = stop_robots(lab, timeout_s=10)
+        # a robot may have finished its share already: done is at rest too
+        assert set(states.values()) <= {"parked", "done"} and "parked" in states.values()
         thread.join(30)
     finally:
         for r in robots:
@@ -191,4 +193,25 @@ def test_a_status_signed_by_another_robot_is_not_taken(lab) -> None:  # type: ig
         session.close()
         for r in robots:
             r.close()
-    assert states["m3-a"] == "running" and states["m3-b"] == "parked"
+    assert states["m3-a"] == "running" and states["m3-b"] == "idle"   # at rest: nothing to stop
+
+
+def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    robots = doubles(lab, "testbed", place_s=0.3)
+    log = tmp_path / "run.jsonl"
+    try:
+        thread, box = _run_in_thread(lab, log)
+        deadline = time.monotonic() + 30
+        while sum(r.placed for r in robots) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        robots[0].estopped = True        # its work loop ends without a word
+        robots[0]._set("failed")
+        thread.join(30)
+        assert not thread.is_alive()
+    finally:
+        for r in robots:
+            r.close()
+    assert box["code"] == 1
+    err = capsys.readouterr().err
+    assert "robot m3-a failed" in err and "stopping the others" in err
+    assert robots[1].state in ("parked", "done")
