@@ -293,3 +293,21 @@ def test_thinning_no_readings_gives_none():
 
     assert voxel_thinned(np.zeros((0, 3)), 0.005).shape == (0, 3)
 
+
+
+def test_a_served_frame_is_stamped_when_it_was_rendered(lab_scene):
+    cams = two_overhead_cameras()
+    with serve_lab_sensors(lambda: lab_scene, {}, {"west": cams[0]}) as sensors:
+        camera = Camera("west", sensors.cameras["west"].url, cams[0].image_size)
+        asked = camera.grab()
+        frame = camera.retrieve(asked)
+        assert asked <= frame.stamp <= time.time() and sensors.truth.at(frame.stamp, within_s=1e-6) is not None
+
+
+@pytest.mark.parametrize("taken", ["soon", float("nan"), 1.0, time.time() + 3600])
+def test_a_frame_time_outside_the_request_is_refused(taken):
+    image = np.zeros((720, 1280), np.uint8)
+    url = _one_shot_server(fs.encode(fs.REPLY, {"time": taken}, [("image", image)])).replace("kinect+", "camera+")
+    camera = Camera("west", url, (1280, 720))
+    with pytest.raises(ProtocolError, match="frame time"):
+        camera.read()

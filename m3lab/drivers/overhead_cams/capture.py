@@ -99,7 +99,8 @@ class Camera:
         ok, image = self._cap.retrieve()
         if not ok or image is None:
             raise DeviceError(f"camera {self.name!r}: grabbed a frame from {self.source!r} but could not decode it")
-        return Frame(self.name, image, stamp)
+        exposed = getattr(self._cap, "frame_time", None)  # a frame server says when it rendered the frame
+        return Frame(self.name, image, stamp if exposed is None else exposed)
 
     def read(self) -> Frame:
         return self.retrieve(self.grab())

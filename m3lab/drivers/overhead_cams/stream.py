@@ -4,11 +4,16 @@
 served camera goes through the same `Camera`, `grab_all` and localizer as a V4L2 or network
 camera. `grab()` sends the request (every camera of `grab_all` is asked before any answers, so
 their frames are rendered at about the same moment); `retrieve()` takes the reply and checks it:
-an 8-bit grey (H, W) or BGR (H, W, 3) image of the calibrated size. Anything else is a
-ProtocolError; a dead or silent server is a DeviceError within `timeout_s`.
+an 8-bit grey (H, W) or BGR (H, W, 3) image of the calibrated size, and the time it was
+rendered, between the request and the reply (`frame_time`: `Camera` stamps the frame with it, as
+a camera's own exposure stamp). Anything else is a ProtocolError; a dead or silent server is a
+DeviceError within `timeout_s`.
 """
 
 from __future__ import annotations
+
+import math
+import time
 
 import numpy as np
 
@@ -17,6 +22,7 @@ from m3lab.errors import ProtocolError
 
 SCHEME = "camera"
 MAX_SIDE_PX = 4096
+CLOCK_SLACK_S = 0.05  # the server's clock is this host's: its frame time lies between request and reply
 
 
 def is_stream_url(source: object) -> bool:
@@ -32,6 +38,8 @@ class StreamCapture:
         w, h = image_size if image_size is not None else (MAX_SIDE_PX, MAX_SIDE_PX)
         self._client = FrameStreamClient(url, SCHEME, 4096 + w * h * 3, timeout_s)
         self._pending = False
+        self._asked_at = 0.0
+        self.frame_time: float | None = None  # the host clock when the server rendered the last frame
 
     def isOpened(self) -> bool:  # noqa: N802  (cv2.VideoCapture's name)
         return True
@@ -43,6 +51,7 @@ class StreamCapture:
         if self._pending:  # a frame grabbed and never retrieved: take it off the socket first
             self._client.receive()
         self._client.send({"op": "grab"})
+        self._asked_at = time.time()
         self._pending = True
         return True
 
@@ -56,6 +65,11 @@ class StreamCapture:
             image = decode_arrays(reply, {"image": ("|u1", shapes)}, self.url, required=("image",))["image"]
         except ProtocolError as exc:
             self._client.fail(str(exc))
+        taken = reply.meta.get("time")
+        if isinstance(taken, bool) or not isinstance(taken, (int, float)) or not math.isfinite(taken) \
+                or not self._asked_at - CLOCK_SLACK_S <= taken <= time.time() + CLOCK_SLACK_S:
+            self._client.fail(f"{self.url}: frame time {taken!r} is not between the request and now")
+        self.frame_time = float(taken)
         return True, image
 
     def _expected(self, meta: dict) -> tuple[int, ...]:
