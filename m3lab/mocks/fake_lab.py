@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import sys
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -45,9 +46,11 @@ class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
 
     def __init__(self, lab: LabConfig, folder: str | Path, speedup: float = 1.0, seed: int = 0,
-                 world: World | None = None, wheel_speedup: float | None = None) -> None:
+                 world: World | None = None, wheel_speedup: float | None = None, sensors: bool = True,
+                 tag_dir: Path | None = None, sensors_in_process: bool = False) -> None:
         """`speedup`: the servos' (and, unless `wheel_speedup` says otherwise, the wheels') physics
-        run this many times faster than real time."""
+        run this many times faster than real time. `sensors`: serve the Kinect and the cameras
+        too (`serve_sensors`), with the official tag images of `tag_dir`."""
         self.lab = lab
         self.folder = Path(folder)
         self.speedup = speedup
@@ -59,9 +62,16 @@ class FakeLab:
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
         self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
         self.operator = None                           # m3lab.world.operator.TakeAwayOperator, once started
+        self.sensors = None                            # m3lab.mocks.lab_sensors.LabSensors, if served in this process
+        self.sensor_process = None                     # m3lab.mocks.sensor_process.SensorProcess, if served apart
+        self.with_sensors, self.tag_dir, self.sensors_in_process = sensors, tag_dir, sensors_in_process
 
     # -- serving -------------------------------------------------------------------------------
     def start(self) -> FakeLab:
+        # seven device threads share one interpreter, and each must answer within its driver's
+        # timeout (an AX servo's status within 34 ms): hand the interpreter over every 0.5 ms, not 5
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             for k, robot in enumerate(self.lab.robots):
                 devices = robot.devices
@@ -77,10 +87,20 @@ class FakeLab:
                     create = FakeCreate(_create_model(devices), speedup=self.wheel_speedup)
                     self._serve(f"{robot.id}.create", PtyDevice(BodyOnCreate(create, self.world, robot.id), None,
                                                                 TICK_S, link=self._links(robot.id) / "create"))
+            if self.with_sensors:
+                self.serve_sensors()
         except BaseException:
             self.stop()
             raise
         return self
+
+    def _serve_sensors(self) -> None:
+        """The scanning robot's Kinect and the overhead cameras, rendered from the world (m3lab.mocks.lab_sensors)."""
+        from m3lab.mocks.lab_sensors import serve_for_lab
+
+        self.sensors = serve_for_lab(self.world.snapshot, self.lab, self.folder, seed=self.seed)
+        for name, server in self.sensors.servers().items():
+            self.add_server(name, server.url, server.stop)
 
     def _links(self, robot_id: str) -> Path:
         """Each pty is served behind a stable link there (as udev names the real ones): a stopped
@@ -92,31 +112,24 @@ class FakeLab:
     def _serve(self, name: str, device: PtyDevice) -> None:
         self.devices[name] = device.start()
 
-    def serve_sensors(self, tag_dir: Path | None = None, in_process: bool = False) -> FakeLab:
+    def serve_sensors(self) -> FakeLab:
         """Serve every robot's Kinect and every overhead camera, rendered from the world
-        (m3lab.mocks.lab_sensors); a camera without a calibration file gets one (m3lab.mocks.lab_cameras).
-        The renderers run in a child process fed the world's snapshots (m3lab.mocks.sensor_process),
-        so that rendering never delays a serial device's reply; `in_process` keeps them here (for
-        tests that read the renderers' own record). `tag_dir`: the official tag36h11 images
-        (default: OpenCV's dictionary)."""
-        from m3lab.mocks.lab_cameras import lab_cameras
-        from m3lab.mocks.lab_sensors import kinect_mount
+        (m3lab.mocks.lab_sensors.serve_for_lab, which also makes a calibration for a camera the lab
+        has none for). The renderers run in a child process fed the world's snapshots
+        (m3lab.mocks.sensor_process), so that rendering never delays a serial device's reply;
+        `sensors_in_process` keeps them here (for tests that read the renderers' own record)."""
+        if self.sensors_in_process:
+            from m3lab.mocks.lab_sensors import load_tag_images, serve_for_lab
 
-        self.calibrations = lab_cameras(self.lab, self.world.snapshot(), self.folder / "cams")
-        kinects = {r.id: kinect_mount(r) for r in self.lab.robots if r.devices.kinect is not None}
-        if in_process:
-            from m3lab.drivers.overhead_cams.calibration_file import load_calibration
-            from m3lab.mocks.lab_sensors import load_tag_images, serve_lab_sensors
-
-            cameras = {name: load_calibration(path) for name, path in self.calibrations.items()}
-            tags = load_tag_images(tag_dir) if tag_dir is not None else None
-            sensors = serve_lab_sensors(self.world.snapshot, kinects, cameras, tags, seed=self.seed)
-            urls, stop = sensors.urls(), sensors.stop
+            tags = load_tag_images(self.tag_dir) if self.tag_dir is not None else None
+            self.sensors = serve_for_lab(self.world.snapshot, self.lab, self.folder, tags, seed=self.seed)
+            urls, stop, self.calibrations = self.sensors.urls(), self.sensors.stop, dict(self.sensors.calibration_files)
         else:
             from m3lab.mocks.sensor_process import SensorProcess
 
-            process = SensorProcess(self.world, kinects, self.calibrations, tag_dir, self.seed).start()
-            urls, stop = process.urls, process.stop
+            process = SensorProcess(self.world, self.lab.path, self.folder, self.tag_dir, self.seed).start()
+            self.sensor_process = process  # its `truth`: what the cameras showed (m3lab.mocks.localization_error)
+            urls, stop, self.calibrations = process.urls, process.stop, dict(process.calibration_files)
         for k, (name, url) in enumerate(urls.items()):
             self.add_server(name, url, stop if k == 0 else _nothing)   # one stop ends them all
         return self
@@ -136,6 +149,8 @@ class FakeLab:
     def stop(self) -> None:
         if self.operator is not None:
             self.operator.stop()
+        if getattr(self, "_switch_interval", None) is not None:
+            sys.setswitchinterval(self._switch_interval)
         for device in self.devices.values():
             device.stop()
         for name, (_, stop) in self.servers.items():
@@ -238,14 +253,11 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     import sys
     import threading
 
-    # the device threads answer within a driver's timeout (an AX servo's status in 34 ms) while a
-    # camera or Kinect frame renders in another thread: hand the interpreter over every 0.5 ms, not 5
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     folder = out.with_name(out.stem + "-devices")
-    sim = FakeLab(lab, folder, speedup, seed, wheel_speedup=wheel_speedup)
+    sim = FakeLab(lab, folder, speedup, seed, wheel_speedup=wheel_speedup, sensors=sensors, tag_dir=tags)
     spec = None
     if take_away:
         from m3lab.sim.takeaway import TakeAwaySpec
@@ -265,8 +277,6 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
     sim.world.listeners.append(record)
     try:
         with sim:
-            if sensors:
-                sim.serve_sensors(tags)
             path = sim.write(out)
             if spec is not None:
                 sim.take_away(spec, take_away_horizon_s)

@@ -28,7 +28,9 @@ BASE_FACE_X = 1.5 - 0.085          # examples/lab.yaml: the structure at (1.5, 1
 
 def test_a_robot_fetches_a_real_tile_and_lays_it_on_the_base_and_another_robot_sees_it(tmp_path):
     lab = load_lab_config(LAB)
-    with FakeLab(lab, tmp_path, speedup=4.0, wheel_speedup=1.0) as sim:   # the servos 4x: the arm's steps shorter
+    # the servos 16x (5 of 5 cycles done in bench_fake_lab): the arm's steps, and its exposure to a
+    # loaded host's late replies, shorter; the wheels at 1x (the behaviours tolerate no more)
+    with FakeLab(lab, tmp_path, speedup=16.0, wheel_speedup=1.0, sensors=False) as sim:
         path = sim.write(tmp_path / "sim.yaml")
         world = sim.world
         stock_before = [t for t in world.snapshot().tiles if t.state == "cache"]
@@ -89,3 +91,18 @@ def test_a_lab_robot_with_nowhere_to_stand_is_refused_in_one_line(tmp_path):
                            "--timeout-s", "0.5"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "m3-2 has no start_pose and no park pose" in proc.stderr
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--take-away", "1@3"], "placed beforehand"),
+    (["--take-away", "99@3"], "not a tile of 'testbed'"),
+    (["--take-away", "random:x"], "random:N"),
+    (["--tags", "/nonexistent/tags"], "no such folder"),
+    (["--speedup", "0"], "--speedup"),
+])
+def test_bad_flags_are_refused_in_one_line_before_anything_is_served(tmp_path, flags, message):
+    out = tmp_path / "sim.yaml"
+    proc = subprocess.run([*CLI, "fake", "lab", "--lab", str(LAB), "--out", str(out), "--timeout-s", "0.5",
+                           "--no-sensors", *flags], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
+    assert not out.exists() and proc.stdout == ""
