@@ -259,7 +259,7 @@ class RobotBench:
         prefix = f"t{secrets.token_hex(4)}"
         endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
         lab = tmp_dir / "lab.yaml"
-        lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure,
+        lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure.resolve(),
                                   endpoint=endpoint, prefix=prefix, key_file=key_file))
         return cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
 
