@@ -316,6 +316,7 @@ class RobotProcess:
     def estop(self, reason: str, received: float | None = None) -> None:
         """Wheels first, then everything else; the run's agent halted; motion latched off."""
         received = time.monotonic() if received is None else received
+        self.estopped = True  # first: what the stop does to a behaviour thread is the estop's, not a failure
         if self.devices is not None:
             try:
                 self.devices.create.make_safe()
@@ -325,7 +326,6 @@ class RobotProcess:
         failures = self.guard.make_safe(reason)
         log.warning("%s: received at monotonic %.6f s, the Create stopped and passive at %.6f s (%.2f ms)", reason,
                     received, stopped, 1e3 * (stopped - received))
-        self.estopped = True
         if self.run is not None and self.run.runner is not None:
             self.run.runner.halt()
         self.event({"kind": "estop", "robot": self.robot.id, "reason": reason, "t": self._t(),
