@@ -17,7 +17,7 @@ def team(capsys, *extra: str) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
-@pytest.mark.parametrize("extra", [(), ("--no-trading",)])
+@pytest.mark.parametrize("extra", [(), pytest.param(("--no-trading",), marks=pytest.mark.slow)])
 def test_a_robot_whose_session_closes_mid_run_leaves_a_complete_structure(capsys, extra) -> None:
     out = team(capsys, "--fail", "2@60", *extra)
     assert out["built_once"] and out["violations"] == 0 and out["order_violations"] == 0
