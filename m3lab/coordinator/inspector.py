@@ -104,6 +104,7 @@ class InspectorAgent:
         self.claims: dict[int, tuple[int, ...]] = {}   # robot -> its unbuilt tiles, this round
         self.claims_waiting: set[int] = set()          # live robots whose type 18 has not come yet
         self.told_failed_at: dict[int, float] = {}     # a robot declared failed, heard again: when I last told it
+        self.heard_from: set[int] = set()              # robots I have had any message from
 
     def watch_failures(self, owner: dict[int, int], settings: FailureSettings, ask_owners: bool = False) -> None:
         """Watch every assembly robot's heartbeats; auction the tiles of one that goes silent.
@@ -121,6 +122,8 @@ class InspectorAgent:
                 and not self.detector.declared):
             self.detector.watch(set(range(self.robots)), now)  # from my first event on
             out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
+            if isinstance(event, StartSignal):
+                return out  # the host's go to watch (m3lab.sim.engine): nothing else starts yet
         if isinstance(event, Message):
             self._on_message(event, now, out)
         elif isinstance(event, ScanDone):
@@ -159,6 +162,7 @@ class InspectorAgent:
     # ---- events -----------------------------------------------------------------------------
 
     def _on_message(self, msg: Message, now: float, out: Output) -> None:
+        self.heard_from.add(msg.src)
         if self.detector is not None:
             self.detector.heard(msg.src, now)
         if msg.src in self.failed_robots:
@@ -262,6 +266,10 @@ class InspectorAgent:
         elif kind == "hb" and self.detector is not None:
             for robot in self.detector.silent(now):
                 self._declare_failed(robot, now, out)
+            for robot in sorted(self.detector.watched - self.heard_from):
+                # never heard: it may have missed the start (the robot given the go may have failed
+                # before its start broadcast got through); a robot that has started ignores this
+                out.messages.append(self.link.unsequenced(robot, MsgType.START, ()))
             if self.detector.watched:
                 out.timers.append((self.detector.settings.heartbeat_s, ("hb",)))
         elif kind == "rescan":

@@ -225,6 +225,10 @@ def simulate(
     ending_deadline = math.inf
     counter = itertools.count()
     queue: list[tuple[float, int, int, object]] = [(0.0, next(counter), 0, StartSignal())]
+    if inspector is not None and agent_settings.failure is not None:
+        # the scanning robot watches from the start: a robot that fails before anyone hears a word
+        # of it is declared, and one that never heard the start is told to start (InspectorAgent)
+        queue.append((0.0, next(counter), inspector.me, StartSignal()))
     takeaways = TakeAways(faults.take_away, ctx.structure, sum(actual.values()) / plan.robots, seed)
     for when in takeaways.times():
         queue.append((when, next(counter), WORLD, None))

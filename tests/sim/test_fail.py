@@ -81,3 +81,16 @@ def test_chaos_specs_with_a_failure_pass(trading: bool) -> None:
     assert len(specs) == 6
     counts = tally([check_run(s) for s in specs])
     assert passed(counts), counts["failed_runs"]
+
+
+@pytest.mark.parametrize("trading", [False, True])
+def test_a_robot_failing_before_anyone_hears_the_start_still_leaves_a_complete_structure(trading: bool) -> None:
+    """Chaos spec 552: robot 1 gets the go and fails at 0.9 s, its start broadcast lost; the
+    scanning robot, watching from the start, tells robot 2 to start and declares robot 1 failed."""
+    from m3lab.sim.chaos import ChaosSpec, check_run
+
+    spec = ChaosSpec(index=552, structure="testbed", robots=2, seed=161195, method="m3lab", trading=trading,
+                     loss=0.298, duplication=0.278, jitter_s=2.356, missed=0.0, fail="1@0.9")
+    out = check_run(spec)
+    assert out["outcome"] == "ok", out.get("error")
+    assert out["built_once"] and out["violations"] == 0 and out["order_violations"] == 0
