@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class RetrySettings:
-    timeout_s: float = 0.5    # first retransmission timeout
+    timeout_s: float = 0.25   # first retransmission timeout (docs/coordinator.md: 0.5 s cost Ex. 3 0.016-0.031 of makespan / LB under loss)
     backoff: float = 2.0      # factor per try
     max_timeout_s: float = 8.0
 
