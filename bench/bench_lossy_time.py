@@ -26,8 +26,8 @@ from m3lab.structure.loader import load_structure
 
 NETWORKS = ((0.0, 0.005), (0.0, 1.0), (0.3, 0.005), (0.3, 1.0))
 SCHEDULES = {
-    "0.5 s x2 to 8 s (default)": RetrySettings(),
-    "0.25 s x2 to 8 s": RetrySettings(0.25, 2.0, 8.0),
+    "0.5 s x2 to 8 s (before)": RetrySettings(0.5, 2.0, 8.0),
+    "0.25 s x2 to 8 s (default)": RetrySettings(),
     "0.5 s x1.5 to 8 s": RetrySettings(0.5, 1.5, 8.0),
     "0.5 s fixed": RetrySettings(0.5, 1.0, 0.5),
     "1.0 s x2 to 8 s": RetrySettings(1.0, 2.0, 8.0),

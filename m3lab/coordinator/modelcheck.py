@@ -213,6 +213,7 @@ def _digest(node) -> bytes:
 #: event kinds whose effect is local to one node (a delivery, a placement ending) and that touch no
 #: budget and not the clock: two of them at different nodes commute (the sleep sets' independence)
 _LOCAL = ("deliver", "placed")
+#: an ack to an assembly robot does not count as touching it (`_settle`); False is stricter
 QUIET_ACKS = True
 
 
