@@ -14,6 +14,7 @@ from m3lab.cli.ids import parse_id_ranges
 from m3lab.cli.method_args import add_method_arguments, agent_settings, describe_method
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
+from m3lab.coordinator.reliable import RetrySettings
 from m3lab.errors import ConfigError, M3labError
 
 if TYPE_CHECKING:
@@ -76,8 +77,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="trade when below the N1 average (the paper, default) or below the busiest N1 neighbour")
     p.add_argument("--trigger-factor", type=nonnegative_float, default=2.0, metavar="K",
                    help="... by at least K mean build times (default 2, the paper's)")
-    p.add_argument("--rto", type=positive_float, default=0.5, metavar="S", help="first retransmission timeout, s (default 0.5)")
-    p.add_argument("--rto-max", type=positive_float, default=8.0, metavar="S", help="bound of the doubling timeout, s (default 8)")
+    retry = RetrySettings()
+    p.add_argument("--rto", type=positive_float, default=retry.timeout_s, metavar="S",
+                   help=f"first retransmission timeout, s (default {retry.timeout_s:g})")
+    p.add_argument("--rto-max", type=positive_float, default=retry.max_timeout_s, metavar="S",
+                   help=f"bound of the doubling timeout, s (default {retry.max_timeout_s:g})")
     add_fault_arguments(p)
     add_failure_arguments(p)
     p.add_argument("--log", metavar="FILE.jsonl",
