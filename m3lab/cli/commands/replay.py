@@ -1,4 +1,4 @@
-"""`m3lab replay`: read a run log of `m3lab sim --log` or `m3lab team --log`, summarize it, and check it."""
+"""`m3lab replay`: read a run log of `m3lab sim --log`, `m3lab team --log` or `m3lab run --log`, summarize it, and check it."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, simulate_from
+from m3lab.cli.commands.sim import ADDED_SETTINGS, RUN_SETTINGS, add_view_arguments, check_view_outputs, simulate_from
 from m3lab.cli.commands.team import TEAM_SETTINGS
 from m3lab.cli.output import print_json
 from m3lab.cli.paths import prepare_output
@@ -16,6 +16,9 @@ from m3lab.errors import ConfigError
 
 if TYPE_CHECKING:
     from m3lab.sim.runlog import RunLog
+
+#: what the settings line of `m3lab run --log` holds (m3lab.schema.runlog.LabSettings)
+LAB_SETTINGS = ("structure", "robots", "robot_ids", "method", "lab", "run_id")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--verify", action="store_true",
                    help="run a simulator log again (a team log: check its placements); exit 1 naming what differs")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw every placement on its robot's row")
-    p.add_argument("--overwrite", action="store_true", help="replace the --plot file if it exists")
+    add_view_arguments(p)
+    p.add_argument("--overwrite", action="store_true", help="replace the --plot, --record and --report files if they exist")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
 
@@ -41,12 +45,16 @@ def run(args: argparse.Namespace) -> int:
 
     if args.plot:
         prepare_output(args.plot, overwrite=args.overwrite, flag="--plot")
+    check_view_outputs(args)
     log = read_run_log(args.log)
-    team = log.settings.get("runner") == "team"
-    missing = [k for k in (TEAM_SETTINGS if team else RUN_SETTINGS) if k not in log.settings and k not in ADDED_SETTINGS]
+    runner = log.settings.get("runner")
+    team = runner in ("team", "lab")   # wall time over a network: check placements, never run again
+    needed = {"team": TEAM_SETTINGS, "lab": LAB_SETTINGS}.get(runner, RUN_SETTINGS)
+    missing = [k for k in needed if k not in log.settings and k not in ADDED_SETTINGS]
     if missing:
         raise ConfigError(f"{args.log}: the settings line lacks {', '.join(missing)}")
     report = summarize(log)
+    report.update(_show(log, args))
     if not log.complete:
         # a killed run: summarize what it has, say so in one line, and exit 1 (nothing to verify)
         report["cut_short_at_s"] = log.last_time_s()
@@ -59,7 +67,11 @@ def run(args: argparse.Namespace) -> int:
         return 1
     if args.verify and team:
         # a run in wall time over a network cannot be repeated exactly: check what it did instead
-        problems = check_placements(log, load_structure(log.settings["structure"]))
+        from m3lab.runtime.events import LAB_CLOCK_TOLERANCE_S
+
+        # a lab's robots each start their clock at their receipt of Start: a few ms apart
+        tolerance_s = LAB_CLOCK_TOLERANCE_S if runner == "lab" else 1e-6
+        problems = check_placements(log, load_structure(log.settings["structure"]), tolerance_s)
         report["verify"] = {"checked": "placements", "ok": not problems, "problems": problems}
     elif args.verify:
         settings = argparse.Namespace(**{**ADDED_SETTINGS, **log.settings})
@@ -77,6 +89,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print(report)
     return 1 if args.verify and not report["verify"]["ok"] else 0
+
+
+def _show(log: RunLog, args: argparse.Namespace) -> dict[str, str]:
+    """--record and --report of the logged run (m3lab.viz): what it wrote, by name."""
+    if not (args.record or args.report):
+        return {}
+    from m3lab.structure.loader import load_structure
+    from m3lab.viz.from_runlog import feed_run_log, replan
+    from m3lab.viz.views import RunViews
+
+    structure = load_structure(log.settings["structure"])
+    s = log.settings
+    views = RunViews(structure, log.ids, record=args.record, report=args.report, overwrite=args.overwrite,
+                     title=f"m3lab replay {args.log.name}: {structure.name}, {s['robots']} robots, seed {s['seed']}")
+    with views:
+        feed_run_log(views.runlog, log, replan(log, structure))
+        return views.finish(log.summary)
 
 
 def summarize(log: RunLog) -> dict:
@@ -105,10 +134,13 @@ def _type_name(t: int) -> str:
 
 def _print(report: dict) -> None:
     s = report["log"]
-    where = (f"over Zenoh in wall time, speedup {s['speedup']:g}" if s.get("runner") == "team"
-             else f"loss {s['loss']:g}")
-    print(f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, {where} "
-          f"(logged by m3lab {report['m3lab_logged'] or '?'})")
+    if s.get("runner") == "lab":
+        head = f"{s['structure']}, {s['robots']} robots on lab {s['lab']} (run {s['run_id']}), method {s['method']}"
+    else:
+        where = (f"over Zenoh in wall time, speedup {s['speedup']:g}" if s.get("runner") == "team"
+                 else f"loss {s['loss']:g}")
+        head = f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, method {s['method']}, {where}"
+    print(f"{head} (logged by m3lab {report['m3lab_logged'] or '?'})")
     print(f"  {report['placements']} placements, makespan {report['makespan_s']:.1f} s; "
           f"{report['deliveries']} deliveries (acks and broadcasts included)")
     print("  deliveries by type: " + ", ".join(f"{k}: {v}" for k, v in report["deliveries_by_type"].items()))
@@ -125,6 +157,9 @@ def _print(report: dict) -> None:
             print("  verify: " + ("ran again, identical" if v["ok"] else f"ran again, DIFFERS: {v['difference']}"))
     if "plot" in report:
         print(f"  timeline written to {report['plot']}")
+    for key in ("recording", "report"):
+        if key in report:
+            print(f"  {key} written to {report[key]}")
 
 
 def _plot(log: RunLog, path: Path) -> None:
@@ -134,4 +169,4 @@ def _plot(log: RunLog, path: Path) -> None:
     row = log.ids.assembly.index
     bars = [(row(p["robot"]), p["tile"], p["start"], p["end"], p["robot"] != p["planned_owner"])
             for p in log.placements if p["robot"] in log.ids.assembly]
-    gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s['seed']}, {s['method']}", path)
+    gantt(bars, int(s["robots"]), f"{s['structure']}, {s['robots']} robots, seed {s.get('seed', '-')}, {s['method']}", path)

@@ -1,0 +1,98 @@
+"""What a robot process tells the operator in its `Event` records, and how the run log gets it.
+
+A robot (m3lab.runtime.robot) sends one Event per run-log line, as it happens, with times in
+seconds on its run's clock, which starts when it accepts Start (`RobotRun.clock`):
+
+- `{"kind": "message", "t", "src", "dst", "type", "seq", "data"}`: a message its agent was
+  handed (m3lab.sim.runlog.message_line, robots by their lab ids); the sender of the Event is `dst`;
+- `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"[, "left_no_tile"]}`:
+  a placement it made, sent when it ends (m3lab.sim.runlog.placement_line);
+- `{"kind": "stats", ...}` (RobotStats), optionally, once as it finishes: its link's counters,
+  which deliveries alone cannot give (acks, retransmissions, what it sent), and the scanning
+  robot's findings and awards; without them the summary counts deliveries and says so;
+- any other kind (placement_start, scan, zone, transition, estop...) is for live views and
+  recordings, not the log.
+
+The operator (`m3lab run`) takes each robot's times onto the run's one clock (`Rebase`: plus when,
+on the operator's clock, it sent that robot the Start it accepted, plus where an earlier part of
+a resumed run ended), checks each line against the run log's schema (m3lab.schema.runlog) and
+that it speaks for the robot that sent it, and writes it. The robots' clocks start within one
+Start's delivery of each other (a few ms on a LAN): LAB_CLOCK_TOLERANCE_S.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import msgspec
+
+from m3lab.schema.runlog import MessageLine, PlacementLine
+from m3lab.schema.types import NonNegativeInt, TileId
+
+#: what the log records; anything else in an Event is for live views only
+LOG_KINDS = ("message", "placement")
+
+
+class RobotStats(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True, tag="stats", tag_field="kind"):
+    """A robot's counters at its end (an assembly robot's link; the scanning robot's findings too)."""
+
+    sent: dict[str, NonNegativeInt] = {}          # message type -> envelopes sent (first sends)
+    acks: NonNegativeInt = 0
+    retransmissions: NonNegativeInt = 0
+    broadcasts: NonNegativeInt = 0
+    unacked: NonNegativeInt = 0
+    traded_to: list[TileId] = []                  # tiles this robot gave away in trades
+    missing_found: list[tuple[float, TileId]] = []    # the scanning robot: (run-clock s, tile)
+    awards: list[tuple[float, TileId, str]] = []      # the scanning robot: (run-clock s, tile, winner's id)
+    patrols: NonNegativeInt = 0
+
+
+STATS_FIELDS = tuple(RobotStats.__struct_fields__)
+
+
+class BadEvent(ValueError):
+    """An Event record that does not fit the log (wrong shape, or speaks for another robot)."""
+
+
+#: how far apart two robots' run clocks may start (each at its receipt of Start)
+LAB_CLOCK_TOLERANCE_S = 0.05
+
+
+@dataclass
+class Rebase:
+    """Each robot's run-clock times onto the run's clock: `t + offset_s[robot]`, the robot's
+    offset being when the operator sent it the Start it accepted (s since the run's clock began)."""
+
+    offset_s: dict[str, float] = field(default_factory=dict)
+
+    def __call__(self, robot: str, t: float) -> float:
+        return max(0.0, float(t) + self.offset_s.get(robot, 0.0))
+
+
+def log_line(robot: str, record: dict, rebase: Rebase) -> dict | None:
+    """The run-log line of a robot's Event record, times on the run's clock; None for kinds the log
+    does not keep; BadEvent when it does not fit or names another robot as its author."""
+    kind = record.get("kind")
+    if kind not in LOG_KINDS:
+        return None
+    try:
+        if kind == "message":
+            line = {**record, "t": rebase(robot, record["t"])}
+            msgspec.convert(line, MessageLine)
+            author = line["dst"]
+        else:
+            line = {**record, "start": rebase(robot, record["start"]), "end": rebase(robot, record["end"])}
+            msgspec.convert(line, PlacementLine)
+            author = line["robot"]
+    except (KeyError, TypeError, ValueError, msgspec.ValidationError) as exc:
+        raise BadEvent(f"a {kind} record that is not a run-log line: {exc}") from None
+    if author != robot:
+        raise BadEvent(f"robot {robot} sent a {kind} record of robot {author}")
+    return line
+
+
+def robot_stats(record: dict) -> RobotStats:
+    try:
+        return msgspec.convert(record, RobotStats)
+    except msgspec.ValidationError as exc:
+        raise BadEvent(f"a stats record that does not fit: {exc}") from None
