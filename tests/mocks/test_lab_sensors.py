@@ -299,9 +299,9 @@ def test_a_served_frame_is_stamped_when_it_was_rendered(lab_scene):
     cams = two_overhead_cameras()
     with serve_lab_sensors(lambda: lab_scene, {}, {"west": cams[0]}) as sensors:
         camera = Camera("west", sensors.cameras["west"].url, cams[0].image_size)
-        asked = camera.grab()
-        frame = camera.retrieve(asked)
-        assert asked <= frame.stamp <= time.time() and sensors.truth.at(frame.stamp, within_s=1e-6) is not None
+        before = time.time()  # the request goes out in grab(); the server may render before grab() returns
+        frame = camera.retrieve(camera.grab())
+        assert before <= frame.stamp <= time.time() and sensors.truth.at(frame.stamp, within_s=1e-6) is not None
 
 
 @pytest.mark.parametrize("taken", ["soon", float("nan"), 1.0, time.time() + 3600])
