@@ -75,7 +75,9 @@ def pick(tiles=None, start=(0.3, 0.75, 0.15)):
             create.safe()
             aligned = run_alignment(create, urg, AlignSettings(target_m=0.13))
         assert aligned.aligned, aligned.reason
-        with Arm(robot.paths["arm"]) as arm:
+        # the simulated bus runs in this process, behind the GIL: a status packet may miss the 34 ms
+        # on a loaded host, as one can on a real bus; the robot process asks 3 times (runtime.check)
+        with Arm(robot.paths["arm"], retries=3) as arm:
             outcome = run_pickup(arm, aligned.face, DEFAULT_LASER_MOUNT)
         return outcome, robot.arm.tiles
 
