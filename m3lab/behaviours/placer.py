@@ -56,6 +56,7 @@ class BehaviourPlacer:
     on_cycle: Callable[[int, CycleOutcome], None] | None = None
     layouts: dict[int, Layout] | None = None   # a tile's own approaches (its cache's, its face's); else `layout`
     hooks: CycleHooks | None = None
+    place_align_m: float | None = None         # the laser's distance to the base's face when placing
     placed: list[tuple[int, CycleOutcome]] = field(default_factory=list)
     error: BaseException | None = None
     _frames: Frames | None = None
@@ -74,7 +75,7 @@ class BehaviourPlacer:
                 self._frames = world_frames(self.create, self.world_start)
             layout = (self.layouts or {}).get(tile, self.layout)
             outcome = run_fetch_and_place(self.create, self.urg, self.arm, layout, self._frames,
-                                          self.laser_mount, target=self.targets[tile],
+                                          self.laser_mount, target=self.targets[tile], place_align_m=self.place_align_m,
                                           on_step=None if hooks is None else (lambda m: hooks.step(tile, m)))
             if hooks is not None:
                 hooks.end(tile, outcome)

@@ -308,12 +308,14 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
                         laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
                         align_m: float | None = None,
                         on_step: Callable[[FetchAndPlace], None] | None = None,
-                        target: FacePoint | None = None) -> CycleOutcome:
+                        target: FacePoint | None = None, place_align_m: float | None = None) -> CycleOutcome:
     """Fetch one tile from the cache and place it at `target` behind the structure's base face
     (`m3lab.behaviours.cycle`). `world_start` is the robot's world pose now, or the Frames of an
-    earlier cycle, whose odometry goes on."""
+    earlier cycle, whose odometry goes on. `place_align_m`: the laser's distance to the base's
+    face for the placement (default: the cache's, `align_m`)."""
     machine = FetchAndPlace()
     align = AlignSettings(target_m=align_m or PICKUP_DISTANCE_M)
+    place_align = AlignSettings(target_m=place_align_m) if place_align_m else align
     frames = world_frames(create, world_start)
     face: Face | None = None
     holding_rad: float | None = None
@@ -329,7 +331,7 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
             went = run_goto(create, frames.to_odom(layout.cache_approach, reverse=True))
             ok, reason = went.arrived, went.reason
         elif state in ("aligning_to_cache", "aligning_to_structure"):
-            aligned = run_alignment(create, urg, align)  # on the laser; odometry keeps counting
+            aligned = run_alignment(create, urg, align if state == "aligning_to_cache" else place_align)  # odometry counts on
             ok, reason, face = aligned.aligned, aligned.reason, aligned.face
         elif state == "picking":
             picked = run_pickup(arm, face, laser_mount, settings)

@@ -42,6 +42,11 @@ SWITCH_INTERVAL_S = 0.0005
 TICK_S = 0.003
 
 
+#: the simulated lab's arm buses in its lab file: a status packet may wait 2 x 100 + 2 ms. On a host
+#: at load 10-15 the lab's servos missed the real adapter's 34 ms four times running (docs/demo.md)
+SIMULATED_ARM_LATENCY_TIMER_MS = 100.0
+
+
 class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
 
@@ -192,6 +197,8 @@ class FakeLab:
             arm = devices.get("arm")
             if arm and arm.get("config"):
                 arm["config"] = str(Path(robot.arm_config).resolve())
+            if arm:  # a simulated servo answers when this process gets the CPU, not in the AX's 0.5 ms
+                arm["latency_timer_ms"] = max(float(arm.get("latency_timer_ms", 0.0)), SIMULATED_ARM_LATENCY_TIMER_MS)
             entry["start_pose"] = list(self.world.robot_pose(robot.id))
         for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
             entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])

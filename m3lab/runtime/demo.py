@@ -26,8 +26,8 @@ import m3lab
 from m3lab.errors import ConfigError
 from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
 
-#: the lab of the demo: section 6's testbed (shipped beside the package in a source checkout)
-EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "lab.yaml"
+#: the lab of the demo: section 6's testbed laid out so that the robots' drives never cross (examples/demo-lab.yaml)
+EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab.yaml"
 
 
 @dataclass

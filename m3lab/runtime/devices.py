@@ -22,11 +22,13 @@ def open_create(guard: Safeguard, url: str, model: str, limits: MotionLimits) ->
 
 
 def open_arm(guard: Safeguard, url: str, config, limits: MotionLimits,  # type: ignore[no-untyped-def]
-             retries: int = 1) -> Arm:
-    """`retries`: how many times a transaction whose status packet did not come is tried again."""
+             retries: int = 1, latency_timer_ms: float | None = None) -> Arm:
+    """`retries`: how many times a transaction whose status packet did not come is tried again;
+    `latency_timer_ms`: the bus adapter's (the lab file's `devices.arm.latency_timer_ms`)."""
     from m3lab.drivers.crustcrawler.arm import Arm
 
-    return guard.watch(Arm(url, config, retries=retries, **limits.arm_kwargs()))
+    timer = {} if latency_timer_ms is None else {"latency_timer_ms": latency_timer_ms}
+    return guard.watch(Arm(url, config, retries=retries, **timer, **limits.arm_kwargs()))
 
 
 def open_urg(url: str) -> Urg:

@@ -10,10 +10,14 @@ the floor (`structure.pose`: x, y, yaw). This module turns the two into
   height) that the placement behaviour aims at once the laser has aligned the robot to the face;
 - the gripper's yaw about the vertical, relative to the robot squared up to that face.
 
-The base's faces: the structure frame's origin is the middle of its *front* face, x into the
-structure, so the front face is the line x = 0 with its inward normal +x. The other three
-(back, left, right) are the sides of the base's footprint, taken as the box around the tiles'
-footprints and the origin. A tile is placed from the front when the arm reaches it from there
+The base's faces. A structure that holds its own base (prebuilt tiles, as the testbed's tiles
+1 and 2) is measured from the floor: its z is up from the floor, and the face the laser sees is
+the base's own front edge, the box around the prebuilt tiles' footprints (the testbed's origin
+is the middle of its base, 8.5 cm behind that edge). A structure without one stands on a base
+outside it: its origin is the middle of that base's *front* face, x into the structure, so the
+front face is the line x = 0, and its z is up from the base's top (`base_top_z_m`, in base_link).
+The other three faces (back, left, right) are the sides of the box around the tiles' footprints
+and the front. A tile is placed from the front when the arm reaches it from there
 (`reach_m` behind the face), otherwise from the nearest other face. The robot, aligned to a
 face, looks along its inward normal, so a tile's yaw relative to the gripper is its yaw in the
 structure frame less the normal's; a tile that is symmetric under a half turn (the paper's
@@ -27,6 +31,7 @@ from dataclasses import dataclass, replace
 
 from m3lab.behaviours.pickup import FacePoint
 from m3lab.structure.model import Structure
+from m3lab.world.bodies import GRASP_ABOVE_BOTTOM_M
 
 Pose2 = tuple[float, float, float]
 
@@ -83,16 +88,29 @@ class Face:
         return FacePoint(behind_m=dx * nx + dy * ny, along_m=-dx * ny + dy * nx, z_m=z)
 
 
-def base_faces(structure: Structure) -> dict[str, Face]:
-    """The base's four faces: the front at the origin, the others on the box around the tiles."""
-    xs, ys = [0.0], [0.0]
-    for tile in structure.tiles.values():
+def _footprint_box(structure: Structure, tiles) -> tuple[float, float, float, float]:  # type: ignore[no-untyped-def]
+    """x0, x1, y0, y1 of the box around the footprints of `tiles` (structure frame)."""
+    xs, ys = [], []
+    for t in tiles:
+        tile = structure.tiles[t]
         for fx, fy in structure.tile_types[tile.type].footprint:
             c, s = math.cos(tile.yaw), math.sin(tile.yaw)
             xs.append(tile.position[0] + c * fx - s * fy)
             ys.append(tile.position[1] + s * fx + c * fy)
-    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
-    return {"front": Face("front", (0.0, 0.0), FACE_NORMALS["front"]),
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+def base_faces(structure: Structure) -> dict[str, Face]:
+    """The base's four faces: the front where the laser sees the base (the prebuilt base's front
+    edge, else the line x = 0), the others on the box around the tiles and the front."""
+    if structure.prebuilt:
+        bx0, _, by0, by1 = _footprint_box(structure, structure.prebuilt)
+        front = (bx0, (by0 + by1) / 2)
+    else:
+        front = (0.0, 0.0)
+    x0, x1, y0, y1 = _footprint_box(structure, structure.tiles)
+    x0, x1, y0, y1 = min(x0, front[0]), max(x1, front[0]), min(y0, front[1]), max(y1, front[1])
+    return {"front": Face("front", front, FACE_NORMALS["front"]),
             "back": Face("back", (x1, (y0 + y1) / 2), FACE_NORMALS["back"]),
             "left": Face("left", ((x0 + x1) / 2, y1), FACE_NORMALS["left"]),
             "right": Face("right", ((x0 + x1) / 2, y0), FACE_NORMALS["right"])}
@@ -118,12 +136,20 @@ def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_t
     faces = faces or base_faces(structure)
     tile = structure.tiles[tile_id]
     x, y, z = tile.position
-    face = faces["front"] if x <= reach_m else _nearest_face(faces, x, y)
+    face = faces["front"] if x - faces["front"].middle[0] <= reach_m else _nearest_face(faces, x, y)
     mx, my = to_floor(structure_pose, *face.middle)
     nx, ny = to_floor((0.0, 0.0, structure_pose[2]), *face.normal)
     approach = (mx - standoff_m * nx, my - standoff_m * ny, wrap(structure_pose[2] + face.yaw))
     return TilePlacement(tile_id, (*to_floor(structure_pose, x, y), z), wrap(structure_pose[2] + tile.yaw), face.name,
-                         approach, face.point(x, y, base_top_z_m + z), half_turn(tile.yaw - face.yaw))
+                         approach, face.point(x, y, grasp_z_of_level_0(structure, base_top_z_m) + z),
+                         half_turn(tile.yaw - face.yaw))
+
+
+def grasp_z_of_level_0(structure: Structure, base_top_z_m: float) -> float:
+    """The fingers' height in base_link for a tile whose bottom is at the structure's z = 0: on the
+    floor for a structure that holds its base (the fingers hold a tile 1 cm above its bottom), on
+    `base_top_z_m` for one that stands on a base outside it."""
+    return GRASP_ABOVE_BOTTOM_M if structure.prebuilt else base_top_z_m
 
 
 def _nearest_face(faces: dict[str, Face], x: float, y: float) -> Face:
@@ -144,3 +170,41 @@ def structure_on_floor(structure: Structure, structure_pose: Pose2) -> Structure
                         yaw=wrap(structure_pose[2] + tile.yaw))
              for t, tile in structure.tiles.items()}
     return replace(structure, tiles=tiles)
+
+
+def place_alignment_m(targets: list[FacePoint], arm_config, laser_mount: tuple[float, float, float],  # type: ignore[no-untyped-def]
+                      approach_m: float, longest_m: float, shortest_m: float = 0.05, step_m: float = 0.01) -> float:
+    """The laser's distance to the base's face from which the arm reaches every target (and the
+    point `approach_m` above it) with the tool pointing down: the longest, from `longest_m` (the
+    cache's) down to `shortest_m` in steps. The testbed's tiles lie 8.5 cm behind its base's edge
+    and up to 21 cm to the side: from 13 cm, 10 of its 12 goals are out of the default arm's reach."""
+    from m3lab.drivers.crustcrawler.kinematics import ToolPose, UnreachableError, from_base_link, inverse
+    from m3lab.errors import M3labError
+
+    mx, my, myaw = laser_mount
+    c, s = math.cos(myaw), math.sin(myaw)
+    distance = longest_m
+    while distance >= shortest_m - 1e-9:
+        try:
+            for t in targets:
+                px, py = distance + t.behind_m, t.along_m      # the face squarely ahead of the laser
+                bx, by = mx + c * px - s * py, my + s * px + c * py
+                for dz in (0.0, approach_m):
+                    inverse(arm_config, ToolPose(*from_base_link(arm_config, [bx, by, t.z_m + dz]), math.pi / 2))
+            return round(distance, 3)
+        except (UnreachableError, M3labError):
+            distance -= step_m
+    raise M3labError(f"no alignment distance from {longest_m:g} m down to {shortest_m:g} m puts every tile in the arm's reach")
+
+
+def cache_for(caches, tile_type: str, home: tuple[float, float] | None):  # type: ignore[no-untyped-def]
+    """The parts cache a robot fetches a tile type from: of the caches holding that type, the one
+    nearest the robot's home (its park pose, else its start pose), so that a lab with a cache of
+    each type on each robot's side keeps every robot's drives on its own side; the first cache
+    when no cache holds the type (the lab file's own order)."""
+    holding = [c for c in caches if c.tile_type == tile_type]
+    if not holding:
+        return caches[0]
+    if home is None:
+        return holding[0]
+    return min(holding, key=lambda c: math.hypot(c.pose[0] - home[0], c.pose[1] - home[1]))

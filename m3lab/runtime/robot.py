@@ -148,7 +148,7 @@ class RobotProcess:
                 devices.urg = open_urg(spec.urg.url).open()
                 devices.closers.append(devices.urg.close)
                 devices.arm = open_arm(self.guard, spec.arm.url, arm_config(self.robot.arm_config), self.limits,
-                                       ARM_RETRIES).open()
+                                       ARM_RETRIES, spec.arm.latency_timer_ms).open()
                 devices.closers.append(devices.arm.close)
             else:
                 if spec.kinect is None:
@@ -499,22 +499,28 @@ class RobotProcess:
         from m3lab.behaviours.cycle import Layout
         from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
         from m3lab.behaviours.placer import BehaviourPlacer
-        from m3lab.runtime.placement import place_all
+        from m3lab.behaviours.pickup import PICKUP_DISTANCE_M, PickupSettings
+        from m3lab.runtime.placement import cache_for, place_alignment_m, place_all
 
         if not self.lab.caches:
             raise ConfigError(f"{self.lab.path}: no parts cache (caches:) for robot {self.robot.id} to fetch from")
         places = place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m)
+        home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
         layouts, self._zones_of = {}, {}
         for t, p in places.items():
             tile_type = run.structure.tiles[t].type
-            cache = next((c for c in self.lab.caches if c.tile_type == tile_type), self.lab.caches[0])
+            cache = cache_for(self.lab.caches, tile_type, None if home is None else tuple(home[:2]))
             layouts[t] = Layout(tuple(cache.approach), p.approach)  # type: ignore[arg-type]
             self._zones_of[t] = (f"cache-{cache.id}", f"face-{p.face}")
         d = self.devices
         assert d is not None
+        mount = self.robot.laser_mount or DEFAULT_LASER_MOUNT
+        mine = [places[t].target for t in places if t not in run.structure.prebuilt]
+        align = place_alignment_m(mine, d.arm.config, mount, PickupSettings().approach_m, PICKUP_DISTANCE_M)
+        log.info("robot %s places from %.2f m before the base's face (the laser's distance)", self.robot.id, align)
         return BehaviourPlacer(d.create, d.urg, d.arm, next(iter(layouts.values())), self.frames,
-                               self.robot.laser_mount or DEFAULT_LASER_MOUNT, {t: p.target for t, p in places.items()},
-                               layouts=layouts, hooks=_CycleZones(self))
+                               mount, {t: p.target for t, p in places.items()},
+                               layouts=layouts, hooks=_CycleZones(self), place_align_m=align)
 
     def _place(self, tile: int, done) -> None:  # type: ignore[no-untyped-def]
         """The runner's placer: BehaviourPlacer, unless the robot is stopping."""

@@ -64,6 +64,8 @@ class ArmSpec(Schema):
     model: str = "CrustCrawler Smart Arm (AX-12A)"
     config: str | None = None
     geometry: str | None = None
+    # the USB adapter's latency timer: the driver waits 2 x it + 2 ms for a servo's status packet
+    latency_timer_ms: Annotated[float, msgspec.Meta(gt=0.0, le=500.0, description="ms, the FTDI's 16 by default")] = 16.0
 
 
 class KinectSpec(Schema):

@@ -68,3 +68,48 @@ def test_the_structure_on_the_floor_keeps_its_graphs() -> None:
     s = load_structure(str(TWO_BLOCKS))
     w = structure_on_floor(s, (1.9, 0.0, 0.0))
     assert w.tiles[1].position == pytest.approx((1.94, -0.02, 0.0)) and w.structure_graph is s.structure_graph
+
+
+def test_the_testbed_is_placed_from_its_bases_front_edge_with_heights_from_the_floor() -> None:
+    """The testbed holds its base (tiles 1 and 2, prebuilt on the floor): the laser sees the base's
+    front edge, 8.5 cm in front of the structure's origin, and a tile at z = 0 lies on the floor, so
+    the fingers (1 cm above a tile's bottom) go down to 1 cm; tile 4 (z 4 cm) to 5 cm."""
+    s = load_structure("testbed")
+    places = place_all(s, (1.5, 1.0, 0.0), base_top_z_m=0.05)
+    assert {p.face for p in places.values()} == {"front"}
+    assert places[3].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0, 0.0))
+    assert (places[3].target.behind_m, places[3].target.along_m, places[3].target.z_m) == pytest.approx(
+        (0.085, 0.1275, 0.01))
+    assert places[4].target.z_m == pytest.approx(0.05)
+    assert places[3].floor_xyz == pytest.approx((1.5, 1.1275, 0.0))
+
+
+def test_the_arm_reaches_every_testbed_tile_from_the_alignment_it_is_given() -> None:
+    """From the cache's 13 cm the default arm reaches 2 of the testbed's 12 goals; the placement
+    alignment is the longest distance that reaches all, and the two blocks keep the cache's."""
+    from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M, PickupSettings
+    from m3lab.drivers.crustcrawler.config import default_config
+    from m3lab.runtime.placement import place_alignment_m
+
+    arm, approach = default_config(), PickupSettings().approach_m
+    testbed = load_structure("testbed")
+    goals = [p.target for t, p in place_all(testbed, (1.5, 1.0, 0.0)).items() if t not in testbed.prebuilt]
+    d = place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M)
+    assert 0.05 <= d < 0.07
+    blocks = load_structure(str(TWO_BLOCKS))
+    goals = [p.target for p in place_all(blocks, (1.9, 0.0, 0.0)).values()]
+    assert place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M) == PICKUP_DISTANCE_M
+
+
+def test_each_robot_fetches_from_the_cache_of_the_type_nearest_its_home() -> None:
+    from m3lab.labconfig import load_lab_config
+    from m3lab.runtime.placement import cache_for
+
+    lab = load_lab_config(Path(__file__).parents[2] / "examples" / "demo-lab.yaml")
+    for robot, side in (("m3-1", 1), ("m3-2", -1)):
+        home = lab.park_poses[robot][:2]
+        for tile_type in ("square", "long_rectangle", "trapezoid", "octagon", "triangle"):
+            cache = cache_for(lab.caches, tile_type, home)
+            assert cache.tile_type == tile_type and cache.id.startswith(robot)
+            assert (cache.pose[1] - 1.0) * side > 1.0      # on its own side of the structure (y 1.0)
+    assert cache_for(lab.caches, "square", None).id == "m3-1-square"
