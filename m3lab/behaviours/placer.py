@@ -18,7 +18,7 @@ from typing import Protocol
 
 from m3lab.behaviours.cycle import FetchAndPlace, Frames, Layout
 from m3lab.behaviours.pickup import FacePoint
-from m3lab.behaviours.runner import CycleOutcome, run_fetch_and_place, world_frames
+from m3lab.behaviours.runner import CycleOutcome, run_fetch_and_place, run_goto, world_frames
 from m3lab.errors import M3labError
 from m3lab.structure.model import Structure
 
@@ -57,6 +57,8 @@ class BehaviourPlacer:
     layouts: dict[int, Layout] | None = None   # a tile's own approaches (its cache's, its face's); else `layout`
     hooks: CycleHooks | None = None
     place_align_m: float | None = None         # the laser's distance to the base's face when placing
+    locate: Callable[[], tuple[float, float, float] | None] | None = None   # the cameras' world pose, if fresh
+    leave_to: dict[int, tuple[float, float, float]] | None = None  # after a tile: back away to this world pose
     placed: list[tuple[int, CycleOutcome]] = field(default_factory=list)
     error: BaseException | None = None
     _frames: Frames | None = None
@@ -76,7 +78,13 @@ class BehaviourPlacer:
             layout = (self.layouts or {}).get(tile, self.layout)
             outcome = run_fetch_and_place(self.create, self.urg, self.arm, layout, self._frames,
                                           self.laser_mount, target=self.targets[tile], place_align_m=self.place_align_m,
+                                          locate=self.locate,
                                           on_step=None if hooks is None else (lambda m: hooks.step(tile, m)))
+            if outcome.done and self.leave_to and tile in self.leave_to:  # still in the face's zone
+                left = run_goto(self.create, self._frames.to_odom(self.leave_to[tile], reverse=True))
+                if not left.arrived:
+                    outcome = CycleOutcome("failed", f"leaving the structure: {left.reason}", outcome.steps,
+                                           outcome.elapsed_s)
             if hooks is not None:
                 hooks.end(tile, outcome)
             if self.on_cycle is not None:

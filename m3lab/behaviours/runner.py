@@ -187,6 +187,21 @@ def run_pickup(arm, face: Face, laser_mount: tuple[float, float, float], setting
                          time.monotonic() - t0)
 
 
+def face_middle_seen(face: Face, robot_world: tuple[float, float, float], middle_world: tuple[float, float],
+                     laser_mount: tuple[float, float, float]) -> Face:
+    """`face` with its middle at the known world point `middle_world`, seen from `robot_world`
+    (base_link on the floor) through the laser at `laser_mount`: the line stays the one measured."""
+    import dataclasses
+    import math
+
+    x, y, yaw = robot_world
+    dx, dy = middle_world[0] - x, middle_world[1] - y
+    bx, by = math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy
+    mx, my, myaw = laser_mount
+    lx, ly = bx - mx, by - my
+    return dataclasses.replace(face, lateral_m=-math.sin(myaw) * lx + math.cos(myaw) * ly)
+
+
 def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
               holding_rad: float | None = None, on_step: Callable[[Placement], None] | None = None,
               target: FacePoint | None = None) -> PickupOutcome:
@@ -308,11 +323,15 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
                         laser_mount: tuple[float, float, float], settings: PickupSettings | None = None,
                         align_m: float | None = None,
                         on_step: Callable[[FetchAndPlace], None] | None = None,
-                        target: FacePoint | None = None, place_align_m: float | None = None) -> CycleOutcome:
+                        target: FacePoint | None = None, place_align_m: float | None = None,
+                        locate: Callable[[], tuple[float, float, float] | None] | None = None) -> CycleOutcome:
     """Fetch one tile from the cache and place it at `target` behind the structure's base face
     (`m3lab.behaviours.cycle`). `world_start` is the robot's world pose now, or the Frames of an
     earlier cycle, whose odometry goes on. `place_align_m`: the laser's distance to the base's
-    face for the placement (default: the cache's, `align_m`)."""
+    face for the placement (default: the cache's, `align_m`). With `layout.structure_face_middle`,
+    the target is measured along the face from that known point, seen from where the robot is
+    (`locate()`: the cameras' pose, if fresh; else odometry in the world frame), not from the middle
+    of the stretch the laser sees: on the testbed that stretch grows as level 0's tiles stand."""
     machine = FetchAndPlace()
     align = AlignSettings(target_m=align_m or PICKUP_DISTANCE_M)
     place_align = AlignSettings(target_m=place_align_m) if place_align_m else align
@@ -337,6 +356,9 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
             picked = run_pickup(arm, face, laser_mount, settings)
             ok, reason, holding_rad = picked.holding, picked.reason, picked.gripper_rad
         else:  # placing
+            if layout.structure_face_middle is not None and face is not None:
+                here = (locate() if locate is not None else None) or frames.to_world(odometry_pose(create))
+                face = face_middle_seen(face, here, layout.structure_face_middle, laser_mount)
             placed = run_place(arm, face, laser_mount, settings, holding_rad, target=target)
             ok, reason = placed.ok, placed.reason
         machine.outcome(ok, time.monotonic() - step_t0, reason)

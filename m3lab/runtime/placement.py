@@ -127,6 +127,7 @@ class TilePlacement:
     approach: Pose2                         # the robot's world pose in front of that face, facing it
     target: FacePoint                       # the point the placement aims at, in the face's frame
     gripper_yaw_rad: float                  # the tile's yaw relative to the robot squared up to the face
+    face_middle_floor: tuple[float, float] | None = None   # the middle of that face on the floor (world)
 
 
 def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_top_z_m: float = 0.05,
@@ -142,7 +143,7 @@ def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_t
     approach = (mx - standoff_m * nx, my - standoff_m * ny, wrap(structure_pose[2] + face.yaw))
     return TilePlacement(tile_id, (*to_floor(structure_pose, x, y), z), wrap(structure_pose[2] + tile.yaw), face.name,
                          approach, face.point(x, y, grasp_z_of_level_0(structure, base_top_z_m) + z),
-                         half_turn(tile.yaw - face.yaw))
+                         half_turn(tile.yaw - face.yaw), (mx, my))
 
 
 def grasp_z_of_level_0(structure: Structure, base_top_z_m: float) -> float:
@@ -208,3 +209,19 @@ def cache_for(caches, tile_type: str, home: tuple[float, float] | None):  # type
     if home is None:
         return holding[0]
     return min(holding, key=lambda c: math.hypot(c.pose[0] - home[0], c.pose[1] - home[1]))
+
+
+#: after its placement a robot backs away from the face's approach by this much, toward its park
+#: pose, before it frees the face's zone: the next robot drives to that approach
+LEAVE_SIDEWAYS_M = 0.7
+
+
+def leave_pose(approach: Pose2, home: tuple[float, float] | None, sideways_m: float = LEAVE_SIDEWAYS_M) -> Pose2:
+    """Where a robot backs away to from a face: its approach pose moved `sideways_m` along the face
+    toward the robot's home (its park pose), facing the face still; the approach itself without a home."""
+    ax, ay, ayaw = approach
+    if home is None:
+        return approach
+    tx, ty = -math.sin(ayaw), math.cos(ayaw)
+    side = 1.0 if (home[0] - ax) * tx + (home[1] - ay) * ty >= 0 else -1.0
+    return (ax + side * sideways_m * tx, ay + side * sideways_m * ty, ayaw)

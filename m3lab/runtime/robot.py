@@ -28,6 +28,7 @@ and a lost pose (after `deadman_s`) do the same and say so in the status.
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import threading
 import time
@@ -500,17 +501,19 @@ class RobotProcess:
         from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
         from m3lab.behaviours.placer import BehaviourPlacer
         from m3lab.behaviours.pickup import PICKUP_DISTANCE_M, PickupSettings
-        from m3lab.runtime.placement import cache_for, place_alignment_m, place_all
+        from m3lab.runtime.placement import cache_for, leave_pose, place_alignment_m, place_all
 
         if not self.lab.caches:
             raise ConfigError(f"{self.lab.path}: no parts cache (caches:) for robot {self.robot.id} to fetch from")
         places = place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m)
         home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
-        layouts, self._zones_of = {}, {}
+        home_xy = None if home is None else (float(home[0]), float(home[1]))
+        layouts, self._zones_of, leave = {}, {}, {}
         for t, p in places.items():
             tile_type = run.structure.tiles[t].type
-            cache = cache_for(self.lab.caches, tile_type, None if home is None else tuple(home[:2]))
-            layouts[t] = Layout(tuple(cache.approach), p.approach)  # type: ignore[arg-type]
+            cache = cache_for(self.lab.caches, tile_type, home_xy)
+            layouts[t] = Layout(tuple(cache.approach), p.approach, p.face_middle_floor)  # type: ignore[arg-type]
+            leave[t] = leave_pose(p.approach, home_xy)
             self._zones_of[t] = (f"cache-{cache.id}", f"face-{p.face}")
         d = self.devices
         assert d is not None
@@ -520,7 +523,13 @@ class RobotProcess:
         log.info("robot %s places from %.2f m before the base's face (the laser's distance)", self.robot.id, align)
         return BehaviourPlacer(d.create, d.urg, d.arm, next(iter(layouts.values())), self.frames,
                                mount, {t: p.target for t, p in places.items()},
-                               layouts=layouts, hooks=_CycleZones(self), place_align_m=align)
+                               layouts=layouts, hooks=_CycleZones(self), place_align_m=align,
+                               locate=self._camera_pose, leave_to=leave)
+
+    def _camera_pose(self) -> tuple[float, float, float] | None:
+        """The overhead cameras' pose of this robot if it is fresh (at most 1 s old), else None."""
+        seen = self.corrector.fresh()
+        return None if seen is None else seen.camera
 
     def _place(self, tile: int, done) -> None:  # type: ignore[no-untyped-def]
         """The runner's placer: BehaviourPlacer, unless the robot is stopping."""
@@ -561,7 +570,10 @@ class RobotProcess:
         world = structure_on_floor(run.structure, self._structure_pose())
         m = self.robot.kinect_mount
         mount = KinectMount() if m is None else KinectMount(m.x_m, m.y_m, m.z_m, m.pitch_rad)
-        scanner = PatrolScanner(d.create, d.kinect, world, PatrolPlan(world.centroid(), 1.0, 6, keep_out_m=0.5),
+        centre = world.centroid()
+        home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
+        first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
+        scanner = PatrolScanner(d.create, d.kinect, world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
                                 self.frames, mount=mount)
         return _Scans(self, scanner)
 
@@ -620,18 +632,36 @@ class _Scans:
         r = self.robot
         if r.stopping or r.estopped:
             return
-        self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
         r._busy.set()
-        r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
+        threading.Thread(target=self._patrol, args=(tuple(tiles), done), name="scan", daemon=True).start()
 
-        def scanned(sensed) -> None:  # type: ignore[no-untyped-def]
+    def _patrol(self, tiles: tuple[int, ...], done) -> None:  # type: ignore[no-untyped-def]
+        """The patrol circles the structure, in front of every face: it holds every face's zone (in
+        one order; an assembly robot holds one face and waits for nothing while it does), so no
+        assembly robot works at a face or drives to one while the scanning robot passes."""
+        r = self.robot
+        zones = _CycleZones(r)
+        try:
+            if r.zones is not None and r.zones.present():
+                for zone in FACE_ZONES:
+                    zones._take(zone)
+            self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
+            r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
+            sensed = tuple(sorted(self.scanner.scan(tiles).items()))
+        except BaseException as exc:  # the host loop sees it and stops the robot
+            self.scanner.error = exc
+            return
+        finally:
+            zones.end(-1, None)
             r._busy.clear()
-            r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
-            done(sensed)
-            if r.stopping:
-                r._park()
+        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
+        done(sensed)
+        if r.stopping:
+            r._park()
 
-        self.scanner(tiles, scanned)
+
+#: the zones of the structure's faces (m3lab.runtime.placement.FACE_NORMALS), in the one order they are taken
+FACE_ZONES = tuple(f"face-{name}" for name in ("back", "front", "left", "right"))
 
 
 class _CycleZones:

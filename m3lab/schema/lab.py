@@ -136,6 +136,9 @@ class CacheSpec(Schema):
     pose: Pose2
     tile_type: str
     approach: Pose2
+    # the stock tile's yaw on the cache, rad, relative to the cache's pose: the arm has no wrist roll,
+    # so a tile keeps its yaw relative to the robot from the cache to the structure
+    tile_yaw: float = 0.0
 
 
 class StructureSpec(Schema):

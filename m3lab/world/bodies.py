@@ -67,6 +67,7 @@ class CacheBody:
     stock: int | None = None
     size: tuple[float, float, float] = CACHE_SIZE_M
     drawn: bool = True              # False: a laser scene already draws it (a lone robot's test scene)
+    tile_yaw: float = 0.0           # the stock tile's yaw relative to the cache (the lab file's `tile_yaw`)
 
     def polygon(self) -> Polygon:
         d, w, _ = self.size

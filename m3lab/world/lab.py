@@ -22,7 +22,7 @@ def world_from_lab(lab: LabConfig) -> World:
     world = World(structure, lab.floor.structure_pose)
     for cache in lab.caches:
         world.tile_type(cache.tile_type)  # an unknown type is refused before anything starts
-        world.add_cache(CacheBody(cache.id, tuple(cache.pose), cache.tile_type))
+        world.add_cache(CacheBody(cache.id, tuple(cache.pose), cache.tile_type, tile_yaw=cache.tile_yaw))
     for robot in lab.robots:
         pose = robot.start_pose or lab.park_poses.get(robot.id)
         if pose is None:

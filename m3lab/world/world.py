@@ -244,7 +244,8 @@ class World:
         return Planned(tile_id, self.structure.tile_types[t.type], (x, y, t.position[2]), wrap(yaw), supports)
 
     def _put_out(self, cache: CacheBody) -> None:
-        self._add(WorldTile(0, self.tile_type(cache.tile_type), "cache", cache.spot(), cache.pose[2], cache=cache.id))
+        self._add(WorldTile(0, self.tile_type(cache.tile_type), "cache", cache.spot(), wrap(cache.pose[2] + cache.tile_yaw),
+                            cache=cache.id))
 
     def _restock(self) -> None:
         """A cache whose spot is clear puts out its next tile (an operator keeps it stocked)."""

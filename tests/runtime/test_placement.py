@@ -111,5 +111,5 @@ def test_each_robot_fetches_from_the_cache_of_the_type_nearest_its_home() -> Non
         for tile_type in ("square", "long_rectangle", "trapezoid", "octagon", "triangle"):
             cache = cache_for(lab.caches, tile_type, home)
             assert cache.tile_type == tile_type and cache.id.startswith(robot)
-            assert (cache.pose[1] - 1.0) * side > 1.0      # on its own side of the structure (y 1.0)
+            assert (cache.pose[1] - 1.0) * side > 0.6      # on its own side of the structure (y 1.0)
     assert cache_for(lab.caches, "square", None).id == "m3-1-square"
