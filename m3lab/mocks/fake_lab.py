@@ -253,9 +253,11 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
           timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
-          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0) -> int:
+          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0,
+          truth: Path | None = None) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
-    its lab file to `out` and every world event to `events` as it happens."""
+    its lab file to `out`, every world event to `events` as it happens, and to `truth` each robot's
+    true pose in every picture the cameras were given (host clock: `m3lab.mocks.localization_error`)."""
     import signal
     import sys
     import threading
@@ -282,15 +284,24 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
             log_file.write(json.dumps(line) + "\n")
 
     sim.world.listeners.append(record)
+    truth_file = open(truth, "a", buffering=1) if truth is not None else None  # noqa: SIM115 (closed below)
+
+    def shown(stamp: float, snapshot) -> None:  # type: ignore[no-untyped-def]
+        robots = {r.id: [round(v, 6) for v in r.pose] for r in snapshot.robots.values()}
+        truth_file.write(json.dumps({"stamp": stamp, "robots": robots}) + "\n")  # type: ignore[union-attr]
+
     try:
         with sim:
+            if truth_file is not None and sim.sensor_process is not None:
+                sim.sensor_process.listeners.append(shown)
             path = sim.write(out)
             if spec is not None:
                 sim.take_away(spec, take_away_horizon_s)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)
     finally:
-        if log_file is not None:
-            log_file.close()
+        for f in (log_file, truth_file):
+            if f is not None:
+                f.close()
     print("stopped", file=sys.stderr)
     return 0

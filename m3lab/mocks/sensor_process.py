@@ -14,6 +14,7 @@ import logging
 import multiprocessing
 import signal
 import threading
+import time
 from pathlib import Path
 
 from m3lab.errors import DeviceError
@@ -35,6 +36,7 @@ class SensorProcess:
         self.urls: dict[str, str] = {}
         self.calibration_files: dict[str, Path] = {}
         self.truth = TruthHistory()  # every snapshot sent, by host clock: what the frames after it show
+        self.listeners: list = []    # each (stamp, snapshot) sent, as it goes (`m3lab fake lab --truth`)
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_child, args=(child, str(Path(lab_file).resolve()), str(Path(folder).resolve()),
@@ -71,7 +73,10 @@ class SensorProcess:
                     return
 
     def _shown(self, snapshot):  # type: ignore[no-untyped-def]
-        self.truth.record(snapshot)
+        stamp = time.time()
+        self.truth.record(snapshot, stamp)
+        for listener in list(self.listeners):
+            listener(stamp, snapshot)
         return snapshot
 
     def stop(self) -> None:

@@ -90,6 +90,31 @@ def truth(world_log: Path) -> dict:
             "placement_error_max_m": max(err) if err else None}
 
 
+def localization(folder: Path) -> dict:
+    """The localizer's poses (its records in `localizer.jsonl`) against the truth the cameras were
+    shown (`truth.jsonl`, `m3lab fake lab --truth`), each record judged by the picture nearest its
+    stamp (m3lab.mocks.localization_error)."""
+    from types import SimpleNamespace
+
+    from m3lab.mocks.localization_error import TruthHistory, localization_error
+
+    records, history = [], TruthHistory(size=10**7)
+    for name, into in (("localizer.jsonl", records), ("truth.jsonl", None)):
+        path = folder / name
+        for raw in (path.read_text().splitlines() if path.exists() else []):
+            try:
+                line = json.loads(raw)
+            except ValueError:
+                continue   # a line torn by the process's end
+            if into is not None:
+                if isinstance(line, dict) and "robot" in line:
+                    into.append(line)
+            else:
+                robots = {r: SimpleNamespace(id=r, pose=tuple(p)) for r, p in line["robots"].items()}
+                history.record(SimpleNamespace(robots=robots), float(line["stamp"]))  # type: ignore[arg-type]
+    return localization_error(lambda: SimpleNamespace(robots={}), records, history)  # type: ignore[arg-type,return-value]
+
+
 def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     from m3lab.structure.loader import load_structure
 
@@ -145,8 +170,17 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
             "placement_error_median_m": world["placement_error_median_m"],
             "placement_error_max_m": world["placement_error_max_m"],
             "near_misses": world["near_misses"], "collisions": world["collisions"],
+            **_localization_figures(req.out),
             "report": summary.get("report"), "recording": summary.get("recording"),
             "log": str(req.out / "run.jsonl")}
+
+
+def _localization_figures(folder: Path) -> dict:
+    loc = localization(folder)
+    some = loc["samples"] > 0   # no NaN in the JSON line: None when no pose was judged
+    return {"localization_error_p50_m": loc["position_error_p50_m"] if some else None,
+            "localization_error_p95_m": loc["position_error_p95_m"] if some else None,
+            "localization_samples": loc["samples"]}
 
 
 def _start_localizer(sim: SimulatedLab) -> subprocess.Popen:
@@ -157,5 +191,5 @@ def _start_localizer(sim: SimulatedLab) -> subprocess.Popen:
                                "scouting": {"multicast": {"enabled": False}}}))
     env = {**os.environ, "M3LAB_LAB_KEY_FILE": str(sim.folder / "lab.key")}
     return subprocess.Popen([*CLI, "localize", "--live", "--lab", str(sim.sim_lab), "--zenoh", "--zenoh-config", str(cfg),
-                             "--detector", "opencv"], stdout=subprocess.DEVNULL,
+                             "--detector", "opencv"], stdout=open(sim.folder / "localizer.jsonl", "w"),
                             stderr=open(sim.folder / "localizer.err", "w"), env=env)

@@ -524,12 +524,26 @@ class RobotProcess:
         return BehaviourPlacer(d.create, d.urg, d.arm, next(iter(layouts.values())), self.frames,
                                mount, {t: p.target for t, p in places.items()},
                                layouts=layouts, hooks=_CycleZones(self), place_align_m=align,
-                               locate=self._camera_pose, leave_to=leave)
+                               locate=self._still_pose, leave_to=leave)
 
-    def _camera_pose(self) -> tuple[float, float, float] | None:
-        """The overhead cameras' pose of this robot if it is fresh (at most 1 s old), else None."""
-        seen = self.corrector.fresh()
-        return None if seen is None else seen.camera
+    def _still_pose(self, wait_s: float = 5.0) -> tuple[float, float, float] | None:
+        """The overhead cameras' pose of this robot, still where it stands now: the second sighting
+        to arrive from now on (the localizer grabs a frame after it sent the last pose, so that one
+        was taken after this call), carried on odometry to this instant; None when none comes in
+        `wait_s`. A robot that has just squared up to a face turned in the last second: a pose
+        from before that put the testbed's tile 3 16.6 mm off by the truth."""
+        from m3lab.behaviours.cycle import Frames
+        from m3lab.behaviours.runner import odometry_pose
+
+        t0, arrivals, last = time.monotonic(), 0, None
+        while time.monotonic() - t0 < wait_s and arrivals < 2 and not self.estopped:
+            seen = self.corrector.fresh()
+            if seen is not None and seen.at > t0 and seen is not last:
+                arrivals, last = arrivals + 1, seen
+            time.sleep(0.02)
+        if last is None or self.devices is None:
+            return None
+        return Frames(last.camera, last.odometry).to_world(odometry_pose(self.devices.create))
 
     def _place(self, tile: int, done) -> None:  # type: ignore[no-untyped-def]
         """The runner's placer: BehaviourPlacer, unless the robot is stopping."""

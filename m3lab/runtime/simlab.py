@@ -61,7 +61,7 @@ class SimulatedLab:
         out = self.folder / "sim-lab.yaml"
         args = [*CLI, "fake", "lab", "--lab", str(source), "--out", str(out), "--overwrite", "--speedup",
                 str(self.speedup), "--wheel-speedup", str(self.wheel_speedup), "--seed", str(self.seed),
-                "--log", str(self.folder / "world.jsonl")]
+                "--log", str(self.folder / "world.jsonl"), "--truth", str(self.folder / "truth.jsonl")]
         if self.take_away:
             args += ["--take-away", self.take_away]
         self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),

@@ -113,3 +113,27 @@ def test_each_robot_fetches_from_the_cache_of_the_type_nearest_its_home() -> Non
             assert cache.tile_type == tile_type and cache.id.startswith(robot)
             assert (cache.pose[1] - 1.0) * side > 0.6      # on its own side of the structure (y 1.0)
     assert cache_for(lab.caches, "square", None).id == "m3-1-square"
+
+
+def test_a_robot_backs_away_from_the_face_toward_its_own_side() -> None:
+    from m3lab.runtime.placement import leave_pose
+
+    approach = (0.315, 1.0, 0.0)                                   # facing +x: the face's tangent is +y
+    assert leave_pose(approach, (0.3, 2.3)) == pytest.approx((0.315, 1.7, 0.0))
+    assert leave_pose(approach, (0.3, -0.3)) == pytest.approx((0.315, 0.3, 0.0))
+    assert leave_pose(approach, None) == approach
+
+
+def test_the_face_middle_seen_from_the_cameras_pose_replaces_the_seen_stretchs_middle() -> None:
+    """The laser saw the stretch of tiles 2, 1 and 3 (its middle 4.25 cm left of the base's); the
+    robot's pose puts the base's middle 1 cm right of the laser: that is the face's lateral now."""
+    from m3lab.behaviours.lrf_face import Face
+    from m3lab.behaviours.runner import face_middle_seen
+
+    seen = Face(distance_m=0.06, yaw_rad=0.0, lateral_m=0.0425, width_m=0.255, points=40, rms_m=0.001)
+    robot = (1.5 - 0.085 - 0.06 - 0.12, 1.01, 0.0)              # base_link 18 cm before the face, 1 cm left
+    face = face_middle_seen(seen, robot, (1.415, 1.0), (0.12, 0.0, 0.0))
+    assert face.lateral_m == pytest.approx(-0.01)
+    assert (face.distance_m, face.yaw_rad, face.width_m) == (seen.distance_m, seen.yaw_rad, seen.width_m)
+    turned = face_middle_seen(seen, (robot[0], robot[1], 0.1), (1.415, 1.0), (0.12, 0.0, 0.0))
+    assert turned.lateral_m == pytest.approx(-math.sin(0.1) * (1.415 - robot[0]) + math.cos(0.1) * -0.01 - 0.0, abs=1e-9)

@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     lab.add_argument("--seed", type=seed, default=0, help="seed of the sensors' noise")
     lab.add_argument("--log", metavar="FILE", help="the world's events as JSON lines: releases judged by the truth, "
                                                    "near misses, collisions, tiles taken away")
+    lab.add_argument("--truth", metavar="FILE", help="each robot's true pose in every picture the overhead cameras "
+                                                     "were given, as JSON lines with the host clock (the localization "
+                                                     "error of m3lab demo)")
     lab.add_argument("--timeout-s", type=positive_float, help="stop after this many seconds (default: on a signal)")
     lab.add_argument("--tags", metavar="DIR", help="the official tag36h11 images (tag36_11_NNNNN.png) the overhead "
                                                    "cameras show on the robots (default: OpenCV's dictionary)")
@@ -109,8 +112,11 @@ def run_lab(args: argparse.Namespace) -> int:
     log = prepare_output(args.log, overwrite=args.overwrite, flag="--log") if args.log else None
     if log is not None:
         log.unlink(missing_ok=True)
+    truth = prepare_output(args.truth, overwrite=args.overwrite, flag="--truth") if args.truth else None
+    if truth is not None:
+        truth.unlink(missing_ok=True)
     tags = Path(args.tags) if args.tags else None
     if tags is not None and not tags.is_dir():
         raise ConfigError(f"--tags {tags}: no such folder")
     return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s, tags, not args.no_sensors,
-                 args.wheel_speedup, args.take_away, args.take_away_horizon_s)
+                 args.wheel_speedup, args.take_away, args.take_away_horizon_s, truth)

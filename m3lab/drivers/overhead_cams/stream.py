@@ -50,8 +50,11 @@ class StreamCapture:
     def grab(self) -> bool:
         if self._pending:  # a frame grabbed and never retrieved: take it off the socket first
             self._client.receive()
-        self._client.send({"op": "grab"})
+        # the time before the request goes: the server may render (and stamp) the frame before this
+        # thread runs again, which on a loaded host was later than the 50 ms slack (the demo's
+        # localizer ended on "frame time ... is not between the request and now")
         self._asked_at = time.time()
+        self._client.send({"op": "grab"})
         self._pending = True
         return True
 
