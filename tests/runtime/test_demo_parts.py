@@ -34,3 +34,35 @@ def test_fewer_robots_keep_the_scanning_robot_and_their_park_poses(tmp_path: Pat
     assert [r["id"] for r in doc["robots"]] == ["m3-1", "scanner"] and set(doc["park_poses"]) == {"m3-1", "scanner"}
     with pytest.raises(ConfigError, match="--robots 3"):
         lab_with_robots(EXAMPLE_LAB, 3, tmp_path)
+
+
+def test_the_simulator_given_a_runs_own_durations_gives_its_allocation_and_completion(tmp_path: Path) -> None:
+    """The comparison's own check: a simulated run's log, fed back, is reproduced exactly; a log
+    short of tiles is said to be so, not compared."""
+    import subprocess
+
+    from m3lab.runtime.demo_sim import simulator_comparison
+    from m3lab.runtime.simlab import CLI
+
+    log = tmp_path / "sim.jsonl"
+    subprocess.run([*CLI, "sim", "--structure", "testbed", "--robots", "2", "--log", str(log)], check=True,
+                   capture_output=True, timeout=120)
+    same = simulator_comparison(log)
+    assert same["allocation_same"] and same["completion_difference"] == pytest.approx(0.0, abs=1e-9)
+    lines = log.read_text().splitlines()
+    short = tmp_path / "short.jsonl"
+    short.write_text("\n".join(x for x in lines if '"tile": 14' not in x) + "\n")
+    assert simulator_comparison(short) == {"compared": False, "why": "the demo placed no tile [14]"}
+
+
+def test_the_localization_error_judges_each_pose_by_the_picture_nearest_its_stamp(tmp_path: Path) -> None:
+    from m3lab.runtime.demo import localization
+
+    (tmp_path / "truth.jsonl").write_text("".join(json.dumps({"stamp": t, "robots": {"m3-1": [t, 0.0, 0.0]}}) + "\n"
+                                                  for t in (100.0, 100.1, 100.2)))
+    (tmp_path / "localizer.jsonl").write_text(
+        json.dumps({"robot": "m3-1", "stamp": 100.1, "seen": True, "x": 100.102, "y": 0.0, "yaw": 0.0}) + "\n"
+        + json.dumps({"robot": "m3-1", "stamp": 100.2, "seen": True, "x": 100.2, "y": 0.001, "yaw": 0.0}) + "\n"
+        + '{"robot": "m3-1", "sta')   # a line torn by the localizer's end
+    loc = localization(tmp_path)
+    assert loc["samples"] == 2 and loc["position_error_max_m"] == pytest.approx(0.002)
