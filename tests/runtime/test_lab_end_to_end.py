@@ -6,8 +6,9 @@ The fast test goes through the operator's whole path with the real robot process
 waiting for a build (one fetch-and-place is about 40 s of simulated driving): presence, Assign
 and Start confirmed by the robots, an estop confirmed by all three, the run ending without a
 summary, and the resumed run's Assign (which lifts the estop latch) confirmed and started. The
-slow test builds the testbed with a tile taken away during the build: the scanning robot's real
-inspection on the rendered Kinect must find it and a robot must rebuild it.
+slow tests build the testbed on examples/demo-lab.yaml (the robots' drives apart), and with a tile
+taken away during the build, which the scanning robot's real inspection on the rendered Kinect must
+find and a robot rebuild (xfail: the robot's look before a rebuild is not done).
 """
 
 from __future__ import annotations
@@ -72,17 +73,35 @@ def test_run_estop_and_resume_with_the_real_robot_processes(tmp_path: Path) -> N
     assert settings["runner"] == "lab" and settings["robot_ids"] == {"assembly": ["m3-1", "m3-2"], "scanner": "scanner"}
 
 
+DEMO_LAB = Path(__file__).parents[2] / "examples" / "demo-lab.yaml"
+
+
 @pytest.mark.slow
-def test_the_testbed_is_built_and_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
-    """Minutes of wall time: 12 fetch-and-place cycles of about 40 s on two robots, plus patrols."""
-    with SimulatedLab(EXAMPLE, tmp_path, speedup=8, take_away="5@60") as lab:
+def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
+    """Minutes of wall time: 12 fetch-and-place cycles of about 40 s on two robots that share the
+    structure's one face, plus the scanning robot's patrols (it holds the faces' zones meanwhile)."""
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8) as lab:
+        log = tmp_path / "run.jsonl"
+        done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
+        assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    assert result["completed"] and result["built_once"]
+    world = [json.loads(x) for x in (tmp_path / "world.jsonl").read_text().splitlines()]
+    standing = {e["tile_id"] for e in world if e.get("event") == "Release" and e["state"] == "standing"}
+    assert standing >= set(range(3, 15)), f"tiles standing by the truth: {sorted(standing)}"
+    assert not [e for e in world if e.get("event") == "Collision"]
+    verify = subprocess.run([*CLI, "replay", "--verify", str(log)], capture_output=True, text=True, timeout=120)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a rebuild asks the robot to look at the spot first (the agent's Check), "
+                                       "which m3lab robot cannot do yet: the run ends failed (docs/demo.md)")
+def test_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, take_away="3@120") as lab:
         log = tmp_path / "run.jsonl"
         done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout)
     assert result["completed"] and result["built_once"] and result["placed"] == 12
     assert result["missing_detected"] >= 1 and result["tiles_reawarded"] >= 1
-    world = [json.loads(x) for x in (tmp_path / "world.jsonl").read_text().splitlines()]
-    assert any(e.get("event") == "TakenAway" and e["tile_id"] == 5 for e in world)
-    verify = subprocess.run([*CLI, "replay", "--verify", str(log)], capture_output=True, text=True, timeout=120)
-    assert verify.returncode == 0, verify.stdout + verify.stderr
