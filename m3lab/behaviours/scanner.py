@@ -49,6 +49,7 @@ class PatrolScanner:
     seen_present: set[int] = field(default_factory=set)
     skipped: list[str] = field(default_factory=list)   # why views of the last scan were left out
     error: BaseException | None = None
+    in_child: bool = False          # inspect the views in a child process (a robot process with live devices)
     _frames: Frames | None = None
 
     def __post_init__(self) -> None:
@@ -63,6 +64,20 @@ class PatrolScanner:
             done(tuple(sorted(sensed.items())))
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.error = exc
+
+    def _inspect_all(self, views: list[tuple[np.ndarray, np.ndarray]], believed: list[int]) -> list:
+        """Each view's inspection against the tiles `believed` built (or its InspectionError), in a
+        child process when `in_child`: the inspection holds Python's lock for seconds at a time, and
+        in the robot's own process the Create's stream reader then missed its 1 s deadline (the
+        demo's scanning robot failed on "no stream frame in 1.0 s" right after a patrol, load 10)."""
+        job = (self.structure, believed, views, self.calibration, self.settings)
+        if not self.in_child:
+            return _inspect_views(job)
+        import concurrent.futures
+        import multiprocessing
+
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            return pool.submit(_inspect_views, job).result()
 
     def scan(self, tiles: Iterable[int]) -> dict[int, int]:
         """Patrol, inspect, and return q^s for `tiles`. A view the inspection cannot use (too few
@@ -79,14 +94,13 @@ class PatrolScanner:
         outcome = run_patrol(self.create, self.plan, self._frames, capture)
         if not outcome.done:
             raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
-        virtual = VirtualStructure(self.structure, sorted(self.seen_present | set(asked)))
         inspected: list[ViewInspection] = []
         self.skipped = []
-        for k, (depth, T_guess) in enumerate(views):
-            try:
-                inspected.append(inspect_view(depth, T_guess, virtual, self.calibration, self.settings))
-            except InspectionError as exc:  # like a view that does not line up: it says nothing
-                self.skipped.append(f"view {k}: {exc}")
+        for k, result in enumerate(self._inspect_all(views, sorted(self.seen_present | set(asked)))):
+            if isinstance(result, InspectionError):  # like a view that does not line up: it says nothing
+                self.skipped.append(f"view {k}: {result}")
+            else:
+                inspected.append(result)
         merged = merge_states({t: (v.states[t], v.virtual[t]) for t in v.states} for v in inspected)
         q = sensing_vector({t: merged.get(t, TileState.OCCLUDED) for t in asked})
         self.seen_present |= {t for t, v in q.items() if v == 1}
@@ -94,3 +108,18 @@ class PatrolScanner:
         if self.on_scan is not None:
             self.on_scan(q)
         return q
+
+
+
+def _inspect_views(job: tuple) -> list:  # type: ignore[type-arg]
+    """Every view's inspection, or the InspectionError that says a view is of no use (its own
+    process may run it: the virtual structure, whose ray caster does not pickle, is made here)."""
+    structure, believed, views, calibration, settings = job
+    virtual = VirtualStructure(structure, believed)
+    out: list = []
+    for depth, T_guess in views:
+        try:
+            out.append(inspect_view(depth, T_guess, virtual, calibration, settings))
+        except InspectionError as exc:
+            out.append(exc)
+    return out

@@ -588,7 +588,7 @@ class RobotProcess:
         home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
         first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
         scanner = PatrolScanner(d.create, d.kinect, world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
-                                self.frames, mount=mount)
+                                self.frames, mount=mount, in_child=True)
         return _Scans(self, scanner)
 
     def _park(self) -> None:

@@ -74,3 +74,22 @@ def test_the_cli_scan_refuses_tiles_that_are_not_in_the_structure(capsys):
                  "--kinect", "kinect://0", "--create", "loop://"]) == 2
     err = capsys.readouterr().err
     assert "[15, 16, 17, 18, 19, 20]: not tiles of 'testbed'" in err and "Traceback" not in err
+
+
+def test_the_views_are_inspected_alike_in_a_child_process():
+    """A robot process inspects in a child (its device threads keep their deadlines): the same
+    states as in the process itself, and a view of nothing stays an InspectionError."""
+    from m3lab.perception.inspection.pipeline import InspectionError
+
+    structure = load_structure("testbed")
+    plan = PatrolPlan(structure.centroid(), radius_m=0.8, views=4)
+    pose = plan.viewpoints()[0]
+    scanner = PatrolScanner(None, None, structure, plan, pose, in_child=True)
+    T = scanner.mount.T_world_camera(pose)
+    depth = VirtualKinect(_scene(structure, {13}), T, rng=1).grab().depth_metres(scanner.calibration)
+    views, believed = [(depth, T), (np.zeros_like(depth), T)], sorted(structure.tiles)
+    child = scanner._inspect_all(views, believed)
+    scanner.in_child = False
+    here = scanner._inspect_all(views, believed)
+    assert child[0].states == here[0].states and child[0].states[13] == here[0].states[13]
+    assert isinstance(child[1], InspectionError) and isinstance(here[1], InspectionError)
