@@ -305,6 +305,12 @@ class InspectorAgent:
             self.patrol_due = False
             self.patrols += 1
         if tiles:
+            # a scan that goes anyway looks at the reported tiles too: the rescan delay only keeps
+            # them from a scan of their own. On the lab a scan (patrol and inspection) takes a
+            # minute, longer than patrol_s, so every scan ended with a patrol due and its rescan
+            # delay pending, and the next scan was the patrol's alone: tiles 7, 6 and 4 were never
+            # looked at, and the robots waiting for their sighting stood still (docs/demo.md)
+            tiles |= self.reported
             self.scanning = True
             out.actions.append(Scan(tuple(sorted(tiles))))  # type: ignore[arg-type]
 
