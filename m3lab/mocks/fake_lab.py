@@ -42,6 +42,11 @@ SWITCH_INTERVAL_S = 0.0005
 TICK_S = 0.003
 
 
+#: the simulated lab's arm buses in its lab file: a status packet may wait 2 x 100 + 2 ms. On a host
+#: at load 10-15 the lab's servos missed the real adapter's 34 ms four times running (docs/demo.md)
+SIMULATED_ARM_LATENCY_TIMER_MS = 100.0
+
+
 class FakeLab:
     """Use as `with FakeLab(lab, folder) as sim:`; `sim.world` is the truth, `sim.urls` what is served."""
 
@@ -192,6 +197,8 @@ class FakeLab:
             arm = devices.get("arm")
             if arm and arm.get("config"):
                 arm["config"] = str(Path(robot.arm_config).resolve())
+            if arm:  # a simulated servo answers when this process gets the CPU, not in the AX's 0.5 ms
+                arm["latency_timer_ms"] = max(float(arm.get("latency_timer_ms", 0.0)), SIMULATED_ARM_LATENCY_TIMER_MS)
             entry["start_pose"] = list(self.world.robot_pose(robot.id))
         for entry, camera in zip(doc.get("cameras", []), self.lab.cameras):
             entry["device"] = urls.get(f"camera.{camera.name}", entry["device"])
@@ -246,9 +253,11 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
           timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
-          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0) -> int:
+          wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0,
+          truth: Path | None = None) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
-    its lab file to `out` and every world event to `events` as it happens."""
+    its lab file to `out`, every world event to `events` as it happens, and to `truth` each robot's
+    true pose in every picture the cameras were given (host clock: `m3lab.mocks.localization_error`)."""
     import signal
     import sys
     import threading
@@ -275,15 +284,24 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
             log_file.write(json.dumps(line) + "\n")
 
     sim.world.listeners.append(record)
+    truth_file = open(truth, "a", buffering=1) if truth is not None else None  # noqa: SIM115 (closed below)
+
+    def shown(stamp: float, snapshot) -> None:  # type: ignore[no-untyped-def]
+        robots = {r.id: [round(v, 6) for v in r.pose] for r in snapshot.robots.values()}
+        truth_file.write(json.dumps({"stamp": stamp, "robots": robots}) + "\n")  # type: ignore[union-attr]
+
     try:
         with sim:
+            if truth_file is not None and sim.sensor_process is not None:
+                sim.sensor_process.listeners.append(shown)
             path = sim.write(out)
             if spec is not None:
                 sim.take_away(spec, take_away_horizon_s)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)
     finally:
-        if log_file is not None:
-            log_file.close()
+        for f in (log_file, truth_file):
+            if f is not None:
+                f.close()
     print("stopped", file=sys.stderr)
     return 0

@@ -64,6 +64,8 @@ class ArmSpec(Schema):
     model: str = "CrustCrawler Smart Arm (AX-12A)"
     config: str | None = None
     geometry: str | None = None
+    # the USB adapter's latency timer: the driver waits 2 x it + 2 ms for a servo's status packet
+    latency_timer_ms: Annotated[float, msgspec.Meta(gt=0.0, le=500.0, description="ms, the FTDI's 16 by default")] = 16.0
 
 
 class KinectSpec(Schema):
@@ -134,6 +136,9 @@ class CacheSpec(Schema):
     pose: Pose2
     tile_type: str
     approach: Pose2
+    # the stock tile's yaw on the cache, rad, relative to the cache's pose: the arm has no wrist roll,
+    # so a tile keeps its yaw relative to the robot from the cache to the structure
+    tile_yaw: float = 0.0
 
 
 class StructureSpec(Schema):
