@@ -34,8 +34,10 @@ $(STAMP): pyproject.toml | system-packages $(PY)
 
 install: system-packages $(STAMP)
 
+# The testbed built on the simulated lab (section 6), without a tile taken away: the rebuild of a
+# taken tile needs the robot's look at the spot, which m3lab robot does not have yet (README).
 demo: install
-	$(VENV)/bin/m3lab demo
+	$(VENV)/bin/m3lab demo --take-away ""
 
 test: install
 	$(PY) -m pytest -q $(PYTEST_FAST)
