@@ -104,7 +104,9 @@ class Pupil:
     def __init__(self) -> None:
         import pupil_apriltags
 
-        self.detector = pupil_apriltags.Detector(families="tag36h11")
+        from m3lab.drivers.overhead_cams.tags import kept_apriltag_detector
+
+        self.detector = kept_apriltag_detector(pupil_apriltags, families="tag36h11")
 
     def __call__(self, image, camera=None):
         return {int(d.tag_id): d.corners[[3, 2, 1, 0]] - 0.5 for d in self.detector.detect(image)}

@@ -161,11 +161,19 @@ def _apriltag_detector():
         raise ConfigError("the AprilTag 3 detector needs pupil-apriltags: pip install m3lab "
                           "(or use TagDetector(backend='opencv'))") from None
 
+    return kept_apriltag_detector(pupil_apriltags, families="tag36h11", quad_decimate=1.0, refine_edges=True,
+                                  decode_sharpening=0.25)
+
+
+def kept_apriltag_detector(pupil_apriltags, **options):  # type: ignore[no-untyped-def]
+    """A pupil-apriltags Detector that is never destroyed (its `__del__` can segfault the process,
+    see _apriltag_detector): for every other user of the library in this project (benches, tests)."""
+
     class KeptDetector(pupil_apriltags.Detector):
-        def __del__(self) -> None:  # see above: never destroyed
+        def __del__(self) -> None:  # never destroyed
             pass
 
-    return KeptDetector(families="tag36h11", quad_decimate=1.0, refine_edges=True, decode_sharpening=0.25)
+    return KeptDetector(**options)
 
 
 _APRILTAG_LOCK = threading.Lock()
