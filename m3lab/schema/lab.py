@@ -138,7 +138,7 @@ class CacheSpec(Schema):
     approach: Pose2
     # the stock tile's yaw on the cache, rad, relative to the cache's pose: the arm has no wrist roll,
     # so a tile keeps its yaw relative to the robot from the cache to the structure
-    tile_yaw: float = 0.0
+    tile_yaw: Finite = 0.0
 
 
 class StructureSpec(Schema):

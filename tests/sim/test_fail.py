@@ -36,7 +36,9 @@ def test_heartbeats_are_counted_apart_from_messages(capsys) -> None:
     assert late["heartbeats"] > 0 and late["robots_failed"] == ["2"] and late["failure_detected_s"] == [None]
     plain = run(capsys, "--missed-placements", "0.000001")  # error correction on, no heartbeats
     assert plain["heartbeats"] == 0
-    assert late["messages_sent"] == plain["messages_sent"]
+    # with failure detection the scanning robot also watches from t = 0, so its scans fall at other
+    # moments and a few messages differ; the heartbeats (hundreds) are not among them
+    assert abs(late["messages_sent"] - plain["messages_sent"]) <= 4 < late["heartbeats"]
 
 
 def test_two_failures_and_the_ring_relinked(capsys) -> None:
