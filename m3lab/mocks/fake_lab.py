@@ -99,14 +99,6 @@ class FakeLab:
             raise
         return self
 
-    def _serve_sensors(self) -> None:
-        """The scanning robot's Kinect and the overhead cameras, rendered from the world (m3lab.mocks.lab_sensors)."""
-        from m3lab.mocks.lab_sensors import serve_for_lab
-
-        self.sensors = serve_for_lab(self.world.snapshot, self.lab, self.folder, seed=self.seed)
-        for name, server in self.sensors.servers().items():
-            self.add_server(name, server.url, server.stop)
-
     def _links(self, robot_id: str) -> Path:
         """Each pty is served behind a stable link there (as udev names the real ones): a stopped
         simulator's link goes with it, so its name never reaches another process's pty."""
