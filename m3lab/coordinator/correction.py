@@ -45,7 +45,9 @@ class Check:
 
     A robot makes it before every rebuild (a false "missing" must never put a second tile onto
     a standing one) and, with `AgentSettings.check_before_placing`, before every placement (a
-    support taken away since the scanning robot last saw it)."""
+    support taken away since the scanning robot last saw it). A robot whose sensors cannot see a
+    spot above the floor (an M3 robot's laser scans one plane) sets
+    `AgentSettings.look_before_rebuild` off and rebuilds on the scanning robot's word."""
 
     tile: int
 
@@ -76,7 +78,8 @@ class ErrorCorrection:
 
     def _begin(self, tile: int, out: Output) -> None:
         self.building = tile
-        if self.settings.error_correction and (tile in self.auction_round or self.settings.check_before_placing):
+        rebuild = tile in self.auction_round and self.settings.look_before_rebuild
+        if self.settings.error_correction and (rebuild or self.settings.check_before_placing):
             self.checking = tile  # a rebuild (or, with check_before_placing, any placement) looks first
             self.checks.made += 1
             out.actions.append(Check(tile))

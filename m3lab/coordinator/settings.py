@@ -37,6 +37,7 @@ class AgentSettings:
     bid_a_blocks: float = 1.0       # A of equation (2), in mean build times per supported block
     bid_b_s_per_m: float = 2.0      # B of equation (2): seconds per metre to the cache (the Create at 0.5 m/s)
     check_before_placing: bool = False  # with error correction, look at every spot first (rebuilds always are)
+    look_before_rebuild: bool = True    # False: a robot with no sensor that sees the spot rebuilds on the scanning robot's word
     failure: FailureSettings | None = None  # heartbeats and failure detection (m3lab.coordinator.failure); None: off
 
 

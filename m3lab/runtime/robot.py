@@ -625,10 +625,12 @@ class RobotProcess:
 
 
 def _cannot_check(tile: int, done) -> None:  # type: ignore[no-untyped-def]
-    """With error correction, a rebuilt tile's spot is looked at before placing (Check): the robot
-    has no perception for that yet, so the run ends with this error rather than guessing."""
-    raise M3labError(f"tile {tile}: looking at its spot before placing it again (a rebuild) needs a check "
-                     "of the spot that m3lab robot does not have yet")
+    """The agent's look at a spot before placing (Check, with `check_before_placing`): an M3
+    robot's laser scans one plane, so it cannot see a spot above the floor; the robot's agent runs
+    with `look_before_rebuild` off (robot_run.make_agent), and a look asked for anyway ends the run
+    with this error rather than a guess."""
+    raise M3labError(f"tile {tile}: a look at its spot before placing it needs a sensor that sees the structure's "
+                     "levels, which an M3 robot (one laser plane) does not have")
 
 
 class _Scans:

@@ -126,6 +126,9 @@ def make_agent(run: RobotRun, cache_xy: tuple[float, float] | None):  # type: ig
         settings = replace(settings, built_batch=a.built_batch)
     if a.no_trading:
         settings = replace(settings, trading=False, split=False)  # as `m3lab team --no-trading`
+    # an M3 robot's laser scans one plane above the floor: it cannot see whether a tile stands on
+    # a higher level, so it rebuilds on the scanning robot's word (its Kinect found the tile missing)
+    settings = replace(settings, look_before_rebuild=False)
     plan = run.plan
     if run.scanning:
         return InspectorAgent(plan.robots, plan.robots, run.ctx, None)  # type: ignore[attr-defined]

@@ -8,7 +8,8 @@ and Start confirmed by the robots, an estop confirmed by all three, the run endi
 summary, and the resumed run's Assign (which lifts the estop latch) confirmed and started. The
 slow tests build the testbed on examples/demo-lab.yaml (the robots' drives apart), and with a tile
 taken away during the build, which the scanning robot's real inspection on the rendered Kinect must
-find and a robot rebuild (xfail: the robot's look before a rebuild is not done).
+find and a robot rebuild (on the scanning robot's word: an M3 robot's laser cannot look at a spot
+above the floor, m3lab.coordinator.correction.Check).
 """
 
 from __future__ import annotations
@@ -95,8 +96,6 @@ def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a rebuild asks the robot to look at the spot first (the agent's Check), "
-                                       "which m3lab robot cannot do yet: the run ends failed (docs/demo.md)")
 def test_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
     with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, take_away="3@120") as lab:
         log = tmp_path / "run.jsonl"

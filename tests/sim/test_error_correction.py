@@ -44,6 +44,19 @@ def test_removed_tiles_are_found_auctioned_and_placed_again() -> None:
     assert result["placements_failed"] == result["missing_detected"] == result["tiles_reawarded"] == 5
 
 
+@pytest.mark.parametrize("look", [True, False])
+def test_a_rebuild_looks_at_its_spot_first_unless_the_robot_cannot_look(look: bool) -> None:
+    """An M3 robot (one laser plane) rebuilds on the scanning robot's word: `m3lab robot` runs
+    its agent with look_before_rebuild off; the simulator's robots look (the world answers)."""
+    removed = {7, 4, 5}
+    cfg = no_trading(SimConfig(robots=2, seed=1))
+    cfg = replace(cfg, agent=replace(cfg.agent, error_correction=True, look_before_rebuild=look),
+                  faults=PlacementFaults(first_fails=frozenset(removed)))
+    result, trace = run(load_structure("testbed"), cfg, record_log=True)
+    assert result["built_once"] and result["violations"] == 0 and result["tiles_reawarded"] == 3
+    assert result["checks_before_placing"] == (3 if look else 0)
+
+
 def test_each_award_goes_to_the_lowest_bid() -> None:
     result, trace = corrected("cube:4", 7, seed=3, probability=0.15)
     assert result["missing_detected"] >= 3
