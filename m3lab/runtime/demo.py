@@ -13,7 +13,6 @@ placement errors, near misses).
 from __future__ import annotations
 
 import json
-import os
 import statistics
 import subprocess
 import time
@@ -121,13 +120,10 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     t0 = time.monotonic()
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
-    # the localizer publishes on m3lab/pose/<id> (the default prefix); the router is this demo's own
-    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, seed=req.seed, take_away=req.take_away, prefix="m3lab")
-    localizer = None
+    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, seed=req.seed, take_away=req.take_away,
+                       localizer=req.localizer)
     with sim:
-        show(f"simulated lab up: {sim.sim_lab} ({len(sim.procs) - 1} robot processes)")
-        if req.localizer:
-            localizer = _start_localizer(sim)
+        show(f"simulated lab up: {sim.sim_lab} ({sim.robot_processes} robot processes)")
         args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
                 "--record", str(req.out / "run.mcap"), "--report", str(req.out / "report.html"),
                 "--overwrite", "--json", "--timeout-s", "300"]
@@ -143,13 +139,6 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
             if operator.poll() is None:
                 operator.terminate()
                 operator.wait(30)
-            if localizer is not None and localizer.poll() is None:
-                localizer.terminate()
-                try:
-                    localizer.wait(15)
-                except subprocess.TimeoutExpired:
-                    localizer.kill()
-                    localizer.wait(10)
     if not summary:
         raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary")
     world = truth(req.out / "world.jsonl")
@@ -163,7 +152,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
             "missing_detected": summary.get("missing_detected"),
             "tiles_reawarded": summary.get("tiles_reawarded"),
             "messages_sent": summary.get("messages_sent"),
-            "robot_processes": len(sim.procs) - 1,
+            "robot_processes": sim.robot_processes,
             "wall_s": time.monotonic() - t0,
             "completed": summary.get("completed", False),
             "built_once": summary.get("built_once"),
@@ -181,15 +170,3 @@ def _localization_figures(folder: Path) -> dict:
     return {"localization_error_p50_m": loc["position_error_p50_m"] if some else None,
             "localization_error_p95_m": loc["position_error_p95_m"] if some else None,
             "localization_samples": loc["samples"]}
-
-
-def _start_localizer(sim: SimulatedLab) -> subprocess.Popen:
-    """`m3lab localize --live --zenoh` on the simulated lab's rendered cameras, on the demo's router,
-    signing its poses under the lab key."""
-    cfg = sim.folder / "localizer-zenoh.json5"
-    cfg.write_text(json.dumps({"mode": "client", "connect": {"endpoints": [sim.endpoint]},
-                               "scouting": {"multicast": {"enabled": False}}}))
-    env = {**os.environ, "M3LAB_LAB_KEY_FILE": str(sim.folder / "lab.key")}
-    return subprocess.Popen([*CLI, "localize", "--live", "--lab", str(sim.sim_lab), "--zenoh", "--zenoh-config", str(cfg),
-                             "--detector", "opencv"], stdout=open(sim.folder / "localizer.jsonl", "w"),
-                            stderr=open(sim.folder / "localizer.err", "w"), env=env)

@@ -12,8 +12,25 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 
+from typing import TYPE_CHECKING
+
 from m3lab.errors import ConfigError
 from m3lab.schema.lab import NetworkSpec
+
+if TYPE_CHECKING:
+    from m3lab.labconfig import LabConfig
+
+
+def lab_key(lab: "LabConfig") -> bytes:
+    """The lab's key (network.key_file, else $M3LAB_LAB_KEY_FILE / $M3LAB_LAB_KEY); refused without
+    one: every process of the lab signs and checks with it."""
+    from m3lab.coordinator.auth import load_lab_key
+
+    key = load_lab_key(key_file=lab.key_file)
+    if key is None:
+        raise ConfigError(f"{lab.path}: no lab key (network.key_file, $M3LAB_LAB_KEY_FILE or $M3LAB_LAB_KEY): "
+                          "the lab's processes act on signed messages only")
+    return key
 
 
 def lab_zenoh_config(network: NetworkSpec):  # type: ignore[no-untyped-def]

@@ -27,6 +27,7 @@ from m3lab.errors import ConfigError, M3labError
 from m3lab.labconfig import LabConfig
 from m3lab.runtime.control import (ESTOP_SENDER, OPERATOR_SENDER, Assign, ControlKeys, Estop, Event, Start, Status,
                                    Stop, plan_to_json)
+from m3lab.runtime.network import lab_key
 from m3lab.runtime.tracker import FINAL, RunTracker, standing_tiles
 
 log = logging.getLogger(__name__)
@@ -67,17 +68,6 @@ class RunOutcome:
     result: dict
     run_id: str
     tracker: RunTracker
-
-
-def lab_key(lab: LabConfig) -> bytes:
-    """The lab's key (network.key_file, else $M3LAB_LAB_KEY_FILE / $M3LAB_LAB_KEY); refused without one."""
-    from m3lab.coordinator.auth import load_lab_key
-
-    key = load_lab_key(key_file=lab.key_file)
-    if key is None:
-        raise ConfigError(f"{lab.path}: no lab key (network.key_file, $M3LAB_LAB_KEY_FILE or $M3LAB_LAB_KEY): "
-                          "the robots act on signed commands only")
-    return key
 
 
 def lab_robots(lab: LabConfig) -> tuple[str, ...]:

@@ -52,6 +52,7 @@ from m3lab.runtime.control import (
     Stop,
 )
 from m3lab.runtime.motion import MotionLimits
+from m3lab.runtime.network import lab_key
 from m3lab.runtime.pose import PoseCorrector
 from m3lab.runtime.robot_run import RobotRun, link_run, prepare_run
 from m3lab.runtime.safety import Deadman, Safeguard
@@ -745,18 +746,6 @@ class _TransitionEvents:
         r = self.robot
         r.event({"kind": "transition", "robot": r.robot.id, "t": r._t(), "machine": type(machine).__name__,
                  "event": str(event), "from": source.id, "to": target.id, "reason": getattr(machine, "reason", "") or ""})
-
-
-def lab_key(lab: LabConfig) -> bytes:
-    """The lab's key: the lab file's network.key_file, else $M3LAB_LAB_KEY_FILE / $M3LAB_LAB_KEY."""
-    from m3lab.behaviours.where import require_lab_key
-    from m3lab.coordinator.auth import load_lab_key
-
-    if lab.key_file is not None:
-        key = load_lab_key(key_file=lab.key_file)
-        assert key is not None
-        return key
-    return require_lab_key("m3lab robot")
 
 
 def run_robot(lab_path: str, robot_id: str, settings: RobotSettings,

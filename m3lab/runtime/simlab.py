@@ -4,6 +4,8 @@
 - `m3lab fake lab` (its own process): every robot's devices from one World, the Kinect and the
   overhead cameras rendered; it writes the simulated lab's lab file;
 - one `m3lab robot` process per robot of that file;
+- with `localizer`, `m3lab localize --live --zenoh` on the rendered overhead frames (the robots'
+  poses, signed, on the lab's prefix; without it the robots drive on odometry alone);
 and then the operator's `m3lab run` (its own process, or the caller's). Every process this
 module starts is ended by its own pid (SIGTERM, then SIGKILL after a grace), on every exit.
 """
@@ -45,9 +47,11 @@ class SimulatedLab:
     take_away: str = ""
     robots: list[str] | None = None     # None: every robot of the lab file
     prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
+    localizer: bool = False             # run the localizer on the rendered cameras (OpenCV's detector)
     endpoint: str = ""
     sim_lab: Path | None = None
-    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)   # the fake lab and the robots
+    localizer_proc: subprocess.Popen | None = None
     _router: object = None
 
     def start(self, timeout_s: float = 120.0) -> "SimulatedLab":
@@ -75,7 +79,15 @@ class SimulatedLab:
             self.procs[robot] = subprocess.Popen([*CLI, "robot", "--lab", str(self.sim_lab), "--robot", robot],
                                                  stdout=subprocess.DEVNULL,
                                                  stderr=open(self.folder / f"robot-{robot}.err", "w"))
+        if self.localizer:
+            self.localizer_proc = subprocess.Popen(
+                [*CLI, "localize", "--live", "--lab", str(self.sim_lab), "--zenoh", "--detector", "opencv"],
+                stdout=open(self.folder / "localizer.jsonl", "w"), stderr=open(self.folder / "localizer.err", "w"))
         return self
+
+    @property
+    def robot_processes(self) -> int:
+        return len(self.procs) - ("fake lab" in self.procs)
 
     def _lab_on_loopback(self) -> Path:
         """The lab file with its network on this router, a fresh prefix and a key of this run only."""
@@ -122,17 +134,22 @@ class SimulatedLab:
             if proc.poll() is not None:
                 err = "fake-lab.err" if name == "fake lab" else f"robot-{name}.err"
                 raise SimLabError(f"{name} ended ({proc.returncode}): {self._tail(err)}")
+        if self.localizer_proc is not None and self.localizer_proc.poll() is not None:
+            raise SimLabError(f"the localizer ended ({self.localizer_proc.returncode}): {self._tail('localizer.err')}")
 
     def stop(self, grace_s: float = 15.0) -> None:
         """Every process this lab started, by its pid: robots first (they make their devices safe)."""
-        order = [n for n in self.procs if n != "fake lab"] + (["fake lab"] if "fake lab" in self.procs else [])
+        procs = dict(self.procs)
+        if self.localizer_proc is not None:
+            procs["localizer"] = self.localizer_proc
+        order = [n for n in procs if n != "fake lab"] + (["fake lab"] if "fake lab" in procs else [])
         for name in order:
-            proc = self.procs[name]
+            proc = procs[name]
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + grace_s
         for name in order:
-            proc = self.procs[name]
+            proc = procs[name]
             try:
                 proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

@@ -81,7 +81,7 @@ DEMO_LAB = Path(__file__).parents[2] / "examples" / "demo-lab.yaml"
 def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
     """Minutes of wall time: 12 fetch-and-place cycles of about 40 s on two robots that share the
     structure's one face, plus the scanning robot's patrols (it holds the faces' zones meanwhile)."""
-    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8) as lab:
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, localizer=True) as lab:
         log = tmp_path / "run.jsonl"
         done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]
@@ -97,7 +97,7 @@ def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
-    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, take_away="3@120") as lab:
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, take_away="3@120", localizer=True) as lab:
         log = tmp_path / "run.jsonl"
         done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration
     from m3lab.labconfig import LabConfig
 
-ZENOH_KEY = "m3lab/pose/{robot}"  # m3lab.behaviours.where.pose_key with the default prefix
+ZENOH_KEY = "<network.prefix>/pose/<robot id>"  # m3lab.behaviours.where.pose_key, the lab file's prefix
 log = logging.getLogger(__name__)
 
 
@@ -144,7 +144,7 @@ def run_live(
     specs = {r.tag_id: TagSpec(r.tag_size, r.tag_height) for r in lab.robots}
     tag_detector = TagDetector(backend=detector)
     recorder = Recorder(record, [c.name for c in lab.cameras]) if record is not None else None
-    publish = _ZenohPublisher(zenoh_config) if use_zenoh or zenoh_config else None
+    publish = _ZenohPublisher(lab, zenoh_config) if use_zenoh or zenoh_config else None
     cameras: list[Camera] = []
     try:
         for config, calibration in zip(lab.cameras, calibrations):
@@ -233,29 +233,34 @@ class Recorder:
 
 
 class _ZenohPublisher:
-    """Publishes JSON poses on `m3lab/pose/<robot id>`, one publisher per robot, each sealed under
-    the lab's key (`m3lab.behaviours.where.pose_signer`): robots take no unsigned pose."""
+    """Publishes JSON poses on `<prefix>/pose/<robot id>` (the lab file's network prefix), one
+    publisher per robot, each sealed under the lab's key (`m3lab.behaviours.where.pose_signer`):
+    robots take no unsigned pose. The session is the lab network's (its routers), unless
+    `--zenoh-config` names another."""
 
-    def __init__(self, config: Path | None = None) -> None:
+    def __init__(self, lab: LabConfig, config: Path | None = None) -> None:
         import zenoh
 
-        from m3lab.behaviours.where import pose_signer, require_lab_key
+        from m3lab.behaviours.where import pose_signer
+        from m3lab.runtime.network import lab_key, open_lab_session
 
-        self._signer = pose_signer(require_lab_key("publishing poses (--zenoh)"))
-
+        self._signer = pose_signer(lab_key(lab))
+        self._prefix = lab.network.prefix
         if config is None:
-            settings = zenoh.Config()
+            self._session = open_lab_session(lab.network)
         else:
             try:
                 settings = zenoh.Config.from_file(str(config))
             except Exception as exc:  # zenoh raises its own ZError for a missing or malformed file
                 raise ConfigError(f"--zenoh-config {config}: {exc}") from None
-        self._session = zenoh.open(settings)
+            self._session = zenoh.open(settings)
         self._publishers: dict[str, Any] = {}
 
     def __call__(self, robot: str, payload: str) -> None:
         if robot not in self._publishers:
-            self._publishers[robot] = self._session.declare_publisher(ZENOH_KEY.format(robot=robot))
+            from m3lab.behaviours.where import pose_key
+
+            self._publishers[robot] = self._session.declare_publisher(pose_key(robot, self._prefix))
         self._publishers[robot].put(self._signer.seal(payload.encode()))
 
     def close(self) -> None:
