@@ -67,6 +67,7 @@ class FakeLab:
         self.servers: dict[str, tuple[str, Callable[[], None]]] = {}   # "<robot>.kinect" / "camera.<name>"
         self.calibrations: dict[str, Path] = {}        # camera name -> the calibration its server renders by
         self.operator = None                           # m3lab.world.operator.TakeAwayOperator, once started
+        self.sweeper = None                            # m3lab.world.operator.FloorSweeper, once started
         self.sensors = None                            # m3lab.mocks.lab_sensors.LabSensors, if served in this process
         self.sensor_process = None                     # m3lab.mocks.sensor_process.SensorProcess, if served apart
         self.with_sensors, self.tag_dir, self.sensors_in_process = sensors, tag_dir, sensors_in_process
@@ -138,12 +139,21 @@ class FakeLab:
         self.operator = TakeAwayOperator(self.world, spec, horizon_s, self.seed).start()
         return self
 
+    def clear_floor(self, after_s: float) -> FakeLab:
+        """The operator picks up tiles that fell to the floor, `after_s` after they fell (FloorSweeper)."""
+        from m3lab.world.operator import FloorSweeper
+
+        self.sweeper = FloorSweeper(self.world, after_s).start()
+        return self
+
     def add_server(self, name: str, url: str, stop: Callable[[], None]) -> None:
         """A sensor served another way (`<robot>.kinect`, `camera.<name>`): its URL goes into the
         lab file, and `stop()` is called when the lab stops."""
         self.servers[name] = (url, stop)
 
     def stop(self) -> None:
+        if self.sweeper is not None:
+            self.sweeper.stop()
         if self.operator is not None:
             self.operator.stop()
         if getattr(self, "_switch_interval", None) is not None:
@@ -246,7 +256,7 @@ def _arm_config(path: Path | None):  # type: ignore[no-untyped-def]
 def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events: Path | None = None,
           timeout_s: float | None = None, tags: Path | None = None, sensors: bool = True,
           wheel_speedup: float | None = None, take_away: str = "", take_away_horizon_s: float = 300.0,
-          truth: Path | None = None) -> int:
+          truth: Path | None = None, clear_floor_s: float | None = None) -> int:
     """`m3lab fake lab`: serve the lab until SIGTERM, SIGINT or SIGHUP (or `timeout_s`), writing
     its lab file to `out`, every world event to `events` as it happens, and to `truth` each robot's
     true pose in every picture the cameras were given (host clock: `m3lab.mocks.localization_error`)."""
@@ -289,6 +299,8 @@ def serve(lab: LabConfig, out: Path, speedup: float = 1.0, seed: int = 0, events
             path = sim.write(out)
             if spec is not None:
                 sim.take_away(spec, take_away_horizon_s)
+            if clear_floor_s is not None:
+                sim.clear_floor(clear_floor_s)
             print(sim.announce(path), flush=True)
             stop.wait(timeout_s)
     finally:

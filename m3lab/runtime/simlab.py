@@ -45,6 +45,7 @@ class SimulatedLab:
     wheel_speedup: float = 1.0
     seed: int = 0
     take_away: str = ""
+    clear_floor_s: float | None = 10.0  # the operator picks up fallen tiles (None: never)
     robots: list[str] | None = None     # None: every robot of the lab file
     prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
     localizer: bool = False             # run the localizer on the rendered cameras (OpenCV's detector)
@@ -68,6 +69,8 @@ class SimulatedLab:
                 "--log", str(self.folder / "world.jsonl"), "--truth", str(self.folder / "truth.jsonl")]
         if self.take_away:
             args += ["--take-away", self.take_away]
+        if self.clear_floor_s is not None:
+            args += ["--clear-floor-s", str(self.clear_floor_s)]
         self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
                                                   text=True)
         line = self._first_line(self.procs["fake lab"], timeout_s)

@@ -1,4 +1,5 @@
-"""What happened in the world, as it happened: placements judged by the truth, near misses, collisions, take-aways."""
+"""What happened in the world, as it happened: placements judged by the truth, near misses, collisions, take-aways
+and the fallen tiles the operator picks up."""
 
 from __future__ import annotations
 
@@ -39,3 +40,13 @@ class Release:
 class TakenAway:
     time_s: float
     tile_id: int
+
+
+@dataclass(frozen=True)
+class Cleared:
+    """The lab's operator picked a fallen tile off the floor (it lay there `after_s`)."""
+
+    time_s: float
+    tile_key: int
+    position: tuple[float, float, float]
+    after_s: float

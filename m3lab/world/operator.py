@@ -55,3 +55,30 @@ class TakeAwayOperator:
     def _run(self) -> None:
         while not self._stop.wait(self.period_s) and self.takeaways.pending:
             self.step()
+
+
+class FloorSweeper:
+    """The same operator picks fallen tiles off the floor `after_s` after they fell (World.clear_floor):
+    the scanning robot still finds their planned places empty, and the robots' lasers do not take
+    the debris in front of the structure for its face."""
+
+    def __init__(self, world: World, after_s: float, period_s: float = 0.5) -> None:
+        if after_s <= 0:
+            raise WorldError(f"fallen tiles cleared after {after_s} s: need a positive time")
+        self.world, self.after_s, self.period_s = world, after_s, period_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="floor-sweeper", daemon=True)
+
+    def start(self) -> FloorSweeper:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            for event in self.world.clear_floor(self.after_s):
+                log.info("operator: a fallen tile picked up at (%.2f, %.2f) after %.0f s", *event.position[:2], event.after_s)

@@ -18,7 +18,7 @@ import numpy as np
 from m3lab.errors import M3labError
 from m3lab.structure.model import Structure, TileType
 from m3lab.world.bodies import GRASP_ABOVE_BOTTOM_M, CacheBody, RobotBody, WorldTile
-from m3lab.world.events import Collision, NearMiss, Release, TakenAway
+from m3lab.world.events import Cleared, Collision, NearMiss, Release, TakenAway
 from m3lab.world.poses import Polygon, Pose2, compose, inverse, polygons_overlap, wrap
 from m3lab.world.snapshot import WorldSnapshot
 from m3lab.world.support import SUPPORT_TOL_M, Planned, Settled, Solid, settle
@@ -59,6 +59,8 @@ class World:
         self.near_misses: list[NearMiss] = []
         self.collisions: list[Collision] = []
         self.taken_away: list[TakenAway] = []
+        self.cleared: list[Cleared] = []
+        self._on_floor_since: dict[int, float] = {}   # fallen (or dropped) tiles' keys: since when
         self.version = 0                          # bumped by every change of geometry
         #: called with each event (Release, NearMiss, Collision, TakenAway) as it happens, under the lock
         self.listeners: list[Callable[[object], None]] = []
@@ -219,6 +221,8 @@ class World:
             tile.position, tile.yaw, tile.id = settled.position, settled.yaw, settled.id
             event = Release(self.now(), robot_id, settled.id, settled.state, settled.error_xy_m,
                             settled.error_yaw_rad, settled.reason)
+            if settled.state == "floor":
+                self._on_floor_since[tile.key] = event.time_s
             self._emit(self.releases, event)
             self._restock()
             self.version += 1
@@ -287,6 +291,23 @@ class World:
             del self.tiles[tile.key]
             self._emit(self.taken_away, TakenAway(self.now(), tile_id))
             self.version += 1
+
+    def clear_floor(self, after_s: float) -> list[Cleared]:
+        """The operator picks up every tile that has lain on the floor for `after_s` (a fallen tile
+        in front of the structure is debris that the robots' lasers would take for a face)."""
+        with self._lock:
+            now, cleared = self.now(), []
+            for key, since in list(self._on_floor_since.items()):
+                tile = self.tiles.get(key)
+                if tile is None or tile.state != "floor":
+                    del self._on_floor_since[key]   # picked up by a robot meanwhile
+                elif now - since >= after_s:
+                    del self._on_floor_since[key], self.tiles[key]
+                    event = Cleared(now, key, tile.position, after_s)
+                    self._emit(self.cleared, event)
+                    cleared.append(event)
+                    self.version += 1
+            return cleared
 
     # -- the truth, read -----------------------------------------------------------------------
     def standing_ids(self) -> frozenset[int]:

@@ -79,6 +79,24 @@ def test_a_tile_without_its_support_falls_to_the_floor_clear_of_the_structure_an
     assert len(base) == 2 and world.standing_ids() == {1, 2}
 
 
+def test_the_operator_picks_fallen_tiles_off_the_floor_after_a_while():
+    from m3lab.world.operator import FloorSweeper
+
+    world = make_world()
+    hold(world, "octagon")
+    let_go_at(world, planned_bottom(world, 4))                            # 3 is not there: it falls
+    segments = len(world.laser_segments())
+    assert world.clear_floor(after_s=60.0) == []                          # not yet
+    cleared = world.clear_floor(after_s=0.0)
+    assert len(cleared) == 1 and not [t for t in world.snapshot().tiles if t.type == "octagon"]
+    assert len(world.laser_segments()) < segments                         # the lasers no longer see it
+    assert world.standing_ids() == {1, 2} and world.cleared == cleared
+    hold(world, "octagon")                                                # a held tile is never swept
+    assert world.clear_floor(after_s=0.0) == [] and world.held_by("m3-1") is not None
+    with pytest.raises(WorldError, match="positive"):
+        FloorSweeper(world, 0.0)
+
+
 def test_a_tile_let_go_too_high_falls_and_one_laid_on_the_base_stands_unplanned():
     world = make_world()
     hold(world, "long_rectangle")

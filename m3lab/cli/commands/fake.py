@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "lab started) or random:N")
     lab.add_argument("--take-away-horizon-s", type=positive_float, default=300.0,
                      help="random:N draws its times within this many seconds (default 300)")
+    lab.add_argument("--clear-floor-s", type=positive_float, metavar="S",
+                     help="the operator picks up a tile that fell to the floor S seconds after it fell (default: "
+                          "never; a fallen tile in front of the structure stops the robots' laser alignment there)")
     lab.add_argument("--no-sensors", action="store_true", help="serve the serial devices only: no Kinect, no cameras")
     lab.set_defaults(func=run_lab)
 
@@ -119,4 +122,4 @@ def run_lab(args: argparse.Namespace) -> int:
     if tags is not None and not tags.is_dir():
         raise ConfigError(f"--tags {tags}: no such folder")
     return serve(load_lab_config(args.lab), out, args.speedup, args.seed, log, args.timeout_s, tags, not args.no_sensors,
-                 args.wheel_speedup, args.take_away, args.take_away_horizon_s, truth)
+                 args.wheel_speedup, args.take_away, args.take_away_horizon_s, truth, args.clear_floor_s)
