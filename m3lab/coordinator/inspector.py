@@ -139,9 +139,12 @@ class InspectorAgent:
         else:
             raise TypeError(f"unknown event {event!r}")
         self._maybe_patrol(out)
-        self._maybe_scan(out)
-        if (self.present >= set(self.ctx.to_build) and not self.auctions and not self.scanning and not self.failed_tiles
-                and not self.claims_waiting):
+        # completeness before the next scan: a scan longer than patrol_s (a minute on the lab)
+        # always ends with a patrol due, and that patrol's scan would otherwise start first, every
+        # time, so COMPLETE was never sent (the demo's first complete build never ended)
+        if not self._all_seen():
+            self._maybe_scan(out)
+        if self._all_seen():
             if not self.complete_sent:
                 self.complete_sent = True
                 for r in range(self.robots):
@@ -153,6 +156,11 @@ class InspectorAgent:
                 out.timers.append((self.settings.give_up_s, ("give_up",)))
         out.stopped = self.stopped
         return out
+
+    def _all_seen(self) -> bool:
+        """Every tile seen in place, none in doubt (a suspect's second look), no auction or claim open."""
+        return (self.present >= set(self.ctx.to_build) and not self.recheck and not self.auctions and not self.scanning
+                and not self.failed_tiles and not self.claims_waiting)
 
     def check_invariants(self) -> None:
         self.link.check_invariants()
