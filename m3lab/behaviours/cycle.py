@@ -2,7 +2,10 @@
 
 The sub-behaviours in order, as a python-statemachine machine: go to the parts cache, align to
 it with the laser, take the tile, back out, go to the structure, align to its base, place the
-tile. Each step's outcome drives the machine; the first failure ends it with the step named.
+tile. Each step's outcome drives the machine; the first failure ends it with the step named,
+except a pickup that came up empty (or out of reach): the arm is lifted clear, the robot backs
+to the cache's approach and aligns again, up to `pick_tries` pickups in all (the tile is still in
+the cache, and one miss on a crowded machine or a nudged cache should not fail a robot).
 The places are given in the lab's world frame by a `Layout` (from the lab config, or the
 simulated scene); the robot knows where it is in that frame from a start pose (the overhead
 cameras', or the operator's) carried forward on odometry.
@@ -63,6 +66,7 @@ class FetchAndPlace(Behaviour, StateMachine):
     to_cache = State(initial=True)
     aligning_to_cache = State()
     picking = State()
+    clearing = State()          # a pickup came up empty: lift the arm and back to the cache's approach
     backing_out = State()
     to_structure = State()
     aligning_to_structure = State()
@@ -71,22 +75,31 @@ class FetchAndPlace(Behaviour, StateMachine):
     failed = State(final=True)
 
     succeeded = (to_cache.to(aligning_to_cache) | aligning_to_cache.to(picking) | picking.to(backing_out)
+                 | clearing.to(aligning_to_cache)
                  | backing_out.to(to_structure) | to_structure.to(aligning_to_structure)
                  | aligning_to_structure.to(placing) | placing.to(done))
-    fail = (to_cache.to(failed) | aligning_to_cache.to(failed) | picking.to(failed) | backing_out.to(failed)
-            | to_structure.to(failed) | aligning_to_structure.to(failed) | placing.to(failed))
+    fail = (to_cache.to(failed) | aligning_to_cache.to(failed) | picking.to(failed) | clearing.to(failed)
+            | backing_out.to(failed) | to_structure.to(failed) | aligning_to_structure.to(failed) | placing.to(failed))
+    retry = picking.to(clearing)
 
-    def __init__(self) -> None:
+    def __init__(self, pick_tries: int = 3) -> None:
+        if pick_tries < 1:
+            raise ValueError(f"pick_tries {pick_tries}: need at least 1")
         self.reason = ""
+        self.pick_tries = pick_tries
+        self.misses: list[str] = []               # why each pickup that was tried again failed
         self.steps: list[tuple[str, float]] = []  # (step, seconds) of each finished step
         super().__init__()
 
     def outcome(self, ok: bool, elapsed_s: float, reason: str = "") -> None:
-        """The current step ended: on to the next, or failed naming the step."""
+        """The current step ended: on to the next, a pickup tried again, or failed naming the step."""
         step = self.state
         self.steps.append((step, elapsed_s))
         if ok:
             self.send("succeeded")
+        elif step == "picking" and len(self.misses) + 1 < self.pick_tries:
+            self.misses.append(reason)
+            self.send("retry")
         else:
             self.reason = f"{step}: {reason}"
             self.send("fail")

@@ -218,6 +218,22 @@ def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings
                          time.monotonic() - t0)
 
 
+def _lift_clear(arm, face: Face | None, laser_mount: tuple[float, float, float],
+                settings: PickupSettings | None) -> tuple[bool, str]:
+    """After an empty pickup: the open gripper lifted above the grasp point, clear of the cache,
+    before the base moves again."""
+    settings = settings or PickupSettings()
+    if face is None:
+        return False, "no cache face to lift clear of"
+    machine = CachePickup(from_base_link(arm.config, grasp_point(face, laser_mount, settings)), settings)
+    try:
+        with LinkMonitor(arm=arm):
+            arm.move_tool(machine._tool(settings.lift_m), gripper=settings.open_rad)
+    except UnreachableError as exc:
+        return False, f"lifting the arm clear: {exc}"
+    return True, ""
+
+
 def _run_arm(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
     """Carry out an arm machine's goals (`goal()`, `report(gripper_rad)`, `abort(reason)`) until it ends;
     while the arm's bus is gone, its driver reopens it and the servos hold (LinkMonitor reports it)."""
@@ -355,6 +371,11 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
         elif state == "picking":
             picked = run_pickup(arm, face, laser_mount, settings)
             ok, reason, holding_rad = picked.holding, picked.reason, picked.gripper_rad
+        elif state == "clearing":  # the pickup came up empty: arm up and open, back out, align again
+            ok, reason = _lift_clear(arm, face, laser_mount, settings)
+            if ok:
+                went = run_goto(create, frames.to_odom(layout.cache_approach, reverse=True))
+                ok, reason = went.arrived, went.reason
         else:  # placing
             if layout.structure_face_middle is not None and face is not None:
                 here = (locate() if locate is not None else None) or frames.to_world(odometry_pose(create))

@@ -22,7 +22,7 @@ from m3lab.viz.events import Allocation, BehaviourTransition, EventLog, TileChan
 PHASES: dict[str, tuple[str, ...]] = {
     "travel": ("to_cache", "backing_out", "to_structure"),
     "align": ("aligning_to_cache", "aligning_to_structure"),
-    "pick": ("picking",),
+    "pick": ("picking", "clearing"),
     "place": ("placing",),
 }
 #: states of a tile that mean a placement it had is gone

@@ -92,3 +92,53 @@ def test_one_tile_fetched_from_the_cache_and_placed_at_the_base(start):
     assert not tile.held
     # the place: 4 cm behind the middle of the base's face (x 1.9, y -0.3..0.3), 5 cm up
     assert tile.position == pytest.approx([1.94, 0.0, 0.05], abs=0.01)
+
+
+def test_an_empty_pickup_is_tried_again_after_the_arm_is_lifted_clear():
+    """A pickup that closes on nothing: the arm goes up open, the robot backs to the cache's
+    approach and aligns again; the third miss in a row fails the cycle naming the step."""
+    from m3lab.behaviours.cycle import FetchAndPlace
+
+    def run(results):
+        m = FetchAndPlace(pick_tries=3)
+        for ok in results:
+            if m.is_terminated:
+                break
+            m.outcome(ok, 0.1, "" if ok else f"{m.state} missed")
+        return m
+
+    m = run([True, True, False, True, True, True, True, True, True, True, True])
+    assert m.done.is_active and m.misses == ["picking missed"]
+    assert [s for s, _ in m.steps] == ["to_cache", "aligning_to_cache", "picking", "clearing", "aligning_to_cache",
+                                      "picking", "backing_out", "to_structure", "aligning_to_structure", "placing"]
+    m = run([True, True, False, True, True, False, True, True, False])
+    assert m.failed.is_active and m.reason == "picking: picking missed" and len(m.misses) == 2
+    assert run([True, True, True, True, False]).reason == "to_structure: to_structure missed"   # no retry elsewhere
+    with pytest.raises(ValueError):
+        FetchAndPlace(pick_tries=0)
+
+
+def test_a_cycle_whose_first_pickup_misses_still_places_the_tile(monkeypatch):
+    """On the simulated robot: the first pickup is made to miss (the gripper told to close short of
+    the tile); the cycle lifts clear, realigns and takes the tile on the second try."""
+    import m3lab.behaviours.runner as runner
+
+    real, calls = runner.run_pickup, []
+
+    def first_misses(arm, face, mount, settings=None, on_step=None):
+        calls.append(face)
+        if len(calls) == 1:
+            return runner.PickupOutcome("failed", "closing: nothing between the fingers", [0.0, 0.0, 0.0], -0.25, 0.0)
+        return real(arm, face, mount, settings, on_step)
+
+    monkeypatch.setattr(runner, "run_pickup", first_misses)
+    start = (0.3, 0.6, 0.2)
+    with FakeRobot.build(start=start) as robot:
+        with Create(robot.paths["create"]) as create, Urg(robot.paths["urg"], sync_clock=False) as urg, \
+                Arm(robot.paths["arm"]) as arm:
+            create.safe()
+            outcome = runner.run_fetch_and_place(create, urg, arm, Layout.default_scene(), start, DEFAULT_LASER_MOUNT)
+        tile = robot.arm.tiles[0]
+    assert outcome.done, outcome.reason
+    assert len(calls) == 2 and [s for s, _ in outcome.steps][2:5] == ["picking", "clearing", "aligning_to_cache"]
+    assert tile.position == pytest.approx([1.94, 0.0, 0.05], abs=0.01)
