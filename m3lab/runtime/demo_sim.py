@@ -1,52 +1,178 @@
-"""The discrete-event simulator against a demo: the same plan, the demo's measured placement times.
+"""The discrete-event simulator against a lab run: the same plan, the lab's measured times.
 
 Issue 16: "the discrete-event simulator, given the demo's measured placement durations, gives the
 same allocation and a completion time within 10 % of the demo's". The run log of a lab run holds
-each placement (robot, tile, start, end on one clock). This module plans the structure as
-`m3lab run` did (m3lab.runtime.operator: the paper's expected times, the lab's assembly robots),
-gives `m3lab.sim.engine.simulate` each tile's measured duration (a rebuilt tile's first one), and
-compares who built each tile and when the last placement ended. A measured duration holds all the
-robot did for that tile: driving, waiting for a zone another robot held, picking and placing.
+each placement (robot, tile, start, end on one clock) and every message the agents were handed.
+This module plans the structure as `m3lab run` did (m3lab.runtime.operator: the paper's expected
+times, the lab's assembly robots), runs the agents with the run's settings (error correction
+when a scanning robot took part: a tile is built only on supports it has seen), and compares who
+built each tile and when the last placement ended.
+
+A placement measured on a lab holds more than the robot's work: its wait for the structure's face,
+which the other assembly robot or the scanning robot held (m3lab.runtime.robot: one face for the
+testbed, every face held by the scanning robot for the whole of its patrol). Given those durations
+as they are, the simulator would count the waits twice where it makes them and miss them where it
+does not. So `lab_times` takes the lab's own times apart, from the log alone, and the simulator
+makes the waits itself with `m3lab.sim.zones.FaceZones`:
+- the face is freed when a placement ends (the robot backs away first) and when a scan ends, which
+  is when the scanning robot's findings (types 12, 13) are delivered;
+- a placement that a freeing fell inside waited for the face and got it then: its time at the face
+  is its end less that moment; every tile's time at the face is the median of these (a scan that
+  found nothing to say frees the face unseen, and would make one of them look long);
+- a placement that nothing freed the face inside did not wait: its duration is all work, and less
+  the time at the face, its work alone (driving to its cache, picking); a placement that may have
+  waited is given the median work alone plus the time at the face (at most its duration);
+- a scan holds the faces from the last freeing before its findings to them: its duration.
+The simulator is then given each tile's work (alone, then at the face), the face, and each scan's
+duration in order (later scans: their median).
 """
 
 from __future__ import annotations
 
+import statistics
+from dataclasses import dataclass
 from pathlib import Path
+
+from m3lab.coordinator.messages import MsgType
+
+#: the scanning robot's findings, sent at the end of a scan
+FINDINGS = (int(MsgType.SENSED_PRESENT), int(MsgType.MISSING))
+#: deliveries of one scan's findings to the robots arrive within this of each other
+SAME_SCAN_S = 1.0
+#: a freeing of the face this close to a placement's start is the robot's own previous placement
+OWN_END_S = 0.5
+
+
+@dataclass(frozen=True)
+class LabTimes:
+    """A lab run's times taken apart (`lab_times`)."""
+
+    work_s: dict[int, float]      # each tile's first placement without its wait for the face
+    at_face_s: float              # the part of a placement at the face (the end of it)
+    alone_s: float                # the part before it (the median of the placements that did not wait)
+    waited: dict[int, float]      # tile -> when the face was freed for it, for those that waited
+    scans_s: tuple[float, ...]    # each scan's time holding the faces, in order
+    scan_ends_s: tuple[float, ...]
+
+
+class _Placements:
+    """The simulator's sink (RunLogWriter's calls): each placement as it ends, kept even when the
+    run, every tile placed, fails to end (the ending check raises after the placements)."""
+
+    def __init__(self) -> None:
+        self.done: list[tuple[int, int, float]] = []   # (robot, tile, end)
+
+    def message(self, entry: dict) -> None:
+        pass
+
+    def placement(self, robot: int, tile: int, start: float, end: float, planned_owner: int,
+                  left_no_tile: bool = False) -> None:
+        self.done.append((robot, tile, end))
+
+
+def _first_placements(log) -> dict[int, dict]:  # type: ignore[no-untyped-def]
+    first: dict[int, dict] = {}
+    for p in sorted(log.placements, key=lambda p: p["start"]):
+        first.setdefault(int(p["tile"]), p)
+    return first
+
+
+def scan_ends(log) -> list[float]:  # type: ignore[no-untyped-def]
+    """When each scan that found something ended: its findings' first delivery."""
+    times = sorted(float(m["t"]) for m in log.messages if m["src"] == log.ids.scanner and int(m["type"]) in FINDINGS)
+    ends: list[float] = []
+    for t in times:
+        if not ends or t - ends[-1] > SAME_SCAN_S:
+            ends.append(t)
+    return ends
+
+
+def lab_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
+    """The lab's times from its run log (the rules in the module's docstring)."""
+    first = _first_placements(log)
+    ends = scan_ends(log)
+    freed = sorted([float(p["end"]) for p in log.placements] + ends)
+    waited: dict[int, float] = {}
+    for tile, p in first.items():
+        inside = [t for t in freed if float(p["start"]) + OWN_END_S < t < float(p["end"])]
+        if inside:
+            waited[tile] = max(inside)
+    if not waited:  # nobody ever waited: the face never mattered
+        at_face = 0.0
+    else:
+        at_face = statistics.median(float(first[t]["end"]) - w for t, w in waited.items())
+    duration = {t: float(p["end"]) - float(p["start"]) for t, p in first.items()}
+    alone_free = [duration[t] - at_face for t in first if t not in waited]
+    alone = statistics.median(alone_free) if alone_free else 0.0
+    # a placement that did not wait is all work; one that did, the usual work (never more than it took)
+    work = {t: min(duration[t], alone + at_face) if t in waited else duration[t] for t in first}
+    scans = []
+    for end in ends:
+        before = [t for t in freed if t < end - SAME_SCAN_S]
+        scans.append(end - max(before) if before else end)
+    return LabTimes(work, at_face, alone, waited, tuple(scans), tuple(ends))
 
 
 def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
-    """`{"allocation_same", "differing_tiles", "demo_completion_s", "sim_completion_s",
-    "completion_difference"}` for the lab run logged at `log_path`."""
-    from m3lab.coordinator.methods import DEFAULT_METHOD, method_settings
+    """`{"compared", "allocation_same", "differing_tiles", "demo_completion_s", "sim_completion_s",
+    "completion_difference", ...}` for the run logged at `log_path`: on a lab run, the simulator
+    with the lab's faces and scans (`lab_times`), and `durations_only`, the simulator given the
+    measured placement durations alone (zone waits inside them, no face shared)."""
     from m3lab.planning.context import PlanningContext
     from m3lab.planning.planner import make_plan
+    from m3lab.runtime.robot_run import agent_settings
     from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
-    from m3lab.sim.engine import simulate
+    from m3lab.sim.engine import PlacementFaults, SimulationError, simulate
     from m3lab.sim.network import NetworkSettings
     from m3lab.sim.runlog import read_run_log
+    from m3lab.sim.zones import FaceZones
     from m3lab.structure.loader import load_structure
 
     log = read_run_log(log_path)
     ids = log.ids
     structure = load_structure(log.settings["structure"])
-    demo_builder: dict[int, str] = {}
-    measured: dict[int, float] = {}
-    for p in sorted(log.placements, key=lambda p: p["start"]):
-        measured.setdefault(int(p["tile"]), float(p["end"]) - float(p["start"]))
-        demo_builder[int(p["tile"])] = str(p["robot"])
-    missing = sorted(set(structure.to_build()) - set(measured))
+    first = _first_placements(log)
+    missing = sorted(set(structure.to_build()) - set(first))
     if missing:
         return {"compared": False, "why": f"the demo placed no tile {missing}"}
+    demo_builder = {t: str(p["robot"]) for p in log.placements for t in [int(p["tile"])]}
+    measured = {t: float(p["end"]) - float(p["start"]) for t, p in first.items()}
     ctx = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
     plan = make_plan(ctx, len(ids.assembly)).plan
-    agents = method_settings(str(log.settings.get("method") or DEFAULT_METHOD))
-    trace = simulate(ctx, plan, measured, seed, agents, NetworkSettings())
-    sim_builder = {p.tile: ids.name(p.robot) for p in trace.placements}
-    differing = sorted(t for t in measured if sim_builder.get(t) != demo_builder.get(t))
+    s = log.settings
+    on_lab = s.get("runner") == "lab"
+    agents = agent_settings(str(s.get("method") or "m3lab"), bool(on_lab and s.get("error_correction", True)),
+                            s.get("split"), s.get("built_batch"), bool(s.get("no_trading", False)))
     demo_end = max(float(p["end"]) for p in log.placements)
-    sim_end = max(p.end for p in trace.placements)
-    return {"compared": True, "allocation_same": not differing, "differing_tiles": differing,
-            "demo_allocation": {r: sorted(t for t, b in demo_builder.items() if b == r) for r in ids.assembly},
-            "sim_allocation": {r: sorted(t for t, b in sim_builder.items() if b == r) for r in ids.assembly},
-            "demo_completion_s": demo_end, "sim_completion_s": sim_end,
-            "completion_difference": (sim_end - demo_end) / demo_end if demo_end > 0 else None}
+
+    def run(actual: dict[int, float], faults: PlacementFaults | None, zones: FaceZones | None) -> dict:
+        placements = _Placements()
+        ending = ""
+        try:
+            simulate(ctx, plan, actual, seed, agents, NetworkSettings(), faults=faults, zones=zones, sink=placements)
+        except SimulationError as exc:
+            if len({t for _, t, _ in placements.done}) < len(first):
+                raise
+            ending = str(exc)  # every tile placed, and then the run did not end: said, not hidden
+        builder = {tile: ids.name(robot) for robot, tile, _ in placements.done}
+        end = max(e for _, _, e in placements.done)
+        return {"allocation_same": builder == demo_builder, "sim_ended": not ending, "sim_ending_problem": ending,
+                "differing_tiles": sorted(t for t in first if builder.get(t) != demo_builder.get(t)),
+                "sim_allocation": {r: sorted(t for t, b in builder.items() if b == r) for r in ids.assembly},
+                "sim_completion_s": end,
+                "completion_difference": (end - demo_end) / demo_end if demo_end > 0 else None}
+
+    out = {"compared": True, "demo_completion_s": demo_end,
+           "demo_allocation": {r: sorted(t for t, b in demo_builder.items() if b == r) for r in ids.assembly}}
+    if not (on_lab and agents.error_correction):
+        return {**out, **run(measured, None, None), "model": "durations"}
+    times = lab_times(log)
+    faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
+                             scan_durations_s=times.scans_s)
+    zones = FaceZones(default_at_face_s=times.at_face_s)
+    durations_only = run(measured, PlacementFaults(), None)
+    return {**out, **run(times.work_s, faults, zones), "model": "faces and scans",
+            "at_face_s": times.at_face_s, "alone_s": times.alone_s, "scans_s": list(times.scans_s),
+            "work_s": {str(t): v for t, v in sorted(times.work_s.items())},
+            "durations_only": {k: durations_only[k] for k in
+                               ("allocation_same", "differing_tiles", "sim_completion_s", "completion_difference", "sim_ended")}}

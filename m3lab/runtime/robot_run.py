@@ -105,27 +105,37 @@ def prepare_run(assign: Assign, robot_id: str) -> RobotRun:
     return RobotRun(assign, structure, ctx, plan, ids, assign.robots.index(robot_id), correcting)
 
 
+def agent_settings(method: str, correcting: bool, split: bool | None = None, built_batch: int | None = None,
+                   no_trading: bool = False):  # type: ignore[no-untyped-def]
+    """The AgentSettings of a run on a lab (its Assign, or its run log's settings): the method's,
+    error correction when a scanning robot takes part; ConfigError for a method or batch that is wrong."""
+    from m3lab.coordinator.methods import method_settings
+    from m3lab.errors import ConfigError
+
+    settings = replace(method_settings(method), error_correction=correcting)
+    if split is not None:
+        settings = replace(settings, split=split)
+    if built_batch is not None:
+        if built_batch < 1:
+            raise ConfigError(f"built_batch {built_batch}: need at least 1")
+        settings = replace(settings, built_batch=built_batch)
+    if no_trading:
+        settings = replace(settings, trading=False, split=False)  # as `m3lab team --no-trading`
+    return settings
+
+
 def make_agent(run: RobotRun, cache_xy: tuple[float, float] | None):  # type: ignore[no-untyped-def]
     """The agent the simulator runs: AssemblyAgent, or the InspectorAgent of the scanning robot."""
     from m3lab.coordinator.inspector import InspectorAgent
-    from m3lab.coordinator.methods import method_settings
     from m3lab.coordinator.wiring import assembly_agent
     from m3lab.errors import ConfigError
     from m3lab.planning.roots import ring_neighbours
 
     a = run.assign
     try:
-        settings = replace(method_settings(a.method), error_correction=run.correcting)
+        settings = agent_settings(a.method, run.correcting, a.split, a.built_batch, a.no_trading)
     except ConfigError as exc:
         raise Rejected("garbage", str(exc)) from None
-    if a.split is not None:
-        settings = replace(settings, split=a.split)
-    if a.built_batch is not None:
-        if a.built_batch < 1:
-            raise Rejected("garbage", f"built_batch {a.built_batch}: need at least 1")
-        settings = replace(settings, built_batch=a.built_batch)
-    if a.no_trading:
-        settings = replace(settings, trading=False, split=False)  # as `m3lab team --no-trading`
     plan = run.plan
     if run.scanning:
         return InspectorAgent(plan.robots, plan.robots, run.ctx, None)  # type: ignore[attr-defined]

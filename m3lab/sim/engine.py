@@ -25,13 +25,14 @@ from m3lab.coordinator.agent import AgentSettings, AssemblyAgent, Build, Placeme
 from m3lab.coordinator.correction import Check, Checked
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.messages import Message
-from m3lab.errors import M3labError
+from m3lab.errors import ConfigError, M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.plan import Plan
 from m3lab.planning.roots import ring_neighbours
 from m3lab.sim.network import Network, NetworkSettings
 from m3lab.sim.sensing import PERFECT, SensingModel
 from m3lab.sim.takeaway import TakeAways, TakeAwaySpec
+from m3lab.sim.zones import FaceZones, ZoneQueues
 
 #: from this many tiles, a run shows its progress on a terminal (stderr)
 BIG_RUN = 5_000
@@ -48,6 +49,19 @@ class PlacementFaults:
     take_away: TakeAwaySpec = TakeAwaySpec()  # tiles the world takes away during the run
     check_s: float = 1.0                     # a robot's look at a spot before placing (rebuilds, or all)
     sensing: SensingModel = PERFECT          # the scanning robot's answers (m3lab.sim.sensing)
+    scan_durations_s: tuple[float, ...] = ()  # scan k (from 0) takes the k-th (a lab's, measured), later ones scan_s
+
+    def __post_init__(self) -> None:
+        if any(not s > 0.0 for s in (self.scan_s, *self.scan_durations_s)):
+            raise ConfigError(f"a scan's duration must be more than 0 s: {(self.scan_s, *self.scan_durations_s)}")
+
+    def scan_time_s(self, k: int) -> float:
+        """How long scan number `k` (from 0) takes."""
+        return self.scan_durations_s[k] if k < len(self.scan_durations_s) else self.scan_s
+
+    @property
+    def longest_scan_s(self) -> float:
+        return max((self.scan_s, *self.scan_durations_s))
 
     @property
     def any(self) -> bool:
@@ -114,6 +128,13 @@ class RunTrace:
 WORLD = -1
 
 
+@dataclass(frozen=True)
+class _AtFace:
+    """A robot placing `tile` has done its work alone and asks for its face (FaceZones)."""
+
+    tile: int
+
+
 class SimulationError(M3labError):
     """A run could not complete (a deadlock, or the time limit was reached)."""
 
@@ -130,7 +151,7 @@ def ending_bound_s(settings: AgentSettings, robots: int, faults: PlacementFaults
     """
     scan = 0.0
     if settings.error_correction:
-        scan = (faults.scan_s if faults else 10.0) + 2.0 + 4 * settings.retry.max_timeout_s
+        scan = (faults.longest_scan_s if faults else 10.0) + 2.0 + 4 * settings.retry.max_timeout_s
     return scan + robots * settings.end_give_up_s + settings.grace_s + 2 * settings.end_repeat_s
 
 
@@ -179,6 +200,7 @@ def simulate(
     sink=None,
     check_invariants: bool = False,
     fail: dict[int, float] | None = None,
+    zones: FaceZones | None = None,
 ) -> RunTrace:
     """Run one experiment; `slowdown` multiplies the placement times of the robots it names.
 
@@ -189,6 +211,8 @@ def simulate(
     `check_invariants`, every agent's `check_invariants()` runs after each of its events.
     `fail` maps assembly robots to the time each goes silent (m3lab.coordinator.failure): from
     then on it handles no event and sends nothing, and the placement it was making is lost.
+    With `zones` (m3lab.sim.zones), placements and scans take turns at the structure's faces, as
+    on a lab: a placement's last part and every scan wait for the face(s) another holds.
     """
     faults = faults or PlacementFaults()
     if faults.any and not agent_settings.error_correction:
@@ -235,6 +259,24 @@ def simulate(
     heapq.heapify(queue)
     being_placed: set[int] = set()
     scans = 0
+    queues = ZoneQueues(zones.faces()) if zones is not None else None
+    at_face: dict[int, tuple[Placement, float]] = {}   # robot -> its placement waiting for its face, time there
+    scan_asked: tuple[int, ...] = ()                    # the tiles of the scan waiting for the faces
+
+    def granted(who: int, t: float) -> None:
+        """`who` holds the face(s) it asked for at `t`: its placement's end, or its scan, is due."""
+        if inspector is not None and who == inspector.me:
+            sensed = tuple((tile, faults.sensing.answer(seed, scans, tile, tile in finished_at)) for tile in scan_asked)
+            heapq.heappush(queue, (t + faults.scan_time_s(scans - 1), next(counter), who, ScanDone(sensed)))
+            return
+        placement, hold_s = at_face.pop(who)
+        placement.end = t + hold_s
+        heapq.heappush(queue, (placement.end, next(counter), who, PlacementDone(placement.tile)))
+
+    def release(who: int, t: float) -> None:
+        if queues is not None:
+            for holder in queues.release(who):
+                granted(holder, t)
     placed_on_standing = 0   # a placement onto a tile that stands: what the check before a rebuild prevents
     limit = time_limit_s if time_limit_s is not None else 50.0 * sum(actual.values()) + 3600.0
     log: list[dict] = []
@@ -266,9 +308,20 @@ def simulate(
         if robot in dead:
             if isinstance(event, PlacementDone):  # the placement it was making is lost: no tile
                 _lose_placement(robot, event.tile, placed, placements, started)
-            if isinstance(event, (PlacementDone, Checked)):
+                release(robot, now)
+            if isinstance(event, _AtFace):
+                at_face.pop(robot, None)
+                _lose_placement(robot, event.tile, placed, placements, started)
+            if isinstance(event, (PlacementDone, Checked, _AtFace)):
                 being_placed.discard(event.tile)
             continue
+        if isinstance(event, _AtFace):
+            assert queues is not None and zones is not None
+            if queues.ask(robot, (zones.face(event.tile),)):
+                granted(robot, now)
+            continue
+        if isinstance(event, (PlacementDone, ScanDone)):
+            release(robot, now)
         if isinstance(event, Message) and (record_log or sink is not None):
             entry = {"t": now, **event.to_dict()}
             if record_log:
@@ -307,8 +360,13 @@ def simulate(
         for action in out.actions:
             if isinstance(action, Scan):
                 scans += 1
+                if queues is not None and zones is not None:
+                    scan_asked = action.tiles
+                    if queues.ask(robot, zones.faces()):
+                        granted(robot, now)
+                    continue
                 sensed = tuple((t, faults.sensing.answer(seed, scans, t, t in finished_at)) for t in action.tiles)
-                heapq.heappush(queue, (now + faults.scan_s, next(counter), robot, ScanDone(sensed)))
+                heapq.heappush(queue, (now + faults.scan_time_s(scans - 1), next(counter), robot, ScanDone(sensed)))
             elif isinstance(action, Check):  # the robot's own look: the world answers
                 tile = action.tile
                 gone = tuple(s for s in preds[tile] if s not in finished_at)
@@ -326,9 +384,15 @@ def simulate(
                 if any(c not in placed_once for c in agents[robot].forest.children.get(tile, ())):
                     order_violations += 1
                 end = now + actual[tile] * (slowdown.get(robot, 1.0) if slowdown else 1.0)
-                placements.append(Placement(robot, tile, now, end))
+                placement = Placement(robot, tile, now, end)
+                placements.append(placement)
                 started[(robot, tile)] = now
-                heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
+                if zones is not None:
+                    alone, hold = zones.split(tile, end - now)
+                    at_face[robot] = (placement, hold)
+                    heapq.heappush(queue, (now + alone, next(counter), robot, _AtFace(tile)))
+                else:
+                    heapq.heappush(queue, (end, next(counter), robot, PlacementDone(tile)))
         if all(a.stopped or i in dead for i, a in enumerate(nodes)):
             break
     progress.close()

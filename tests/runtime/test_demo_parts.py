@@ -66,3 +66,40 @@ def test_the_localization_error_judges_each_pose_by_the_picture_nearest_its_stam
         + '{"robot": "m3-1", "sta')   # a line torn by the localizer's end
     loc = localization(tmp_path)
     assert loc["samples"] == 2 and loc["position_error_max_m"] == pytest.approx(0.002)
+
+
+def test_a_lab_runs_faces_and_scans_are_taken_from_its_log_and_the_simulator_reproduces_it(tmp_path: Path) -> None:
+    """A lab run played by the simulator with faces and scans of its own (m3lab.sim.zones), logged
+    as `m3lab run` logs one (robots by id, only placements and deliveries): its times are taken
+    apart again from the log alone, and the comparison finds the same allocation and completion."""
+    from dataclasses import replace
+
+    from m3lab.coordinator.methods import method_settings
+    from m3lab.planning.context import PlanningContext
+    from m3lab.planning.planner import make_plan
+    from m3lab.runtime.demo_sim import lab_times, simulator_comparison
+    from m3lab.sim.buildtimes import PAPER_DISTRIBUTION, expected_times
+    from m3lab.sim.engine import PlacementFaults, simulate
+    from m3lab.sim.network import NetworkSettings
+    from m3lab.sim.runlog import RunLogWriter, read_run_log
+    from m3lab.sim.zones import FaceZones
+    from m3lab.structure.loader import load_structure
+
+    structure = load_structure("testbed")
+    ctx = PlanningContext.of(structure, expected_times(structure, PAPER_DISTRIBUTION))
+    plan = make_plan(ctx, 2).plan
+    settings = {"runner": "lab", "structure": "testbed", "robots": 2, "method": "m3lab", "lab": "lab.yaml",
+                "robot_ids": {"assembly": ["m3-1", "m3-2"], "scanner": "scanner"}, "run_id": "r",
+                "error_correction": True}
+    path = tmp_path / "lab-run.jsonl"
+    with RunLogWriter(path, settings) as writer:
+        simulate(ctx, plan, {t: 50.0 for t in ctx.to_build}, 0, replace(method_settings("m3lab"), error_correction=True),
+                 NetworkSettings(), faults=PlacementFaults(scan_s=25.0), zones=FaceZones(default_at_face_s=20.0),
+                 sink=writer)
+    times = lab_times(read_run_log(path))
+    assert times.at_face_s == pytest.approx(20.0, abs=0.1) and times.alone_s == pytest.approx(30.0, abs=0.1)
+    assert times.scans_s and all(s == pytest.approx(25.0, abs=0.1) for s in times.scans_s)
+    same = simulator_comparison(path)
+    assert same["model"] == "faces and scans" and same["allocation_same"] and same["sim_ended"]
+    assert same["completion_difference"] == pytest.approx(0.0, abs=0.005)
+    assert same["durations_only"]["completion_difference"] < -0.05  # the waits counted as work, no face shared
