@@ -9,8 +9,9 @@ the localizer, three `m3lab robot`, `m3lab run`), then from what it wrote:
 - placement error by the truth (median, max of the releases that stood at their planned place);
 - localization error by the truth (p50, p95 of the localizer's poses against the picture each
   came from: `m3lab fake lab --truth`);
-- the discrete-event simulator given the run's measured placement durations
-  (m3lab.runtime.demo_sim): the same allocation? the completion time's difference.
+- the discrete-event simulator given the run's measured times (m3lab.runtime.demo_sim: each tile's
+  work, its time at the structure's face, each scan's): the same allocation? the completion's
+  difference (`python bench/bench_demo_sim.py RUN_LOG` for one log, tile by tile).
 The machine's load (1-minute average) is printed with each run. A run that did not complete is
 shown with its robots' states and the end of `m3lab run`'s output: the figures are never guessed.
 """
@@ -28,7 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from m3lab.runtime.demo_sim import simulator_comparison  # noqa: E402
+from m3lab.runtime.demo_sim import comparison_summary, describe  # noqa: E402
 from m3lab.runtime.simlab import CLI  # noqa: E402
 
 
@@ -45,11 +46,8 @@ def one_run(folder: Path, seed: int, extra: list[str]) -> dict:
     else:
         out["problem"] = done.stderr.strip().splitlines()[-3:]
     log = folder / "run.jsonl"
-    if log.exists():
-        try:
-            out["simulator"] = simulator_comparison(log, seed)
-        except Exception as exc:  # noqa: BLE001 (a figure that cannot be taken is said so)
-            out["simulator"] = {"compared": False, "why": str(exc)}
+    if "simulator" not in out and log.exists():  # a demo that ended without its line: its log still compares
+        out["simulator"] = comparison_summary(log, seed)
     return out
 
 
@@ -83,12 +81,7 @@ def main() -> int:
         print(f"  placement error median {mm(r.get('placement_error_median_m'))}, max {mm(r.get('placement_error_max_m'))}; "
               f"localization p50 {mm(r.get('localization_error_p50_m'))}, p95 {mm(r.get('localization_error_p95_m'))} "
               f"({r.get('localization_samples')} poses); near misses {r.get('near_misses')}, collisions {r.get('collisions')}")
-        if sim.get("compared"):
-            print(f"  simulator: allocation {'the same' if sim['allocation_same'] else 'differs in ' + str(sim['differing_tiles'])}, "
-                  f"completion {sim['sim_completion_s']:.0f} s against the demo's {sim['demo_completion_s']:.0f} s "
-                  f"({100 * sim['completion_difference']:+.1f} %)")
-        else:
-            print(f"  simulator: not compared ({sim.get('why', 'no run log')})")
+        print("  " + describe(sim))
         if "problem" in r:
             print("  problem:", " | ".join(r["problem"]))
     done = [r for r in runs if r.get("completed")]

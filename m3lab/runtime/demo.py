@@ -116,6 +116,7 @@ def localization(folder: Path) -> dict:
 
 
 def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
+    from m3lab.runtime.demo_sim import comparison_summary
     from m3lab.structure.loader import load_structure
 
     t0 = time.monotonic()
@@ -172,7 +173,9 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
             "near_misses": world["near_misses"], "collisions": world["collisions"],
             **_localization_figures(req.out),
             "report": summary.get("report"), "recording": summary.get("recording"),
-            "log": str(req.out / "run.jsonl")}
+            "log": str(req.out / "run.jsonl"),
+            # the discrete-event simulator given this run's measured times (m3lab.runtime.demo_sim)
+            "simulator": comparison_summary(req.out / "run.jsonl", req.seed)}
 
 
 def _localization_figures(folder: Path) -> dict:

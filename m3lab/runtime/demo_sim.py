@@ -156,10 +156,14 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
             ending = str(exc)  # every tile placed, and then the run did not end: said, not hidden
         builder = {tile: ids.name(robot) for robot, tile, _ in placements.done}
         end = max(e for _, _, e in placements.done)
+        ends: dict[int, float] = {}
+        for _, tile, e in placements.done:
+            ends.setdefault(tile, e)  # a tile's first placement, as the lab's
         return {"allocation_same": builder == demo_builder, "sim_ended": not ending, "sim_ending_problem": ending,
                 "differing_tiles": sorted(t for t in first if builder.get(t) != demo_builder.get(t)),
                 "sim_allocation": {r: sorted(t for t, b in builder.items() if b == r) for r in ids.assembly},
                 "sim_completion_s": end,
+                "tile_ends_s": {str(t): [float(first[t]["end"]), ends.get(t)] for t in sorted(first)},
                 "completion_difference": (end - demo_end) / demo_end if demo_end > 0 else None}
 
     out = {"compared": True, "demo_completion_s": demo_end,
@@ -176,3 +180,30 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
             "work_s": {str(t): v for t, v in sorted(times.work_s.items())},
             "durations_only": {k: durations_only[k] for k in
                                ("allocation_same", "differing_tiles", "sim_completion_s", "completion_difference", "sim_ended")}}
+
+
+#: what `m3lab demo` and bench/bench_demo.py show of the comparison
+SUMMARY_KEYS = ("compared", "why", "model", "allocation_same", "differing_tiles", "demo_completion_s",
+                "sim_completion_s", "completion_difference", "sim_ended")
+
+
+def comparison_summary(log_path: Path, seed: int = 0) -> dict:
+    """The comparison's main figures for a run log, or `{"compared": False, "why"}` when it cannot be made
+    (a run cut short before every tile was placed, a log that does not read)."""
+    from m3lab.errors import M3labError
+
+    try:
+        full = simulator_comparison(log_path, seed)
+    except M3labError as exc:
+        return {"compared": False, "why": str(exc)}
+    return {k: full[k] for k in SUMMARY_KEYS if k in full}
+
+
+def describe(summary: dict) -> str:
+    """One line for a terminal."""
+    if not summary.get("compared"):
+        return f"simulator: not compared ({summary.get('why', 'no run log')})"
+    same = "the same" if summary["allocation_same"] else f"differs in tiles {summary['differing_tiles']}"
+    ended = "" if summary.get("sim_ended", True) else " (then the simulated run did not end either)"
+    return (f"simulator ({summary['model']}): allocation {same}, completion {summary['sim_completion_s']:.0f} s "
+            f"against the lab's {summary['demo_completion_s']:.0f} s ({100 * summary['completion_difference']:+.1f} %){ended}")

@@ -44,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from m3lab.errors import ConfigError
     from m3lab.runtime.demo import EXAMPLE_LAB, DemoRequest, run_demo
+    from m3lab.runtime.demo_sim import describe
 
     out = Path(args.out)
     if out.exists() and any(out.iterdir()) and not args.overwrite:
@@ -63,4 +64,5 @@ def run(args: argparse.Namespace) -> int:
               f"{result['violations']} violations, {result['taken_away']} taken away, {result['missing_detected']} "
               f"found missing, {result['tiles_reawarded']} re-awarded, {result['wall_s']:.0f} s; "
               f"report {result['report']}, recording {result['recording']}")
+        print(describe(result["simulator"]))
     return 0 if result["completed"] and result["placed"] == result["structure_size"] else 1
