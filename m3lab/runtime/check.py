@@ -96,12 +96,15 @@ def probe_urg(url: str, model: str) -> dict[str, Any]:
             "scan_points": int(np.isfinite(scan.ranges).sum()), "scan_steps": int(scan.ranges_mm.size)}
 
 
-def probe_arm(url: str, config: ArmConfig) -> dict[str, Any]:
+def probe_arm(url: str, config: ArmConfig, latency_timer_ms: float | None = None) -> dict[str, Any]:
+    """`latency_timer_ms`: the bus adapter's, from the lab file, as `m3lab robot` opens the arm (a
+    status packet is waited for 2 x latency + 2 ms; the simulated lab's arms answer within 202 ms)."""
     from m3lab.drivers.crustcrawler import control_table as ct
     from m3lab.drivers.crustcrawler.arm import Arm
 
     servos = []
-    with Arm(url, config, retries=ARM_RETRIES, reconnect_s=RECONNECT_S) as arm:
+    timer = {} if latency_timer_ms is None else {"latency_timer_ms": latency_timer_ms}
+    with Arm(url, config, retries=ARM_RETRIES, reconnect_s=RECONNECT_S, **timer) as arm:
         models = arm.check_servos()
         for joint in (*config.joints, config.gripper):
             fields = arm.read_state_raw(joint.servo_id)
@@ -170,7 +173,8 @@ def probes(lab: LabConfig, robot_id: str | None = None) -> list[Probe]:
             found.append(_probe(robot, "urg", d.urg.url, lambda u=d.urg.url, m=d.urg.model: probe_urg(u, m)))
         if d.arm is not None:
             config = load_config(robot.arm_config) if robot.arm_config else default_config()
-            found.append(_probe(robot, "arm", d.arm.url, lambda u=d.arm.url, c=config: probe_arm(u, c)))
+            found.append(_probe(robot, "arm", d.arm.url,
+                                lambda u=d.arm.url, c=config, t=d.arm.latency_timer_ms: probe_arm(u, c, t)))
         if d.kinect is not None:
             found.append(_probe(robot, "kinect", d.kinect.url, lambda u=d.kinect.url: probe_kinect(u)))
     if robot_id is None:

@@ -156,3 +156,25 @@ def test_an_unknown_robot_is_exit_2(lab: SimulatedLab, capsys) -> None:  # type:
     assert main(["check", "--lab", str(lab.write()), "--robot", "m3-9"]) == 2
     err = capsys.readouterr().err
     assert "'m3-9': no such robot" in err and "m3-1, m3-2, scanner" in err
+
+
+def test_the_arm_is_waited_for_as_long_as_the_lab_files_bus_adapter_says(tmp_path: Path, lab: SimulatedLab) -> None:
+    """A bus whose status packets come 60 ms late (a USB adapter's latency timer of 100 ms, as the
+    simulated lab's arms are written) answers when the lab file says so, and not within the AX's
+    default 34 ms otherwise: the check waits as `m3lab robot` does, no longer, no shorter."""
+    from m3lab.labconfig import load_lab_config
+    from m3lab.mocks.fake_arm import AxBus, AxServo
+    from m3lab.runtime.check import check_lab
+
+    with PtyDevice(AxBus([AxServo(i) for i in range(1, 7)]), Faults(delay_s=0.06)) as late:
+        data = yaml.safe_load(lab.write().read_text())
+        data["robots"][0]["devices"]["arm"]["url"] = late.path
+        default = tmp_path / "default.yaml"
+        default.write_text(yaml.safe_dump(data))
+        data["robots"][0]["devices"]["arm"]["latency_timer_ms"] = 100
+        slow_adapter = tmp_path / "slow-adapter.yaml"
+        slow_adapter.write_text(yaml.safe_dump(data))
+        arm = {r.device: r for r in check_lab(load_lab_config(slow_adapter), "m3-1")}["m3-1.arm"]
+        assert arm.ok, arm.error
+        arm = {r.device: r for r in check_lab(load_lab_config(default), "m3-1")}["m3-1.arm"]
+        assert not arm.ok and "34 ms" in str(arm.error)
