@@ -116,7 +116,8 @@ class Arm:
         """Run an SDK call returning (..., result, error) and map failures to errors.
 
         A timeout, a corrupt status packet, a status whose checksum bit says the servo got our
-        instruction damaged, or a reply that `valid` rejects (e.g. the wrong length) is counted
+        instruction damaged, a reply that `valid` rejects (e.g. the wrong length), or one too
+        short for the SDK (an earlier try's late status packet) is counted
         and tried again, up to `retries` more times. `first` is the outcome of a first call
         already made (read_bytes' fast path), taken as the first attempt.
         """
@@ -125,7 +126,15 @@ class Arm:
             if attempt:
                 self.stats.retries += 1
             self.stats.transactions += 1
-            *value, result, error = first if attempt == 0 and first is not None else call()
+            try:
+                *value, result, error = first if attempt == 0 and first is not None else call()
+            except IndexError:
+                # dynamixel-sdk indexes a reply shorter than it asked for: the status packet of an
+                # earlier try, late past its window and past the flush before this instruction
+                # (a ping's, taken as the reply to ping's read of the model number). Corrupt: again.
+                self.stats.corrupt += 1
+                result = COMM_RX_CORRUPT
+                continue
             if result == COMM_SUCCESS and not error:  # the common case, without building ErrorFlag values
                 value = value[0] if value else None
                 if valid is None or valid(value):

@@ -245,3 +245,28 @@ def test_move_sets_goals_before_torque_and_keeps_the_gripper(arm: Arm, bus: AxBu
     torque_at = next(i for i, p in enumerate(sent) if p.instruction == Instruction.WRITE and p.params[0] == 24)
     assert goal_at < torque_at
     assert gripper.get("goal_position") == 600 and gripper.get("present_position") == 600
+
+
+
+def test_a_reply_too_short_for_the_sdk_is_corrupt_and_tried_again(arm: Arm) -> None:
+    """dynamixel-sdk indexes a reply shorter than it asked for (IndexError): on a loaded host an
+    earlier try's late status packet (a ping's, no parameters) arrives after the flush before ping's
+    read of the model number and is taken for its reply (seen in `m3lab check`). The driver counts
+    it corrupt and tries again: an answer, or its own ProtocolError, never an IndexError."""
+    from dynamixel_sdk import COMM_SUCCESS as OK
+
+    replies = iter([IndexError("list index out of range"), (12, OK, 0)])
+
+    def call():  # type: ignore[no-untyped-def]
+        reply = next(replies)
+        if isinstance(reply, Exception):
+            raise reply
+        return reply
+
+    assert arm._transact("ping", 1, call) == 12 and arm.stats.corrupt == 1 and arm.stats.retries == 1
+
+    def always_short():  # type: ignore[no-untyped-def]
+        raise IndexError("list index out of range")
+
+    with pytest.raises(ProtocolError, match="corrupt status packet from servo 1"):
+        arm._transact("ping", 1, always_short)
