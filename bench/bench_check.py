@@ -70,7 +70,7 @@ def bench_lab(lab: Path, runs: int) -> dict:
         folder = Path(tmp)
         proc, sim_lab = start_fake_lab(lab, folder)
         try:
-            walls, exits, answering, kinds = [], [], [], defaultdict(list)
+            walls, exits, answering, slowest, kinds = [], [], [], [], defaultdict(list)
             devices = 0
             for _ in range(runs):
                 t0 = time.perf_counter()
@@ -82,11 +82,13 @@ def bench_lab(lab: Path, runs: int) -> dict:
                 answering.append(sum(1 for d in report["devices"] if d["ok"]))
                 for d in report["devices"]:
                     kinds[d["kind"]].append(d["elapsed_s"])
+                slowest.append(max((d["elapsed_s"] for d in report["devices"]), default=0.0))
                 if done.returncode != 0:
                     print(f"{lab.name}: exit {done.returncode}: {done.stderr.strip()[-400:]}", file=sys.stderr)
         finally:
             stop(proc)
     return {"lab": str(lab.relative_to(ROOT)), "devices": devices, "runs": runs, "command": spread(walls),
+            "slowest_probe": spread(slowest),
             "exit_codes": exits, "answering": answering,
             "probe_by_kind": {k: {**spread(v), "count": len(v) // runs} for k, v in sorted(kinds.items())}}
 
@@ -118,6 +120,9 @@ def main() -> int:
         print(f"{r['lab']}: {r['devices']} devices; exit codes {sorted(set(r['exit_codes']))}, answering "
               f"{min(r['answering'])}-{max(r['answering'])} of {r['devices']}")
         print(f"  the command (start to exit): median {c['median_s']:.2f} s (min {c['min_s']:.2f}, max {c['max_s']:.2f})")
+        w = r["slowest_probe"]
+        print(f"  its slowest probe (the probes run side by side): median {w['median_s']:.2f} s "
+              f"(min {w['min_s']:.2f}, max {w['max_s']:.2f})")
         for kind, k in r["probe_by_kind"].items():
             print(f"  {kind:<7} x{k['count']}: probe median {k['median_s']:.3f} s (min {k['min_s']:.3f}, max {k['max_s']:.3f})")
     return 0 if all(set(r["exit_codes"]) == {0} for r in labs) else 1
