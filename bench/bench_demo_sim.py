@@ -39,8 +39,8 @@ def main() -> int:
         return 1
     if r["model"] == "faces and scans":
         scans = r["scans_s"]
-        print(f"the lab's times from {args.log}: work alone {r['alone_s']:.1f} s, at the face {r['at_face_s']:.1f} s, "
-              f"{len(scans)} scans that found something: median {statistics.median(scans):.1f} s "
+        print(f"the lab's times ({r['times']}) from {args.log}: work alone median {r['alone_s']:.1f} s, at the face median {r['at_face_s']:.1f} s, "
+              f"{len(scans)} scans{'' if r['times'] == 'measured' else ' that found something'}: median {statistics.median(scans):.1f} s "
               f"(min {min(scans):.1f}, max {max(scans):.1f})" if scans else "no scan found anything")
     demo, sim = r["demo_allocation"], r["sim_allocation"]
     builder = {t: rb for rb, ts in demo.items() for t in ts}

@@ -12,8 +12,12 @@ A placement measured on a lab holds more than the robot's work: its wait for the
 which the other assembly robot or the scanning robot held (m3lab.runtime.robot: one face for the
 testbed, every face held by the scanning robot for the whole of its patrol). Given those durations
 as they are, the simulator would count the waits twice where it makes them and miss them where it
-does not. So `lab_times` takes the lab's own times apart, from the log alone, and the simulator
-makes the waits itself with `m3lab.sim.zones.FaceZones`:
+does not. So `lab_times` takes the lab's own times apart, and the simulator makes the waits itself
+with `m3lab.sim.zones.FaceZones`. `m3lab run` logs each zone a robot got (when it asked, when it
+held it) and each scan (faces held, findings): from those lines each tile's face, its work alone
+(start to asking for the face) and its time at the face (holding it to the end), and each scan's
+time, are measured. A log without them (written before they were, as the demo b8's) is
+estimated from its placements and messages alone:
 - the face is freed when a placement ends (the robot backs away first) and when a scan ends, which
   is when the scanning robot's findings (types 12, 13) are delivered;
 - a placement that a freeing fell inside waited for the face and got it then: its time at the face
@@ -48,11 +52,17 @@ class LabTimes:
     """A lab run's times taken apart (`lab_times`)."""
 
     work_s: dict[int, float]      # each tile's first placement without its wait for the face
-    at_face_s: float              # the part of a placement at the face (the end of it)
-    alone_s: float                # the part before it (the median of the placements that did not wait)
-    waited: dict[int, float]      # tile -> when the face was freed for it, for those that waited
+    at_face_s: dict[int, float]   # the part of it at the face (the end of it)
+    face_of: dict[int, str]       # the face each tile was placed from (measured only)
     scans_s: tuple[float, ...]    # each scan's time holding the faces, in order
-    scan_ends_s: tuple[float, ...]
+    measured: bool                # from the log's zone and scan lines; else estimated (see the module)
+
+    def alone_s(self) -> float:
+        """The median work before the face (driving to the cache, picking)."""
+        return statistics.median(self.work_s[t] - self.at_face_s[t] for t in self.work_s) if self.work_s else 0.0
+
+    def at_face_median_s(self) -> float:
+        return statistics.median(self.at_face_s.values()) if self.at_face_s else 0.0
 
 
 class _Placements:
@@ -88,7 +98,33 @@ def scan_ends(log) -> list[float]:  # type: ignore[no-untyped-def]
 
 
 def lab_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
-    """The lab's times from its run log (the rules in the module's docstring)."""
+    """The lab's times from its run log: measured, from its zone and scan lines (`m3lab run` writes
+    them since they were added), else estimated from its placements and messages (the rules in the
+    module's docstring)."""
+    return measured_times(log) or estimated_times(log)
+
+
+def measured_times(log) -> LabTimes | None:  # type: ignore[no-untyped-def]
+    """From the zone and scan lines: each tile's face, when its robot asked for the face and when it
+    got it, and each scan from the faces held to its end. None when a tile's face line is missing."""
+    first = _first_placements(log)
+    work, at_face, face_of = {}, {}, {}
+    for tile, p in first.items():
+        start, end = float(p["start"]), float(p["end"])
+        held = [z for z in log.zones if z["robot"] == p["robot"] and str(z["zone"]).startswith("face-")
+                and start - OWN_END_S <= float(z["held"]) <= end]
+        if not held:
+            return None
+        zone = held[-1]
+        at_face[tile] = end - float(zone["held"])
+        work[tile] = max(0.0, float(zone["asked"]) - start) + at_face[tile]
+        face_of[tile] = str(zone["zone"]).removeprefix("face-")
+    scans = tuple(float(s["end"]) - float(s["start"]) for s in log.scans)
+    return LabTimes(work, at_face, face_of, scans, measured=True)
+
+
+def estimated_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
+    """From the placements and the scanning robot's findings alone (a log without zone lines)."""
     first = _first_placements(log)
     ends = scan_ends(log)
     freed = sorted([float(p["end"]) for p in log.placements] + ends)
@@ -110,7 +146,7 @@ def lab_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
     for end in ends:
         before = [t for t in freed if t < end - SAME_SCAN_S]
         scans.append(end - max(before) if before else end)
-    return LabTimes(work, at_face, alone, waited, tuple(scans), tuple(ends))
+    return LabTimes(work, {t: min(at_face, work[t]) for t in work}, {}, tuple(scans), measured=False)
 
 
 def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
@@ -173,10 +209,11 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     times = lab_times(log)
     faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
                              scan_durations_s=times.scans_s)
-    zones = FaceZones(default_at_face_s=times.at_face_s)
+    zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of)
     durations_only = run(measured, PlacementFaults(), None)
     return {**out, **run(times.work_s, faults, zones), "model": "faces and scans",
-            "at_face_s": times.at_face_s, "alone_s": times.alone_s, "scans_s": list(times.scans_s),
+            "times": "measured" if times.measured else "estimated",
+            "at_face_s": times.at_face_median_s(), "alone_s": times.alone_s(), "scans_s": list(times.scans_s),
             "work_s": {str(t): v for t, v in sorted(times.work_s.items())},
             "durations_only": {k: durations_only[k] for k in
                                ("allocation_same", "differing_tiles", "sim_completion_s", "completion_difference", "sim_ended")}}

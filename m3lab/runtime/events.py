@@ -10,8 +10,12 @@ seconds on its run's clock, which starts when it accepts Start (`RobotRun.clock`
 - `{"kind": "stats", ...}` (RobotStats), optionally, once as it finishes: its link's counters,
   which deliveries alone cannot give (acks, retransmissions, what it sent), and the scanning
   robot's findings and awards; without them the summary counts deliveries and says so;
-- any other kind (placement_start, scan, zone, transition, estop...) is for live views and
-  recordings, not the log.
+- `zone_wait` / `zone` (`{"robot", "zone", "t"}`: it waits for a zone, it holds it) and
+  `scan_start` / `scan` (`{"robot", "t", "tiles"}`: a scan holds the faces, it ended): paired by
+  `TimingLines` into the log's zone and scan lines (m3lab.schema.runlog), the lab's own times that
+  the simulator is compared with (m3lab.runtime.demo_sim);
+- any other kind (placement_start, transition, estop...) is for live views and recordings, not
+  the log.
 
 The operator (`m3lab run`) takes each robot's times onto the run's one clock (`Rebase`: plus when,
 on the operator's clock, it sent that robot the Start it accepted, plus where an earlier part of
@@ -26,7 +30,7 @@ from dataclasses import dataclass, field
 
 import msgspec
 
-from m3lab.schema.runlog import MessageLine, PlacementLine
+from m3lab.schema.runlog import MessageLine, PlacementLine, ScanLine, ZoneLine
 from m3lab.schema.types import NonNegativeInt, TileId
 
 #: what the log records; anything else in an Event is for live views only
@@ -89,6 +93,46 @@ def log_line(robot: str, record: dict, rebase: Rebase) -> dict | None:
     if author != robot:
         raise BadEvent(f"robot {robot} sent a {kind} record of robot {author}")
     return line
+
+
+@dataclass
+class TimingLines:
+    """A robot's zone and scan events paired into run-log lines: a zone line when a robot holds a
+    zone (asked when it began to wait, or then if it did not), a scan line when a scan ends."""
+
+    asked: dict[tuple[str, str], float] = field(default_factory=dict)   # (robot, zone) -> when it began to wait
+    scanning: dict[str, tuple[float, list]] = field(default_factory=dict)  # robot -> (start, tiles)
+
+    def line(self, robot: str, record: dict, rebase: Rebase) -> dict | None:
+        """The log line of a zone_wait / zone / scan_start / scan record (None until a pair is
+        complete, and for other kinds); BadEvent when it does not fit or names another robot."""
+        kind = record.get("kind")
+        if kind not in ("zone_wait", "zone", "scan_start", "scan"):
+            return None
+        if record.get("robot") != robot:
+            raise BadEvent(f"robot {robot} sent a {kind} record of robot {record.get('robot')}")
+        try:
+            t = rebase(robot, float(record["t"]))
+            if kind == "zone_wait":
+                self.asked[(robot, str(record["zone"]))] = t
+                return None
+            if kind == "zone":
+                zone = str(record["zone"])
+                line = {"kind": "zone", "robot": robot, "zone": zone,
+                        "asked": min(t, self.asked.pop((robot, zone), t)), "held": t}
+                msgspec.convert(line, ZoneLine)
+                return line
+            if kind == "scan_start":
+                self.scanning[robot] = (t, [int(x) for x in record.get("tiles", [])])
+                return None
+            start, tiles = self.scanning.pop(robot, (None, []))
+            if start is None:
+                return None  # its start was before this operator heard it (a resumed run)
+            line = {"kind": "scan", "robot": robot, "tiles": tiles, "start": start, "end": max(start, t)}
+            msgspec.convert(line, ScanLine)
+            return line
+        except (KeyError, TypeError, ValueError, msgspec.ValidationError) as exc:
+            raise BadEvent(f"a {kind} record that is not a run-log line: {exc}") from None
 
 
 def robot_stats(record: dict) -> RobotStats:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from m3lab.coordinator.messages import MsgType
 from m3lab.ids import RobotIds
 from m3lab.runtime.control import Event, Status
-from m3lab.runtime.events import BadEvent, Rebase, RobotStats, log_line, robot_stats
+from m3lab.runtime.events import BadEvent, Rebase, RobotStats, TimingLines, log_line, robot_stats
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,8 @@ class RunTracker:
     gone: set[str] = field(default_factory=set)
     views: object = None             # m3lab.viz.views.RunViews, fed each log line as it is written
     writer: object = None            # m3lab.sim.runlog.RunLogWriter: each log line as it comes
+    timing_lines: TimingLines = field(default_factory=TimingLines)   # zone and scan lines, paired from events
+    timings: list[dict] = field(default_factory=list)        # those lines
 
     def on_status(self, status: Status) -> bool:
         """Take a robot's Status; True when its state changed (worth showing)."""
@@ -55,10 +57,14 @@ class RunTracker:
                 self.stats[event.robot] = robot_stats({k: v for k, v in event.record.items()})
                 return None
             line = log_line(event.robot, event.record, self.rebase)
+            timing = self.timing_lines.line(event.robot, event.record, self.rebase) if line is None else None
         except BadEvent as exc:
             self.bad_events += 1
             log.warning("robot %s: %s", event.robot, exc)
             return None
+        if timing is not None:
+            self.timings.append(timing)
+            return timing
         if line is not None:
             (self.messages if line["kind"] == "message" else self.placements).append(line)
         return line

@@ -6,7 +6,8 @@ from m3lab.schema.arm import ArmFile
 from m3lab.schema.camera import CameraCalibrationFile
 from m3lab.schema.kinect import KinectCalibrationFile, KinectFloorFile
 from m3lab.schema.lab import LabFile
-from m3lab.schema.runlog import HeadLine, LabSettings, MessageLine, PlacementLine, SimSettings, TeamSettings
+from m3lab.schema.runlog import (HeadLine, LabSettings, MessageLine, PlacementLine, ScanLine, SimSettings, TeamSettings,
+                                 ZoneLine)
 from m3lab.schema.structure import StructureFile
 from m3lab.schema.survey import SurveyFile
 from m3lab.schema.views import ViewsFile
@@ -24,5 +25,5 @@ KINDS: dict[str, tuple[str, str, tuple]] = {
                (KinectCalibrationFile, KinectFloorFile)),
     "views": ("views.json of a patrol directory", "`inspect views DIR`", (ViewsFile,)),
     "runlog": ("Run log (JSON lines)", "`replay FILE` (written by `sim --log`, `team --log`, `run --log`)",
-               (HeadLine, SimSettings, TeamSettings, LabSettings, MessageLine, PlacementLine)),
+               (HeadLine, SimSettings, TeamSettings, LabSettings, MessageLine, PlacementLine, ZoneLine, ScanLine)),
 }

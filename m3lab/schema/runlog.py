@@ -44,6 +44,26 @@ class PlacementLine(Line, tag="placement"):
     left_no_tile: bool = False
 
 
+class ZoneLine(Line, tag="zone"):
+    """A lab robot got a zone it reserves (a cache, a face of the structure: m3lab.runtime.zones):
+    it asked at `asked` and held it from `held` (s); it holds a face until its placement ends, and
+    the scanning robot every face until its scan ends."""
+
+    robot: RobotRef
+    zone: str
+    asked: NonNegative
+    held: NonNegative
+
+
+class ScanLine(Line, tag="scan"):
+    """A scan of the scanning robot on a lab: from `start` (every face held) to `end` (its findings)."""
+
+    robot: RobotRef
+    tiles: list[TileId]
+    start: NonNegative
+    end: NonNegative
+
+
 class HeadLine(Line, tag="run"):
     """The first line: the log's version, the m3lab that wrote it, and the settings of the run."""
 
@@ -112,5 +132,6 @@ class LabSettings(msgspec.Struct, frozen=True, kw_only=True):
 #: the settings' schema of each runner (`runner` absent: the simulator)
 SETTINGS_BY_RUNNER = {"team": TeamSettings, "lab": LabSettings}
 
-#: the line kinds after the head (the summary is checked apart: it is a free result dict)
-BodyLine = MessageLine | PlacementLine
+#: the line kinds after the head (the summary is checked apart: it is a free result dict); zone and
+#: scan lines come from lab runs (`m3lab run`), for the lab's own times (m3lab.runtime.demo_sim)
+BodyLine = MessageLine | PlacementLine | ZoneLine | ScanLine

@@ -9,6 +9,8 @@ deterministic per seed). The lines, in order:
 - `{"kind": "message", "t": s, "src", "dst", "type", "seq", "data"}`: each delivery, in time order;
 - `{"kind": "placement", "robot", "tile", "start", "end", "planned_owner"}`: each placement, by
   start time, with the robot the preplan gave the tile to;
+- on a lab (`m3lab run`), `{"kind": "zone", "robot", "zone", "asked", "held"}` as a robot gets a
+  zone it reserves, and `{"kind": "scan", "robot", "tiles", "start", "end"}` as a scan ends;
 - `{"kind": "summary", ...}`: the result dict of `m3lab sim --json`, the last line.
 
 The lines are written as the run goes (`RunLogWriter`), each one flushed, so a run killed at any
@@ -89,6 +91,9 @@ class RunLog:
     messages: list[dict] = field(default_factory=list)
     placements: list[dict] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
+    #: a lab run's zone and scan lines (ZoneLine, ScanLine), in the order written
+    zones: list[dict] = field(default_factory=list)
+    scans: list[dict] = field(default_factory=list)
     #: False for a log without its summary line: the run was cut short
     complete: bool = True
 
@@ -281,7 +286,8 @@ def parse_run_log(text: str, path: str) -> RunLog:
                 _named(line, ids)
             except ValueError as exc:
                 raise ConfigError(f"{where}: {exc}") from None
-            (log.messages if kind == "message" else log.placements).append(line)
+            {"message": log.messages, "placement": log.placements, "zone": log.zones,
+             "scan": log.scans}[kind].append(line)
     if log is None:
         raise ConfigError(f"{path}: empty, not a run log" if torn is None else f"{path} line 1: not a complete line")
     log.messages.sort(key=lambda m: m["t"])

@@ -97,9 +97,67 @@ def test_a_lab_runs_faces_and_scans_are_taken_from_its_log_and_the_simulator_rep
                  NetworkSettings(), faults=PlacementFaults(scan_s=25.0), zones=FaceZones(default_at_face_s=20.0),
                  sink=writer)
     times = lab_times(read_run_log(path))
-    assert times.at_face_s == pytest.approx(20.0, abs=0.1) and times.alone_s == pytest.approx(30.0, abs=0.1)
+    assert not times.measured  # no zone lines: estimated from the placements and the findings
+    assert times.at_face_median_s() == pytest.approx(20.0, abs=0.1) and times.alone_s() == pytest.approx(30.0, abs=0.1)
     assert times.scans_s and all(s == pytest.approx(25.0, abs=0.1) for s in times.scans_s)
     same = simulator_comparison(path)
     assert same["model"] == "faces and scans" and same["allocation_same"] and same["sim_ended"]
     assert same["completion_difference"] == pytest.approx(0.0, abs=0.005)
     assert same["durations_only"]["completion_difference"] < -0.05  # the waits counted as work, no face shared
+
+
+def test_the_operator_pairs_the_robots_zone_and_scan_events_into_log_lines() -> None:
+    """zone_wait + zone -> a zone line (asked, held); zone alone -> asked = held; scan_start + scan ->
+    a scan line; on the run's clock (each robot's offset); another robot's record is refused."""
+    from m3lab.ids import RobotIds
+    from m3lab.runtime.control import Event
+    from m3lab.runtime.events import Rebase
+    from m3lab.runtime.tracker import RunTracker
+
+    ids = RobotIds.from_names(["m3-1", "m3-2"], "scanner")
+    tracker = RunTracker(ids, ("m3-1", "m3-2", "scanner"), "run", {}, rebase=Rebase({"m3-1": 1.0, "scanner": 2.0}))
+
+    def event(robot: str, **record) -> dict | None:  # type: ignore[no-untyped-def]
+        return tracker.on_event(Event(robot=robot, run_id="run", record={"robot": robot, **record}))
+
+    assert event("m3-1", kind="zone_wait", zone="face-front", t=10.0, holders_ids=["scanner"]) is None
+    assert event("m3-1", kind="zone", zone="face-front", t=30.0) == {
+        "kind": "zone", "robot": "m3-1", "zone": "face-front", "asked": 11.0, "held": 31.0}
+    assert event("m3-1", kind="zone", zone="cache-a", t=40.0)["asked"] == 41.0
+    assert event("scanner", kind="scan_start", tiles=[3, 7], t=50.0) is None
+    assert event("scanner", kind="scan", sensed=[[3, 1], [7, 1]], t=125.0) == {
+        "kind": "scan", "robot": "scanner", "tiles": [3, 7], "start": 52.0, "end": 127.0}
+    assert event("scanner", kind="scan", sensed=[], t=130.0) is None   # no start heard: nothing to say
+    bad = tracker.on_event(Event(robot="m3-2", run_id="run", record={"kind": "zone", "robot": "m3-1", "zone": "x",
+                                                                   "t": 1.0}))
+    assert bad is None and tracker.bad_events == 1 and len(tracker.timings) == 3
+
+
+def test_measured_zone_and_scan_lines_give_each_tiles_face_work_and_the_scans(tmp_path: Path) -> None:
+    """A lab log with zone and scan lines is read back (m3lab.sim.runlog) and its times are measured,
+    not estimated: work = start to asking for the face + the time holding it; scans end - start."""
+    from m3lab.runtime.demo_sim import lab_times
+    from m3lab.sim.runlog import read_run_log
+
+    head = {"kind": "run", "log_version": 1, "m3lab": "", "settings": {
+        "runner": "lab", "structure": "testbed", "robots": 2, "method": "m3lab", "lab": "lab.yaml", "run_id": "r",
+        "robot_ids": {"assembly": ["m3-1", "m3-2"], "scanner": "scanner"}}}
+    lines = [head,
+             {"kind": "zone", "robot": "m3-1", "zone": "cache-a", "asked": 0.0, "held": 0.0},
+             {"kind": "zone", "robot": "m3-1", "zone": "face-front", "asked": 20.0, "held": 20.0},
+             {"kind": "placement", "robot": "m3-1", "tile": 3, "start": 0.0, "end": 50.0, "planned_owner": "m3-1"},
+             {"kind": "zone", "robot": "m3-2", "zone": "face-left", "asked": 18.0, "held": 50.0},
+             {"kind": "placement", "robot": "m3-2", "tile": 7, "start": 0.0, "end": 85.0, "planned_owner": "m3-2"},
+             {"kind": "scan", "robot": "scanner", "tiles": [3], "start": 85.0, "end": 160.0}]
+    path = tmp_path / "lab.jsonl"
+    path.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    log = read_run_log(path)
+    assert len(log.zones) == 3 and len(log.scans) == 1 and len(log.placements) == 2
+    times = lab_times(log)
+    assert times.measured and times.face_of == {3: "front", 7: "left"}
+    assert times.at_face_s == {3: 30.0, 7: 35.0} and times.work_s == {3: 50.0, 7: 53.0}
+    assert times.scans_s == (75.0,)
+    torn = tmp_path / "bad.jsonl"
+    torn.write_text(json.dumps(head) + "\n" + json.dumps({"kind": "zone", "robot": "m3-1", "zone": "x"}) + "\n")
+    with pytest.raises(ConfigError, match="line 2"):
+        read_run_log(torn)
