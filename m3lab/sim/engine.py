@@ -49,7 +49,8 @@ class PlacementFaults:
     take_away: TakeAwaySpec = TakeAwaySpec()  # tiles the world takes away during the run
     check_s: float = 1.0                     # a robot's look at a spot before placing (rebuilds, or all)
     sensing: SensingModel = PERFECT          # the scanning robot's answers (m3lab.sim.sensing)
-    scan_durations_s: tuple[float, ...] = ()  # scan k (from 0) takes the k-th (a lab's, measured), later ones scan_s
+    # scan k (from 0) takes the k-th of these (a lab run's, measured), later ones scan_s (simulator only)
+    scan_durations_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if any(not s > 0.0 for s in (self.scan_s, *self.scan_durations_s)):
