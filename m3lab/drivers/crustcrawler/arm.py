@@ -115,16 +115,21 @@ class Arm:
     def _transact(self, what: str, servo_id: int, call, valid=None, first=None):  # type: ignore[no-untyped-def]
         """Run an SDK call returning (..., result, error) and map failures to errors.
 
-        A timeout, a corrupt status packet, a status whose checksum bit says the servo got our
-        instruction damaged, a reply that `valid` rejects (e.g. the wrong length), or one too
-        short for the SDK (an earlier try's late status packet) is counted
-        and tried again, up to `retries` more times. `first` is the outcome of a first call
-        already made (read_bytes' fast path), taken as the first attempt.
+        A timeout (tried again one status window later), a corrupt status packet, a status whose
+        checksum bit says the servo got our instruction damaged, a reply that `valid` rejects
+        (e.g. the wrong length), or one too short for the SDK (an earlier try's late status
+        packet) is counted and tried again, up to `retries` more times. `first` is the outcome
+        of a first call already made (read_bytes' fast path), taken as the first attempt.
         """
         result = COMM_SUCCESS
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
+                if result == COMM_RX_TIMEOUT:
+                    # the servo may answer late (a loaded host, a simulated bus): give that status
+                    # packet one more window to arrive, so that the flush before the next
+                    # instruction drops it rather than the next try taking it for its own reply
+                    time.sleep(self._timeout_ms() / 1000.0)
             self.stats.transactions += 1
             try:
                 *value, result, error = first if attempt == 0 and first is not None else call()
