@@ -33,6 +33,7 @@ duration in order (later scans: their median).
 
 from __future__ import annotations
 
+import logging
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
@@ -233,6 +234,9 @@ def comparison_summary(log_path: Path, seed: int = 0) -> dict:
         full = simulator_comparison(log_path, seed)
     except M3labError as exc:
         return {"compared": False, "why": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - a demo's figures are never lost to this one: it says why
+        logging.getLogger(__name__).warning("the simulator's comparison failed", exc_info=True)
+        return {"compared": False, "why": f"{type(exc).__name__}: {exc}"}
     return {k: full[k] for k in SUMMARY_KEYS if k in full}
 
 
