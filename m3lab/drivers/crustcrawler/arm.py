@@ -115,17 +115,31 @@ class Arm:
     def _transact(self, what: str, servo_id: int, call, valid=None, first=None):  # type: ignore[no-untyped-def]
         """Run an SDK call returning (..., result, error) and map failures to errors.
 
-        A timeout, a corrupt status packet, a status whose checksum bit says the servo got our
-        instruction damaged, or a reply that `valid` rejects (e.g. the wrong length) is counted
-        and tried again, up to `retries` more times. `first` is the outcome of a first call
-        already made (read_bytes' fast path), taken as the first attempt.
+        A timeout (tried again one status window later), a corrupt status packet, a status whose
+        checksum bit says the servo got our instruction damaged, a reply that `valid` rejects
+        (e.g. the wrong length), or one too short for the SDK (an earlier try's late status
+        packet) is counted and tried again, up to `retries` more times. `first` is the outcome
+        of a first call already made (read_bytes' fast path), taken as the first attempt.
         """
         result = COMM_SUCCESS
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
+                if result == COMM_RX_TIMEOUT:
+                    # the servo may answer late (a loaded host, a simulated bus): give that status
+                    # packet one more window to arrive, so that the flush before the next
+                    # instruction drops it rather than the next try taking it for its own reply
+                    time.sleep(self._timeout_ms() / 1000.0)
             self.stats.transactions += 1
-            *value, result, error = first if attempt == 0 and first is not None else call()
+            try:
+                *value, result, error = first if attempt == 0 and first is not None else call()
+            except IndexError:
+                # dynamixel-sdk indexes a reply shorter than it asked for: the status packet of an
+                # earlier try, late past its window and past the flush before this instruction
+                # (a ping's, taken as the reply to ping's read of the model number). Corrupt: again.
+                self.stats.corrupt += 1
+                result = COMM_RX_CORRUPT
+                continue
             if result == COMM_SUCCESS and not error:  # the common case, without building ErrorFlag values
                 value = value[0] if value else None
                 if valid is None or valid(value):
