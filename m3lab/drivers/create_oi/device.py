@@ -171,18 +171,24 @@ class Create:
         self._stop_reader()
         self._port.close()
 
+    WAKE_TRIES = 3  # a Create busy booting, or a simulated one on a loaded machine, may miss the first
+
     def _wake(self) -> str:
         """Start the OI, silence any stream left running, and check that a Create answers."""
-        self._send(codec.start())
-        self._send(codec.pause_stream())
-        self._drain(0.05)
-        self._send(codec.query_list(self.spec, [35]))
-        try:
-            mode = self._read_exact(1, "a Query List of the OI mode")[0]
-        except DeviceError:
-            raise DeviceError(
-                f"no answer from {self.url}: is it an iRobot {self.spec.name} switched on, at {self._port.baudrate} baud?"
-            ) from None
+        for attempt in range(self.WAKE_TRIES):
+            self._send(codec.start())
+            self._send(codec.pause_stream())
+            self._drain(0.05)
+            self._send(codec.query_list(self.spec, [35]))
+            try:
+                mode = self._read_exact(1, "a Query List of the OI mode")[0]
+                break
+            except DeviceError:
+                if attempt + 1 == self.WAKE_TRIES:
+                    raise DeviceError(
+                        f"no answer from {self.url} ({self.WAKE_TRIES} tries of {self.timeout_s} s): is it an iRobot "
+                        f"{self.spec.name} switched on, at {self._port.baudrate} baud?") from None
+                log.info("no answer from %s to its wake-up (try %d): trying again", self.url, attempt + 1)
         extra = self._read_some(0.03)
         if extra or mode not in OI_MODES:
             raise DeviceError(f"wrong device on {self.url}: its reply to a Query List of the OI mode was "
