@@ -45,12 +45,14 @@ def one_cycle(speedup: float, wheel_speedup: float) -> dict:
             wall = time.monotonic() - t0
             releases = [r for r in sim.world.releases if r.robot_id == ROBOT]
             laid = [t for t in sim.world.snapshot().tiles if t.state in ("standing", "floor") and t.id is None]
-    done = proc.returncode == 0 and json.loads(proc.stdout).get("done", False)
+    outcome = json.loads(proc.stdout) if proc.returncode == 0 and proc.stdout.strip() else {}
+    done = outcome.get("done", False)
     tile = laid[0] if laid else None
     return {"speedup": speedup, "wheel_speedup": wheel_speedup, "done": done, "wall_s": wall,
             "reason": "" if done else (proc.stderr.strip().splitlines() or [""])[-1],
             "tile_state": tile.state if tile else None, "released": len(releases),
-            "place_error_m": math.hypot(tile.centre[0] - PLACE[0], tile.centre[1] - PLACE[1]) if tile else None}
+            "place_error_m": math.hypot(tile.centre[0] - PLACE[0], tile.centre[1] - PLACE[1]) if tile else None,
+            "steps": {s["step"]: round(s["elapsed_s"], 2) for s in outcome.get("steps", [])}}
 
 
 def main() -> int:

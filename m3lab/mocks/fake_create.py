@@ -56,8 +56,11 @@ class FakeCreate:
 
     def __init__(self, model: ModelSpec | str = "create1", accel_mm_s2: float = 1500.0, encoder_start: int = 0,
                  angle_drops_fraction: bool | None = None, speedup: float = 1.0) -> None:
-        """`speedup`: the wheels cover this many times the distance of real time (a simulated
-        lab's --speedup); the stream and the replies keep real time, so the driver is unchanged."""
+        """`speedup`: the Create's own time runs this many times faster than real time (a simulated
+        lab's --wheel-speedup): the wheels cover K times the distance, and the stream sends a frame
+        every 15 ms of that time (15/K ms of real time), so that each frame holds as much motion as
+        at 1x and the odometry, which integrates a frame as 15 ms of the commanded speeds, stays
+        right. The frames keep the OI's format, so the driver is unchanged."""
         self.speedup = speedup
         self.spec = model_spec(model) if isinstance(model, str) else model
         self.accel_mm_s2 = accel_mm_s2
@@ -216,13 +219,18 @@ class FakeCreate:
         self.sensors["current_ma"] = -int(current)
 
     # -- sensor data ----------------------------------------------------------------------------
+    @property
+    def frame_period_s(self) -> float:
+        """Real seconds between two stream frames: the OI's 15 ms of the Create's own time."""
+        return FRAME_PERIOD_S / self.speedup
+
     def _due_frames(self, now: float) -> bytes:
         out = bytearray()
         while self._streaming and self._next_frame is not None and self._next_frame <= now:
             self._advance(self._next_frame)  # each frame holds exactly one period of motion
             out += codec.encode_frame(self.spec, [(pid, self._data([pid])) for pid in self._stream_ids])
             self.frames_sent += 1
-            self._next_frame += FRAME_PERIOD_S
+            self._next_frame += self.frame_period_s
         return bytes(out)
 
     def _data(self, ids: Iterable[int]) -> bytes:

@@ -83,8 +83,8 @@ class FakeLab:
                 if robot.role == "assembly":
                     fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
                                               _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
-                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S)
-                    fake.create.speedup = self.wheel_speedup
+                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S,
+                                              wheel_speedup=self.wheel_speedup)
                     self.robots[robot.id] = fake
                     for name, device in fake.devices.items():
                         self._serve(f"{robot.id}.{name}", device)
@@ -200,6 +200,9 @@ class FakeLab:
             doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name
         if self.lab.key_file is not None:
             doc["network"]["key_file"] = str(self.lab.key_file.resolve())
+        limits = doc.get("motion_limits") or {}
+        if limits.get("wheel_accel_mps2") is not None:  # the drivers ramp a command in the host's time
+            limits["wheel_accel_mps2"] = float(limits["wheel_accel_mps2"]) * self.wheel_speedup
         doc["allow_motion"] = True
         return doc
 

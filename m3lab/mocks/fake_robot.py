@@ -217,13 +217,17 @@ class FakeRobot:
     def on_world(cls, world: World, robot_id: str, laser_mount: tuple[float, float, float] = DEFAULT_LASER_MOUNT,
                  arm_config: ArmConfig | None = None, model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
                  faults: Faults | None = None, link_dir: str | Path | None = None,
-                 link_faults: LinkFaults | None = None, speedup: float = 1.0, tick_s: float = 0.001) -> FakeRobot:
+                 link_faults: LinkFaults | None = None, speedup: float = 1.0, tick_s: float = 0.001,
+                 wheel_speedup: float | None = None) -> FakeRobot:
         """The devices of `robot_id`, already a body of `world`. With `link_dir`, each device is
         reached through a symlink there (`create`, `urg`, `arm`) that survives an unplug;
         `link_faults` unplug and stall each device on that schedule. `tick_s`: how often each
-        device's thread wakes when no byte arrives (its streams' time grain)."""
-        create = FakeCreate(model, speedup=speedup)
-        laser = MountedUrg(FakeUrg(noise_mm=noise_mm, seed=seed), world, robot_id, laser_mount)
+        device's thread wakes when no byte arrives (its streams' time grain). `speedup`: the servos'
+        time, and the wheels' unless `wheel_speedup` is given; the laser scans as often as the wheels
+        are fast, so that each scan sees the robot moved as far as at 1x."""
+        wheels = speedup if wheel_speedup is None else wheel_speedup
+        create = FakeCreate(model, speedup=wheels)
+        laser = MountedUrg(FakeUrg(noise_mm=noise_mm, seed=seed, speedup=wheels), world, robot_id, laser_mount)
         arm = GraspingArm(arm_bus(speedup), world, robot_id, arm_config)
         models = (("create", BodyOnCreate(create, world, robot_id)), ("urg", laser), ("arm", arm))
         devices = {name: PtyDevice(model_, replace(faults) if faults else None, tick_s,

@@ -157,14 +157,18 @@ class FakeUrg:
         clock_start_ms: int = 0,
         frame_faults: FrameFaults | None = None,
         seed: int = 0,
+        speedup: float = 1.0,
     ) -> None:
+        """`speedup`: the sensor's mirror turns this many times faster than real time (a simulated
+        lab whose wheels run K times faster: each scan then sees the robot moved as far as at 1x).
+        Its PP still says 600 rpm and its clock keeps real milliseconds, so the driver is unchanged."""
+        self.speedup = speedup
         self.scene = scene or default_scene()
         self.version = dict(URG_04LX_VV)
         self.params = dict(URG_04LX_PP)
         self.amin, self.amax = int(self.params["AMIN"]), int(self.params["AMAX"])
         self.ares, self.afrt = int(self.params["ARES"]), int(self.params["AFRT"])
         self.dmin, self.dmax = int(self.params["DMIN"]), int(self.params["DMAX"])
-        self.period_s = 60.0 / int(self.params["SCAN"])
         self.scip2 = not boot_scip11
         self.noise_mm = noise_mm
         self.unthrottled = unthrottled
@@ -219,6 +223,11 @@ class FakeUrg:
         values = np.where(nearest == no_range, mm[starts], nearest)  # all errors: the first code
         limit = (1 << (6 * request.width)) - 1
         return np.minimum(values, limit)
+
+    @property
+    def period_s(self) -> float:
+        """Real seconds between two scans: the PP's rpm, K times faster."""
+        return 60.0 / int(self.params["SCAN"]) / self.speedup
 
     def clock_ms(self, now: float) -> int:
         return int(self.clock_start_ms + now * 1000.0) % WRAP_MS

@@ -30,6 +30,11 @@ from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
 EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab.yaml"
 
 
+#: the simulated lab's wheels and the sensors their loops close on (the Create's stream, the laser)
+#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time")
+DEMO_WHEEL_SPEEDUP = 4.0
+
+
 @dataclass
 class DemoRequest:
     out: Path
@@ -41,6 +46,7 @@ class DemoRequest:
     timeout_s: float = 3600.0
     localizer: bool = True
     lab: Path = EXAMPLE_LAB
+    wheel_speedup: float = DEMO_WHEEL_SPEEDUP
 
 
 def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
@@ -122,7 +128,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
     # the localizer publishes on m3lab/pose/<id> (the default prefix); the router is this demo's own
-    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, seed=req.seed, take_away=req.take_away, prefix="m3lab")
+    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed, take_away=req.take_away, prefix="m3lab")
     localizer = None
     with sim:
         show(f"simulated lab up: {sim.sim_lab} ({len(sim.procs) - 1} robot processes)")

@@ -26,8 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the run log, recording, report and the processes' logs go (default demo-out)")
     p.add_argument("--overwrite", action="store_true", help="reuse a --out directory that is not empty")
     p.add_argument("--speedup", type=positive_float, default=8.0,
-                   help="the simulated servos this many times faster than real time (default 8; the wheels stay "
-                        "at 1x: the behaviours miss tiles above it, docs/simulated_lab.md)")
+                   help="the simulated servos this many times faster than real time (default 8)")
+    p.add_argument("--wheel-speedup", type=positive_float, default=None, metavar="W",
+                   help="the simulated wheels, the Create's stream and the laser's scans this many times faster "
+                        "than real time (default 4: docs/simulated_lab.md, \"Dilated time\")")
     p.add_argument("--seed", type=seed, default=0, help="the simulated sensors' noise and the random take-aways")
     p.add_argument("--robots", type=positive_int, default=None, help="assembly robots (default: the lab file's two)")
     p.add_argument("--take-away", default="random:1", metavar="ID@T,...|random:N",
@@ -54,8 +56,11 @@ def run(args: argparse.Namespace) -> int:
     def show(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    result = run_demo(DemoRequest(out, args.speedup, args.seed, args.robots, args.take_away, args.live_view,
-                                  args.timeout_s, not args.no_localizer), show)
+    request = DemoRequest(out, args.speedup, args.seed, args.robots, args.take_away, args.live_view,
+                          args.timeout_s, not args.no_localizer)
+    if args.wheel_speedup is not None:
+        request.wheel_speedup = args.wheel_speedup
+    result = run_demo(request, show)
     if args.json:
         print(json.dumps(result))
     else:
