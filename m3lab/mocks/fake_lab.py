@@ -9,7 +9,10 @@ are not serial devices (the Kinect, the overhead cameras: m3lab.mocks.lab_sensor
 added with `add_server(name, url, stop)`. `write(path)` writes the lab file of the simulated lab:
 the same schema, every device URL pointing at what is served here, `allow_motion: true`.
 
-`speedup` K runs the devices' physics (wheels, servos) K times faster than real time; the
+`speedup` K runs the servos K times faster than real time; `wheel_speedup` W (default K) dilates
+the robots' own time: the wheels W times faster, and the Create's stream and the lasers' scans W
+times as often, so that each reading holds the motion of 1x (the behaviours' loops close on those
+readings); the lab file it writes lets the drivers ramp a wheel command W times faster too. The
 drivers and behaviours talking to them run unchanged. No process but this one reads the world.
 """
 
@@ -54,7 +57,8 @@ class FakeLab:
                  world: World | None = None, wheel_speedup: float | None = None, sensors: bool = True,
                  tag_dir: Path | None = None, sensors_in_process: bool = False) -> None:
         """`speedup`: the servos' (and, unless `wheel_speedup` says otherwise, the wheels') physics
-        run this many times faster than real time. `sensors`: serve the Kinect and the cameras
+        run this many times faster than real time; the wheels' with their stream and the lasers'
+        scans (dilated time: m3lab.mocks.fake_create, fake_urg). `sensors`: serve the Kinect and the cameras
         too (`serve_sensors`), with the official tag images of `tag_dir`."""
         self.lab = lab
         self.folder = Path(folder)
@@ -175,7 +179,9 @@ class FakeLab:
 
     # -- the simulated lab's lab file ------------------------------------------------------------
     def lab_file(self) -> dict[str, Any]:
-        """The lab file's document with every device pointing here; paths made absolute."""
+        """The lab file's document with every device pointing here; paths made absolute. Its
+        `motion_limits.wheel_accel_mps2` is W times the lab's: the driver ramps a wheel command in
+        the host's time, and the simulated robot's time runs W times faster."""
         doc = copy.deepcopy(yaml.safe_load(self.lab.path.read_text()))
         urls = self.urls
         for entry, robot in zip(doc["robots"], self.lab.robots):

@@ -30,9 +30,10 @@ from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
 EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab.yaml"
 
 
-#: the simulated lab's wheels and the sensors their loops close on (the Create's stream, the laser)
-#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time")
-DEMO_WHEEL_SPEEDUP = 4.0
+#: the simulated lab's wheels, with the sensors their loops close on (the Create's stream, the laser),
+#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time"). 1: on the
+#: shared 2-core machine every demo at 2 and 4 lost a face in an alignment (docs/demo.md)
+DEMO_WHEEL_SPEEDUP = 1.0
 
 
 @dataclass
@@ -128,7 +129,8 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
     # the localizer publishes on m3lab/pose/<id> (the default prefix); the router is this demo's own
-    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed, take_away=req.take_away, prefix="m3lab")
+    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed,
+                       take_away=req.take_away, prefix="m3lab")
     localizer = None
     with sim:
         show(f"simulated lab up: {sim.sim_lab} ({len(sim.procs) - 1} robot processes)")

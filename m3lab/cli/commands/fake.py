@@ -40,8 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="run the servos (and the wheels, unless --wheel-speedup) this many times faster than real "
                           "time (default 1)")
     lab.add_argument("--wheel-speedup", type=positive_float,
-                     help="run the wheels this many times faster than real time (default: --speedup; the behaviours' "
-                          "laser loops tolerate less than the arm's: docs/simulated_lab.md)")
+                     help="run the wheels, and the Create's stream and the lasers' scans with them, this many times "
+                          "faster than real time (default: --speedup; docs/simulated_lab.md, \"Dilated time\")")
     lab.add_argument("--seed", type=seed, default=0, help="seed of the sensors' noise")
     lab.add_argument("--log", metavar="FILE", help="the world's events as JSON lines: releases judged by the truth, "
                                                    "near misses, collisions, tiles taken away")
