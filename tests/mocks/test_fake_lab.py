@@ -29,7 +29,8 @@ BASE_FACE_X = 1.5 - 0.085          # examples/lab.yaml: the structure at (1.5, 1
 def test_a_robot_fetches_a_real_tile_and_lays_it_on_the_base_and_another_robot_sees_it(tmp_path):
     lab = load_lab_config(LAB)
     # the servos 16x (5 of 5 cycles done in bench_fake_lab): the arm's steps, and its exposure to a
-    # loaded host's late replies, shorter; the wheels at 1x (the behaviours tolerate no more)
+    # loaded host's late replies, shorter; the wheels at 1x (dilated time multiplies a loaded host's
+    # stalls: docs/simulated_lab.md, "Dilated time")
     with FakeLab(lab, tmp_path, speedup=16.0, wheel_speedup=1.0, sensors=False) as sim:
         path = sim.write(tmp_path / "sim.yaml")
         world = sim.world
