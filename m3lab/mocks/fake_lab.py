@@ -9,7 +9,10 @@ are not serial devices (the Kinect, the overhead cameras: m3lab.mocks.lab_sensor
 added with `add_server(name, url, stop)`. `write(path)` writes the lab file of the simulated lab:
 the same schema, every device URL pointing at what is served here, `allow_motion: true`.
 
-`speedup` K runs the devices' physics (wheels, servos) K times faster than real time; the
+`speedup` K runs the servos K times faster than real time; `wheel_speedup` W (default K) dilates
+the robots' own time: the wheels W times faster, and the Create's stream and the lasers' scans W
+times as often, so that each reading holds the motion of 1x (the behaviours' loops close on those
+readings); the lab file it writes lets the drivers ramp a wheel command W times faster too. The
 drivers and behaviours talking to them run unchanged. No process but this one reads the world.
 """
 
@@ -54,7 +57,8 @@ class FakeLab:
                  world: World | None = None, wheel_speedup: float | None = None, sensors: bool = True,
                  tag_dir: Path | None = None, sensors_in_process: bool = False) -> None:
         """`speedup`: the servos' (and, unless `wheel_speedup` says otherwise, the wheels') physics
-        run this many times faster than real time. `sensors`: serve the Kinect and the cameras
+        run this many times faster than real time; the wheels' with their stream and the lasers'
+        scans (dilated time: m3lab.mocks.fake_create, fake_urg). `sensors`: serve the Kinect and the cameras
         too (`serve_sensors`), with the official tag images of `tag_dir`."""
         self.lab = lab
         self.folder = Path(folder)
@@ -84,8 +88,8 @@ class FakeLab:
                 if robot.role == "assembly":
                     fake = FakeRobot.on_world(self.world, robot.id, robot.laser_mount or _default_mount(),
                                               _arm_config(robot.arm_config), _create_model(devices), seed=self.seed + k,
-                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S)
-                    fake.create.speedup = self.wheel_speedup
+                                              link_dir=self._links(robot.id), speedup=self.speedup, tick_s=TICK_S,
+                                              wheel_speedup=self.wheel_speedup)
                     self.robots[robot.id] = fake
                     for name, device in fake.devices.items():
                         self._serve(f"{robot.id}.{name}", device)
@@ -185,7 +189,9 @@ class FakeLab:
 
     # -- the simulated lab's lab file ------------------------------------------------------------
     def lab_file(self) -> dict[str, Any]:
-        """The lab file's document with every device pointing here; paths made absolute."""
+        """The lab file's document with every device pointing here; paths made absolute. Its
+        `motion_limits.wheel_accel_mps2` is W times the lab's: the driver ramps a wheel command in
+        the host's time, and the simulated robot's time runs W times faster."""
         doc = copy.deepcopy(yaml.safe_load(self.lab.path.read_text()))
         urls = self.urls
         for entry, robot in zip(doc["robots"], self.lab.robots):
@@ -210,6 +216,9 @@ class FakeLab:
             doc["structure"]["file"] = str(Path(name).resolve()) if "/" in name or name.endswith((".yaml", ".yml")) else name
         if self.lab.key_file is not None:
             doc["network"]["key_file"] = str(self.lab.key_file.resolve())
+        limits = doc.get("motion_limits") or {}
+        if limits.get("wheel_accel_mps2") is not None:  # the drivers ramp a command in the host's time
+            limits["wheel_accel_mps2"] = float(limits["wheel_accel_mps2"]) * self.wheel_speedup
         doc["allow_motion"] = True
         return doc
 

@@ -29,6 +29,12 @@ from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
 EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab.yaml"
 
 
+#: the simulated lab's wheels, with the sensors their loops close on (the Create's stream, the laser),
+#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time"). 1: on the
+#: shared 2-core machine every demo at 2 and 4 lost a face in an alignment (docs/demo.md)
+DEMO_WHEEL_SPEEDUP = 1.0
+
+
 @dataclass
 class DemoRequest:
     out: Path
@@ -40,6 +46,7 @@ class DemoRequest:
     timeout_s: float = 3600.0
     localizer: bool = True
     lab: Path = EXAMPLE_LAB
+    wheel_speedup: float = DEMO_WHEEL_SPEEDUP
 
 
 def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
@@ -121,8 +128,8 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     t0 = time.monotonic()
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
-    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, seed=req.seed, take_away=req.take_away,
-                       localizer=req.localizer)
+    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed,
+                       take_away=req.take_away, localizer=req.localizer)
     with sim:
         show(f"simulated lab up: {sim.sim_lab} ({sim.robot_processes} robot processes)")
         args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
