@@ -663,6 +663,7 @@ class _Scans:
                 for zone in FACE_ZONES:
                     zones._take(zone)
             self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
+            tiles = self._with_reported(tiles)
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
             sensed = tuple(sorted(self.scanner.scan(tiles).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
@@ -675,6 +676,20 @@ class _Scans:
         done(sensed)
         if r.stopping:
             r._park()
+
+    def _with_reported(self, tiles: tuple[int, ...]) -> tuple[int, ...]:
+        """The scan's tiles and every tile reported placed by now: the scan was asked for before
+        the faces' zones were free, and a tile put down meanwhile is left out of what the inspection
+        believes built. On the demo lab, tile 5 standing unbelieved made the inspection call tile 7
+        under it missing (asked about too, every tile came out right); in a take-away run tile 4
+        was called present with its spot empty in a scan that began as tile 5 was put down. The
+        inspector takes an answer for any reported tile."""
+        run = self.robot.run
+        agent = getattr(getattr(run, "runner", None), "agent", None)
+        reported = getattr(agent, "reported", None)
+        if not isinstance(reported, set):
+            return tiles
+        return tuple(sorted(set(tiles) | reported.copy()))  # a set's copy is one step: safe beside the runner thread
 
 
 #: the zones of the structure's faces (m3lab.runtime.placement.FACE_NORMALS), in the one order they are taken

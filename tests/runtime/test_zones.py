@@ -136,3 +136,17 @@ def test_a_robot_that_appears_while_another_waits_is_asked_too() -> None:
     assert not a.on_reply(b.on_request(out[0][1])[0][1])
     c.peer_up(0)
     assert a.on_reply(c.on_request(late[0][1])[0][1])
+
+
+def test_a_scan_also_asks_about_every_tile_reported_placed_while_it_waited_for_the_faces():
+    """A tile put down while the scanning robot waited for the faces' zones must be in what the
+    inspection believes built (else its neighbours come out wrong): the scan asks about it too."""
+    from types import SimpleNamespace
+
+    from m3lab.runtime.robot import _Scans
+
+    scans = _Scans.__new__(_Scans)
+    scans.robot = SimpleNamespace(run=SimpleNamespace(runner=SimpleNamespace(agent=SimpleNamespace(reported={5, 9}))))
+    assert scans._with_reported((4, 6, 7)) == (4, 5, 6, 7, 9)
+    scans.robot = SimpleNamespace(run=None)           # no run (yet): the tiles asked for
+    assert scans._with_reported((4,)) == (4,)
