@@ -5,7 +5,9 @@ it with the laser, take the tile, back out, go to the structure, align to its ba
 tile. Each step's outcome drives the machine; the first failure ends it with the step named,
 except a pickup that came up empty (or out of reach): the arm is lifted clear, the robot backs
 to the cache's approach and aligns again, up to `pick_tries` pickups in all (the tile is still in
-the cache, and one miss on a crowded machine or a nudged cache should not fail a robot).
+the cache, and one miss on a crowded machine or a nudged cache should not fail a robot); and a
+placement whose first arm goal was out of reach (the arm has not moved, the tile is still held):
+the robot backs to the structure's approach and aligns again, up to `place_tries` in all.
 The places are given in the lab's world frame by a `Layout` (from the lab config, or the
 simulated scene); the robot knows where it is in that frame from a start pose (the overhead
 cameras', or the operator's) carried forward on odometry.
@@ -71,34 +73,41 @@ class FetchAndPlace(Behaviour, StateMachine):
     to_structure = State()
     aligning_to_structure = State()
     placing = State()
+    realigning = State()        # the place was out of reach: back to the structure's approach
     done = State(final=True)
     failed = State(final=True)
 
     succeeded = (to_cache.to(aligning_to_cache) | aligning_to_cache.to(picking) | picking.to(backing_out)
                  | clearing.to(aligning_to_cache)
                  | backing_out.to(to_structure) | to_structure.to(aligning_to_structure)
-                 | aligning_to_structure.to(placing) | placing.to(done))
+                 | aligning_to_structure.to(placing) | placing.to(done) | realigning.to(aligning_to_structure))
     fail = (to_cache.to(failed) | aligning_to_cache.to(failed) | picking.to(failed) | clearing.to(failed)
-            | backing_out.to(failed) | to_structure.to(failed) | aligning_to_structure.to(failed) | placing.to(failed))
-    retry = picking.to(clearing)
+            | backing_out.to(failed) | to_structure.to(failed) | aligning_to_structure.to(failed) | placing.to(failed)
+            | realigning.to(failed))
+    retry = picking.to(clearing) | placing.to(realigning)
 
-    def __init__(self, pick_tries: int = 3) -> None:
-        if pick_tries < 1:
-            raise ValueError(f"pick_tries {pick_tries}: need at least 1")
+    def __init__(self, pick_tries: int = 3, place_tries: int = 2) -> None:
+        if pick_tries < 1 or place_tries < 1:
+            raise ValueError(f"pick_tries {pick_tries}, place_tries {place_tries}: need at least 1 each")
         self.reason = ""
-        self.pick_tries = pick_tries
+        self.pick_tries, self.place_tries = pick_tries, place_tries
         self.misses: list[str] = []               # why each pickup that was tried again failed
+        self.place_misses: list[str] = []         # why each placement that was tried again failed
         self.steps: list[tuple[str, float]] = []  # (step, seconds) of each finished step
         super().__init__()
 
-    def outcome(self, ok: bool, elapsed_s: float, reason: str = "") -> None:
-        """The current step ended: on to the next, a pickup tried again, or failed naming the step."""
+    def outcome(self, ok: bool, elapsed_s: float, reason: str = "", may_retry: bool = True) -> None:
+        """The current step ended: on to the next, a pickup (or a placement that has not moved the
+        arm: `may_retry`) tried again, or failed naming the step."""
         step = self.state
         self.steps.append((step, elapsed_s))
         if ok:
             self.send("succeeded")
         elif step == "picking" and len(self.misses) + 1 < self.pick_tries:
             self.misses.append(reason)
+            self.send("retry")
+        elif step == "placing" and may_retry and len(self.place_misses) + 1 < self.place_tries:
+            self.place_misses.append(reason)
             self.send("retry")
         else:
             self.reason = f"{step}: {reason}"

@@ -159,6 +159,7 @@ class PickupOutcome:
     grasp_point_base_link: list[float]
     gripper_rad: float | None
     elapsed_s: float
+    goals_reached: int = 0           # arm goals reached before the end (0: the arm never moved)
 
     @property
     def holding(self) -> bool:
@@ -213,9 +214,9 @@ def run_place(arm, face: Face, laser_mount: tuple[float, float, float], settings
              else grasp_point(face, laser_mount, settings))
     machine = Placement(from_base_link(arm.config, point), settings, holding_rad)
     t0 = time.monotonic()
-    _run_arm(arm, machine, on_step)
+    reached = _run_arm(arm, machine, on_step)
     return PickupOutcome(machine.state, machine.reason, [float(v) for v in point], arm.gripper_position(),
-                         time.monotonic() - t0)
+                         time.monotonic() - t0, reached)
 
 
 def _lift_clear(arm, face: Face | None, laser_mount: tuple[float, float, float],
@@ -234,14 +235,16 @@ def _lift_clear(arm, face: Face | None, laser_mount: tuple[float, float, float],
     return True, ""
 
 
-def _run_arm(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
+def _run_arm(arm, machine, on_step) -> int:  # type: ignore[no-untyped-def]
     """Carry out an arm machine's goals (`goal()`, `report(gripper_rad)`, `abort(reason)`) until it ends;
     while the arm's bus is gone, its driver reopens it and the servos hold (LinkMonitor reports it)."""
     with LinkMonitor(arm=arm):
-        _run_arm_goals(arm, machine, on_step)
+        return _run_arm_goals(arm, machine, on_step)
 
 
-def _run_arm_goals(arm, machine, on_step) -> None:  # type: ignore[no-untyped-def]
+def _run_arm_goals(arm, machine, on_step) -> int:  # type: ignore[no-untyped-def]
+    """The goals reached (0: the arm never moved)."""
+    reached = 0
     while not machine.is_terminated:
         goal = machine.goal()
         try:
@@ -253,9 +256,11 @@ def _run_arm_goals(arm, machine, on_step) -> None:  # type: ignore[no-untyped-de
         except UnreachableError as exc:
             machine.abort(f"{machine.state}: {exc}")
             break
+        reached += 1
         machine.report(where)
         if on_step is not None:
             on_step(machine)
+    return reached
 
 
 KEEPALIVE_S = 0.1  # resend an unchanged twist this often, well inside the Create's 0.5 s watchdog
@@ -358,6 +363,7 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
     while not machine.is_terminated:
         step_t0 = time.monotonic()
         state = machine.state
+        may_retry = True
         if state in ("to_cache", "to_structure"):
             approach = layout.cache_approach if state == "to_cache" else layout.structure_approach
             went = run_goto(create, frames.to_odom(approach))
@@ -376,13 +382,17 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
             if ok:
                 went = run_goto(create, frames.to_odom(layout.cache_approach, reverse=True))
                 ok, reason = went.arrived, went.reason
+        elif state == "realigning":  # the place was out of reach: back to the approach, align again
+            went = run_goto(create, frames.to_odom(layout.structure_approach, reverse=True))
+            ok, reason = went.arrived, went.reason
         else:  # placing
             if layout.structure_face_middle is not None and face is not None:
                 here = (locate() if locate is not None else None) or frames.to_world(odometry_pose(create))
                 face = face_middle_seen(face, here, layout.structure_face_middle, laser_mount)
             placed = run_place(arm, face, laser_mount, settings, holding_rad, target=target)
             ok, reason = placed.ok, placed.reason
-        machine.outcome(ok, time.monotonic() - step_t0, reason)
+            may_retry = placed.goals_reached == 0   # out of reach before the arm moved: the tile is still held
+        machine.outcome(ok, time.monotonic() - step_t0, reason, may_retry)
         if on_step is not None:
             on_step(machine)
     return CycleOutcome(machine.state, machine.reason, machine.steps, time.monotonic() - t0)

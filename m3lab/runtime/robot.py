@@ -667,11 +667,11 @@ class _Scans:
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
             sensed = tuple(sorted(self.scanner.scan(tiles).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
-            self.scanner.error = exc
+            self.scanner.error = exc  # its faces stay held: it stands somewhere on its patrol
             return
         finally:
-            zones.end(-1, None)
             r._busy.clear()
+        zones.release_all()
         r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
         done(sensed)
         if r.stopping:
@@ -724,7 +724,7 @@ class _CycleZones:
                          "holders_ids": [robot.ids.name(o) for o in sorted(others)]})
             robot._changed.set()
 
-        if not robot.zones.acquire(zone, lambda: robot.estopped, waiting):
+        if not robot.zones.acquire(zone, lambda: robot.estopped or robot.stopping, waiting):
             raise M3labError(f"waiting for zone {zone}: the robot was stopped")
         robot.waiting_for = ""
         self.held.append(zone)
@@ -741,6 +741,16 @@ class _CycleZones:
             self._leave(cache)
 
     def end(self, tile: int, outcome) -> None:  # type: ignore[no-untyped-def]
+        """A placement done frees its zones. One that failed keeps them: the robot stands where it
+        failed, and another robot let into its zone drove up to it (a take-away run: m3-2 failed at
+        the face, freed it, and m3-1's next placement there came within 10 cm of it)."""
+        if outcome is None or not outcome.done:
+            if self.held:
+                log.warning("tile %d failed: %s stays held while this robot stands there", tile, ", ".join(self.held))
+            return
+        self.release_all()
+
+    def release_all(self) -> None:
         for zone in list(self.held):
             self._leave(zone)
 

@@ -23,7 +23,7 @@ PHASES: dict[str, tuple[str, ...]] = {
     "travel": ("to_cache", "backing_out", "to_structure"),
     "align": ("aligning_to_cache", "aligning_to_structure"),
     "pick": ("picking", "clearing"),
-    "place": ("placing",),
+    "place": ("placing", "realigning"),
 }
 #: states of a tile that mean a placement it had is gone
 GONE = frozenset({"missing", "taken-away", "fallen"})

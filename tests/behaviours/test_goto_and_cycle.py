@@ -142,3 +142,24 @@ def test_a_cycle_whose_first_pickup_misses_still_places_the_tile(monkeypatch):
     assert outcome.done, outcome.reason
     assert len(calls) == 2 and [s for s, _ in outcome.steps][2:5] == ["picking", "clearing", "aligning_to_cache"]
     assert tile.position == pytest.approx([1.94, 0.0, 0.05], abs=0.01)
+
+
+def test_a_placement_out_of_reach_before_the_arm_moved_is_tried_again_from_the_approach():
+    from m3lab.behaviours.cycle import FetchAndPlace
+
+    m = FetchAndPlace(place_tries=2)
+    for _ in range(6):                      # to the cache ... aligning to the structure
+        m.outcome(True, 0.1)
+    assert m.state == "placing"
+    m.outcome(False, 0.1, "above: out of reach", may_retry=True)
+    assert m.state == "realigning" and m.place_misses == ["above: out of reach"]
+    m.outcome(True, 0.1)
+    assert m.state == "aligning_to_structure"
+    m.outcome(True, 0.1)
+    m.outcome(False, 0.1, "above: out of reach", may_retry=True)   # the second try is the last
+    assert m.failed.is_active and m.reason == "placing: above: out of reach"
+    m = FetchAndPlace()
+    for _ in range(6):
+        m.outcome(True, 0.1)
+    m.outcome(False, 0.1, "releasing: servo lost", may_retry=False)   # the arm had moved: no retry
+    assert m.failed.is_active

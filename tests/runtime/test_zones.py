@@ -150,3 +150,20 @@ def test_a_scan_also_asks_about_every_tile_reported_placed_while_it_waited_for_t
     assert scans._with_reported((4, 6, 7)) == (4, 5, 6, 7, 9)
     scans.robot = SimpleNamespace(run=None)           # no run (yet): the tiles asked for
     assert scans._with_reported((4,)) == (4,)
+
+
+def test_a_failed_placement_keeps_its_zones_and_a_done_one_frees_them():
+    """A robot that failed stands where it failed: its zone stays held, so no other robot is let
+    into it (a take-away run: a robot let into a failed one's face came within 10 cm of it)."""
+    from types import SimpleNamespace
+
+    from m3lab.runtime.robot import _CycleZones
+
+    released: list[str] = []
+    zones = _CycleZones(SimpleNamespace(zones=SimpleNamespace(release=released.append)))
+    zones.held = ["face-front"]
+    zones.end(3, SimpleNamespace(done=False))
+    zones.end(3, None)
+    assert released == [] and zones.held == ["face-front"]
+    zones.end(3, SimpleNamespace(done=True))
+    assert released == ["face-front"] and zones.held == []
