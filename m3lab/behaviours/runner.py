@@ -364,6 +364,12 @@ def run_fetch_and_place(create, urg, arm, layout, world_start: tuple[float, floa
         step_t0 = time.monotonic()
         state = machine.state
         may_retry = True
+        if state in ("to_structure", "realigning") and locate is not None:
+            # the drive to the face ends where the arm must reach every tile from: odometry from the
+            # cache leg drifted m3-2 6 cm to the side (two places out of reach), so re-anchor it here
+            seen = locate()
+            if seen is not None:
+                frames = Frames(seen, odometry_pose(create))
         if state in ("to_cache", "to_structure"):
             approach = layout.cache_approach if state == "to_cache" else layout.structure_approach
             went = run_goto(create, frames.to_odom(approach))
