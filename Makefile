@@ -37,7 +37,7 @@ install: system-packages $(STAMP)
 # The testbed built on the simulated lab (section 6), without a tile taken away: the rebuild of a
 # taken tile needs the robot's look at the spot, which m3lab robot does not have yet (README).
 demo: install
-	$(VENV)/bin/m3lab demo --take-away ""
+	$(VENV)/bin/m3lab demo
 
 test: install
 	$(PY) -m pytest -q $(PYTEST_FAST)
