@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-
 from typing import TYPE_CHECKING
 
 from m3lab.errors import ConfigError
@@ -21,7 +20,7 @@ if TYPE_CHECKING:
     from m3lab.labconfig import LabConfig
 
 
-def lab_key(lab: "LabConfig") -> bytes:
+def lab_key(lab: LabConfig) -> bytes:
     """The lab's key (network.key_file, else $M3LAB_LAB_KEY_FILE / $M3LAB_LAB_KEY); refused without
     one: every process of the lab signs and checks with it."""
     from m3lab.coordinator.auth import load_lab_key

@@ -685,11 +685,10 @@ class _Scans:
         was called present with its spot empty in a scan that began as tile 5 was put down. The
         inspector takes an answer for any reported tile."""
         run = self.robot.run
-        agent = getattr(getattr(run, "runner", None), "agent", None)
-        reported = getattr(agent, "reported", None)
-        if not isinstance(reported, set):
+        if run is None:
             return tiles
-        return tuple(sorted(set(tiles) | reported.copy()))  # a set's copy is one step: safe beside the runner thread
+        reported = run.runner.agent.reported.copy()  # type: ignore[attr-defined]  # one step: safe beside the runner thread
+        return tuple(sorted(set(tiles) | reported))
 
 
 #: the zones of the structure's faces (m3lab.runtime.placement.FACE_NORMALS), in the one order they are taken

@@ -62,7 +62,7 @@ class World:
         self.cleared: list[Cleared] = []
         self._on_floor_since: dict[int, float] = {}   # fallen (or dropped) tiles' keys: since when
         self.version = 0                          # bumped by every change of geometry
-        #: called with each event (Release, NearMiss, Collision, TakenAway) as it happens, under the lock
+        #: called with each event (Release, NearMiss, Collision, TakenAway, Cleared) as it happens, under the lock
         self.listeners: list[Callable[[object], None]] = []
         self._next_key = 0
         self._close: set[tuple[str, str]] = set()
@@ -302,7 +302,8 @@ class World:
                 if tile is None or tile.state != "floor":
                     del self._on_floor_since[key]   # picked up by a robot meanwhile
                 elif now - since >= after_s:
-                    del self._on_floor_since[key], self.tiles[key]
+                    del self._on_floor_since[key]
+                    del self.tiles[key]
                     event = Cleared(now, key, tile.position, after_s)
                     self._emit(self.cleared, event)
                     cleared.append(event)

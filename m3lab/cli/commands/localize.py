@@ -241,11 +241,11 @@ class _ZenohPublisher:
     def __init__(self, lab: LabConfig, config: Path | None = None) -> None:
         import zenoh
 
-        from m3lab.behaviours.where import pose_signer
+        from m3lab.behaviours.where import pose_key, pose_signer
         from m3lab.runtime.network import lab_key, open_lab_session
 
         self._signer = pose_signer(lab_key(lab))
-        self._prefix = lab.network.prefix
+        self._key = lambda robot: pose_key(robot, lab.network.prefix)
         if config is None:
             self._session = open_lab_session(lab.network)
         else:
@@ -258,9 +258,7 @@ class _ZenohPublisher:
 
     def __call__(self, robot: str, payload: str) -> None:
         if robot not in self._publishers:
-            from m3lab.behaviours.where import pose_key
-
-            self._publishers[robot] = self._session.declare_publisher(pose_key(robot, self._prefix))
+            self._publishers[robot] = self._session.declare_publisher(self._key(robot))
         self._publishers[robot].put(self._signer.seal(payload.encode()))
 
     def close(self) -> None:
