@@ -103,10 +103,18 @@ def test_kinect_gives_mm_depth_and_no_rgb_when_asked(kinect_server):
 
 
 def test_a_server_killed_mid_stream_is_a_device_error_at_once(scene):
-    server = KinectFrameServer(lambda: scene, "scanner", seed=2).start()
+    renders = 0
+
+    def snapshot():  # type: ignore[no-untyped-def]
+        nonlocal renders
+        renders += 1
+        if renders == 2:  # the server dies while the second frame renders, however fast the machine
+            server.stop()
+        return scene
+
+    server = KinectFrameServer(snapshot, "scanner", seed=2).start()
     kinect = open_kinect(server.url)
     kinect.grab()
-    threading.Timer(0.05, server.stop).start()  # dies while the next frame renders
     t0 = time.monotonic()
     with pytest.raises(DeviceError, match="closed the connection|connection failed|cannot send"):
         kinect.grab()
