@@ -136,7 +136,7 @@ def run_alignment(create, urg, settings: AlignSettings | None = None, window: Fa
     scans = 0
     try:
         with LinkMonitor(create, urg=urg) as links:
-            for scan in urg.stream():
+            for scan in urg.stream(newest=True):  # a loop that fell behind acts on the latest scan
                 scans += 1
                 face = find_face(scan.angles, scan.ranges, window)
                 twist = machine.step(face, links.clock(t0))  # an outage does not count toward its timeouts

@@ -125,6 +125,7 @@ class UrgStats:
     errors: Counter[str] = field(default_factory=Counter)
     reconnects: int = 0
     skipped_replies: int = 0  # replies to something else, passed over while waiting for an answer
+    stale_scans: int = 0  # good scans of a `newest` stream passed over: a newer one had arrived behind them
     last_error: str = ""
     last_bad_at: float | None = None  # monotonic time of the latest bad frame
 
@@ -345,11 +346,15 @@ class Urg:
 
     def stream(
         self, start: int | None = None, end: int | None = None, cluster: int = 1, interval: int = 0,
-        scans: int = 0, encoding: str = "MD",
+        scans: int = 0, encoding: str = "MD", newest: bool = False,
     ) -> Iterator[Scan]:
         """Scans streamed with MD/MS, forever when `scans` is 0. Bad frames are counted in `stats`
         and skipped; after `max_consecutive_errors` of them, or a stall, the driver reconnects.
-        More than 99 scans (the most MD can ask for) are streamed without end and stopped here."""
+        More than 99 scans (the most MD can ask for) are streamed without end and stopped here.
+
+        With `newest`, a scan is passed over when a newer one has already arrived behind it
+        (`stats.stale_scans`): a control loop that fell behind (its process did not get the CPU)
+        acts on where the robot is, not on a backlog of where it was."""
         request = self.start_stream(start, end, cluster, interval, scans if scans <= 99 else 0, encoding)
         stall_s = self.stall_timeout(request)
         delivered = 0
@@ -357,6 +362,8 @@ class Urg:
             while not scans or delivered < scans:
                 try:
                     outcome = self.read_frame(request, stall_s)
+                    if newest and isinstance(outcome, Scan):
+                        outcome = self._newest_arrived(request, outcome)
                 except PortGone as exc:
                     outcome = str(exc)
                 if isinstance(outcome, Scan):
@@ -428,25 +435,46 @@ class Urg:
         consecutive = 0
         while True:
             for lines in self._replies(deadline):
-                try:
-                    reply = scip.parse_reply(lines)
-                    if not reply.echo.startswith(request.echo_prefix):
-                        raise ProtocolError(f"frame echo {reply.echo[:20]!r} is not {request.echo_prefix!r}")
-                    data = scip.parse_scan(reply, salvage=True)
-                except scip.StatusError as exc:
-                    self.stats.bad(f"status {exc.code}", str(exc))
-                except scip.ChecksumError as exc:
-                    self.stats.bad("checksum", str(exc))
-                except ProtocolError as exc:
-                    self.stats.bad("framing", str(exc))
-                else:
-                    return self._make_scan(data, time.monotonic())
+                scan = self._stream_frame(request, lines)
+                if scan is not None:
+                    return scan
                 consecutive += 1
                 if consecutive >= self.max_consecutive_errors:
                     return f"{consecutive} bad frames in a row"
             if time.monotonic() >= deadline:
                 self.stats.errors["stall"] += 1
                 return f"no frame for {stall_s:.1f} s"
+
+    def _stream_frame(self, request: scip.ScanRequest, lines: list[bytes]) -> Scan | None:
+        """One framed reply of a stream as a scan; None for a bad one, counted in `stats`."""
+        try:
+            reply = scip.parse_reply(lines)
+            if not reply.echo.startswith(request.echo_prefix):
+                raise ProtocolError(f"frame echo {reply.echo[:20]!r} is not {request.echo_prefix!r}")
+            data = scip.parse_scan(reply, salvage=True)
+        except scip.StatusError as exc:
+            self.stats.bad(f"status {exc.code}", str(exc))
+        except scip.ChecksumError as exc:
+            self.stats.bad("checksum", str(exc))
+        except ProtocolError as exc:
+            self.stats.bad("framing", str(exc))
+        else:
+            return self._make_scan(data, time.monotonic())
+        return None
+
+    def _newest_arrived(self, request: scip.ScanRequest, scan: Scan) -> Scan:
+        """The last good scan among `scan` and those already arrived behind it, without waiting."""
+        while True:
+            if not self._pending:
+                data = self._read_ready()
+                if data:
+                    self._pending.extend(self._framer.feed(data))
+            if not self._pending:
+                return scan
+            newer = self._stream_frame(request, self._pending.pop(0))
+            if newer is not None:
+                self.stats.stale_scans += 1
+                scan = newer
 
     # --- bytes ------------------------------------------------------------------------------
     def _transact(self, command: bytes, timeout: float | None = None) -> scip.Reply:
@@ -474,6 +502,17 @@ class Urg:
             data = self._read(deadline)
             if data:
                 self._pending.extend(self._framer.feed(data))
+
+    def _read_ready(self) -> bytes:
+        """What has already arrived, without waiting (a plain tty's descriptor; other ports: nothing)."""
+        if not self._direct:
+            return b""
+        try:
+            if not select.select((self._fd,), (), (), 0)[0]:
+                return b""
+            return read_descriptor(self._fd, READ_CHUNK)
+        except (*PORT_ERRORS, ValueError) as exc:
+            raise PortGone(f"{self.url}: read failed: {exc}") from None
 
     def _read(self, deadline: float) -> bytes:
         """What has arrived, waiting for it until `deadline` at most.

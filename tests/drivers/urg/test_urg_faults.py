@@ -114,3 +114,20 @@ def test_more_scans_than_md_can_ask_for() -> None:
         scans = list(urg.stream(scans=120))
         assert len(scans) == 120
         assert model.stream is None  # stopped with QT once the 120th arrived
+
+
+@pytest.mark.parametrize("newest", [False, True])
+def test_a_loop_that_fell_behind_gets_the_newest_scan_only_when_it_asks(newest: bool) -> None:
+    """A reader stalled for five scan periods: by default it then reads the backlog scan by scan;
+    with `newest` its next scan is the last one that arrived, and the ones passed over are counted."""
+    with PtyDevice(FakeUrg()) as device, Urg(device.path) as urg:
+        stream = urg.stream(newest=newest)
+        first = next(stream)
+        time.sleep(0.55)  # the scans of 0.5 s arrive meanwhile (one every 100 ms)
+        after = next(stream)
+        stream.close()
+    gap_ms = (after.timestamp_ms - first.timestamp_ms) % WRAP_MS
+    if newest:
+        assert gap_ms >= 400 and urg.stats.stale_scans >= 3
+    else:
+        assert gap_ms <= 150 and urg.stats.stale_scans == 0
