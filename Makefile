@@ -34,8 +34,7 @@ $(STAMP): pyproject.toml | system-packages $(PY)
 
 install: system-packages $(STAMP)
 
-# The testbed built on the simulated lab (section 6), without a tile taken away: the rebuild of a
-# taken tile needs the robot's look at the spot, which m3lab robot does not have yet (README).
+# The testbed built on the simulated lab (section 6), a tile taken away at random and rebuilt (README).
 demo: install
 	$(VENV)/bin/m3lab demo
 

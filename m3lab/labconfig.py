@@ -100,6 +100,7 @@ class LabConfig:
     key_file: Path | None = None  # network.key_file, resolved against the lab file's folder
     allow_motion: bool = False
     motion_limits: MotionLimitsSpec = MotionLimitsSpec()
+    time_dilation: float = 1.0  # a simulated lab's: the robots' time runs this many times faster than the host's
 
     def robot_by_tag(self) -> dict[int, RobotConfig]:
         return {r.tag_id: r for r in self.robots}
@@ -146,7 +147,7 @@ def load_lab_config(path: str | Path) -> LabConfig:
     pose = structure.pose if structure else tuple(spec.floor.structure_pose or (0.0, 0.0, 0.0))
     key_file = _relative_to(spec.network.key_file, base)
     return LabConfig(path, cameras, robots, FloorConfig(pose), tuple(spec.caches), dict(spec.park_poses),
-                     structure, spec.network, key_file, spec.allow_motion, spec.motion_limits)
+                     structure, spec.network, key_file, spec.allow_motion, spec.motion_limits, spec.time_dilation)
 
 
 def _relative_to(name: str | None, base: Path) -> Path | None:

@@ -55,6 +55,13 @@ class PoseLimits:
     noise_rad: float = 0.1
 
 
+def camera_pose_limits(wheel_speed_mps: float, time_dilation: float = 1.0) -> PoseLimits:
+    """What a robot's camera poses may do between two frames, in the host's time: its wheels' top
+    speed and turn, `time_dilation` times more on a simulated lab whose robots' time runs faster."""
+    return PoseLimits(max_speed_mps=wheel_speed_mps * time_dilation,
+                      max_turn_radps=PoseLimits.max_turn_radps * time_dilation)
+
+
 @dataclass
 class PoseIntake:
     """One robot's poses from the localizer, checked (sans I/O): `offer(payload)` -> pose or None."""

@@ -220,6 +220,7 @@ class FakeLab:
         if limits.get("wheel_accel_mps2") is not None:  # the drivers ramp a command in the host's time
             limits["wheel_accel_mps2"] = float(limits["wheel_accel_mps2"]) * self.wheel_speedup
         doc["allow_motion"] = True
+        doc["time_dilation"] = float(self.wheel_speedup)  # a robot's host-time checks (its camera poses) scale by it
         return doc
 
     def write(self, path: str | Path) -> Path:

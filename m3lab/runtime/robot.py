@@ -171,7 +171,7 @@ class RobotProcess:
 
         import zenoh
 
-        from m3lab.behaviours.where import PoseIntake, PoseLimits, pose_key
+        from m3lab.behaviours.where import PoseIntake, camera_pose_limits, pose_key
         from m3lab.runtime.zone_service import ZoneService
 
         cfg = zenoh.Config()
@@ -186,7 +186,7 @@ class RobotProcess:
         me = self.robot.id
         self._status_pub = session.declare_publisher(self.keys.status(me))
         self._event_pub = session.declare_publisher(self.keys.event(me))
-        self._pose_intake = PoseIntake(self.key, me, PoseLimits(max_speed_mps=self.limits.wheel_speed_mps))
+        self._pose_intake = PoseIntake(self.key, me, camera_pose_limits(self.limits.wheel_speed_mps, self.lab.time_dilation))
         subs = [session.declare_subscriber(self.keys.cmd(me), self._on_cmd),
                 session.declare_subscriber(self.keys.estop(), self._on_estop),
                 session.declare_subscriber(pose_key(me, self.lab.network.prefix), self._on_pose)]

@@ -182,3 +182,6 @@ class LabFile(Schema):
     network: NetworkSpec = NetworkSpec()
     allow_motion: bool = False
     motion_limits: MotionLimitsSpec = MotionLimitsSpec()
+    # a simulated lab's dilated time (`m3lab fake lab --wheel-speedup`): the robots' own time runs this
+    # many times faster than the host's, so a robot moves this many times farther per host second
+    time_dilation: Annotated[float, msgspec.Meta(ge=1.0, le=64.0, description="1 on a real lab; at most 64")] = 1.0

@@ -8,7 +8,7 @@ import threading
 
 import pytest
 
-from m3lab.behaviours.where import PoseIntake, pose_from_localizer, pose_key, pose_signer
+from m3lab.behaviours.where import PoseIntake, camera_pose_limits, pose_from_localizer, pose_key, pose_signer
 from m3lab.coordinator.auth import Signer
 from m3lab.coordinator.runtime import zenoh_config
 from m3lab.coordinator.team import free_tcp_ports
@@ -97,6 +97,18 @@ def test_the_pose_intake_checks_every_pose(record, kind):
     payload = signer.seal(json.dumps({"robot": "m3-1", "seen": True, **record}).encode())
     assert intake.offer(payload) is None and intake.rejected[kind] == 1, intake.rejected
     assert intake.offer(_sealed(signer, stamp=3.0, x=0.6, y=0.5, yaw=0.1)) == (0.6, 0.5, 0.1)  # the run goes on
+
+
+def test_a_robot_in_dilated_time_is_believed_at_its_host_time_speed():
+    """A simulated lab at W = 4: a robot at 0.25 m/s of its own time covers 1 m a host second.
+    Judged at the lab's speed, every pose of the drive is a jump, and each one judged against the
+    last believed pose stays a jump long after the robot stopped (10 s without a pose: the deadman)."""
+    signer = pose_signer(KEY)
+    drive = [_sealed(signer, stamp=1.0 + 0.1 * k, x=0.1 * k, y=0.0, yaw=0.0) for k in range(30)]  # 1 m/s of host time
+    real = PoseIntake(KEY, "m3-1", camera_pose_limits(0.3))
+    dilated = PoseIntake(KEY, "m3-1", camera_pose_limits(0.3, time_dilation=4.0))
+    assert sum(real.offer(p) is not None for p in drive) == 1 and real.rejected["jump"] == 29
+    assert all(dilated.offer(p) is not None for p in drive)
 
 
 def test_a_replayed_pose_is_rejected():

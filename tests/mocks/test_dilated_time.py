@@ -77,3 +77,6 @@ def test_the_simulated_labs_lab_file_ramps_commands_in_the_hosts_time(tmp_path):
     source = yaml.safe_load(LAB.read_text())["motion_limits"]
     assert doc["motion_limits"]["wheel_accel_mps2"] == pytest.approx(4.0 * source["wheel_accel_mps2"])
     assert doc["motion_limits"]["wheel_speed_mps"] == source["wheel_speed_mps"]   # a command's speed is the lab's own
+    assert doc["time_dilation"] == 4.0        # the robots' camera poses are judged at 4x their speed
+    assert load_lab_config(FakeLab(lab, tmp_path, speedup=8.0, wheel_speedup=4.0, sensors=False)
+                           .write(tmp_path / "sim.yaml")).time_dilation == 4.0
