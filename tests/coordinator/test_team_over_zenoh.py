@@ -6,6 +6,7 @@ from dataclasses import replace
 
 from m3lab.coordinator.agent import AgentSettings
 from m3lab.coordinator.team import run_team
+from m3lab.errors import M3labError
 from m3lab.planning.context import PlanningContext
 from m3lab.planning.planner import make_plan
 from m3lab.sim.buildtimes import BuildTimeDistribution, expected_times
@@ -69,8 +70,15 @@ def test_two_runs_on_one_network_never_mix():
     key = bytes(range(32))
     records = {}
 
+    hung = {}
+
     def team(name: str, **kw) -> None:  # type: ignore[no-untyped-def]
-        records[name] = run_team(ctx, plan, durations, settings, timeout_s=60, key=key, **kw)
+        try:
+            records[name] = run_team(ctx, plan, durations, settings, timeout_s=60, key=key, **kw)
+        except M3labError as exc:  # the control's teams take each other's messages: one may never end
+            if kw.get("run_id") != "same":
+                raise
+            hung[name] = exc
 
     def both(**kw) -> None:  # type: ignore[no-untyped-def]
         base = free_tcp_ports(1)[0]
@@ -85,5 +93,6 @@ def test_two_runs_on_one_network_never_mix():
         assert all(len(p) == 1 for p in record.placements.values())
         assert record.intake.rejected_total == 0 and record.intake.accepted > 0
     assert records["a"].run_id != records["b"].run_id
+    records.clear()
     both(run_id="same")  # the control: one run id, and the two teams do hear each other
-    assert records["a"].intake.rejected_total + records["b"].intake.rejected_total > 0
+    assert hung or sum(r.intake.rejected_total for r in records.values()) > 0
