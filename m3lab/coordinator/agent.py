@@ -103,6 +103,7 @@ class AssemblyAgent(PlacementNews, Trading, Splits, ErrorCorrection, Ending, Fai
         self.structure_complete = False   # the scanning robot's type 16: every tile seen; I may finish
         self.checking: int | None = None  # the tile whose spot I am looking at before placing it
         self.checks = CheckStats()
+        self.order_violations = 0  # placements begun before a tile under them in my tree was built
         self.in_auction: set[int] = set()  # found missing, award not heard yet: nobody's to place until then
         self.detector: FailureDetector | None = None   # with settings.failure, from my start
         self.awarded_work: list[int] = []   # without trading, with settings.failure: tiles awarded to me

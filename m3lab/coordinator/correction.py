@@ -84,7 +84,14 @@ class ErrorCorrection:
             self.checks.made += 1
             out.actions.append(Check(tile))
         else:
-            out.actions.append(Build(tile))
+            self._build(tile, out)
+
+    def _build(self, tile: int, out: Output) -> None:
+        """Action: place `tile`. A tile of my tree under it not yet built is counted (the order
+        check the simulator makes against the truth, made here from what I know: never, by design)."""
+        if any(c not in self.forest.built for c in self.forest.children.get(tile, ())):
+            self.order_violations += 1
+        out.actions.append(Build(tile))
 
     def _on_checked(self, event: Checked, now: float, out: Output) -> None:
         """The look before placing: place, or not put a second tile onto a standing one, or wait
@@ -105,7 +112,7 @@ class ErrorCorrection:
                 if self.inspector is not None:
                     self._send(self.inspector, MsgType.PLACED_REPORT, (s_, LOOK_AGAIN), out)
         else:
-            out.actions.append(Build(tile))
+            self._build(tile, out)
 
     def _awaiting_inspection(self) -> bool:
         """With error correction I am not done until the VI robot has seen every tile I placed."""

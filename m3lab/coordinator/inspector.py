@@ -86,6 +86,7 @@ class InspectorAgent:
         self.gave_up = False
         self.recheck: set[int] = set()     # seen before, to scan again: a robot's check found it gone
         self.suspect: set[int] = set()     # seen before, called missing once since: scanned again first
+        self.deferred: set[int] = set()    # found missing on a suspect support: auctioned once it is determined
         self.patrol_due = False            # the next scan covers every tile seen before
         self.patrol_timer = False
         self.patrols = 0                   # scans that covered every tile seen before
@@ -252,7 +253,8 @@ class InspectorAgent:
                 seen.append(tile)
             elif q == -1:
                 self.reported.discard(tile)
-                self._open_auction(tile, now, out)
+                self.deferred.add(tile)
+        self._auction_the_determined(now, out)
         if seen:
             for r in range(self.robots):
                 self._send(r, MsgType.SENSED_PRESENT, tuple(sorted(seen)), out)
@@ -321,6 +323,18 @@ class InspectorAgent:
             tiles |= self.reported
             self.scanning = True
             out.actions.append(Scan(tuple(sorted(tiles))))  # type: ignore[arg-type]
+
+    def _auction_the_determined(self, now: float, out: Output) -> None:
+        """Auction each tile found missing whose supports are no longer suspect. A tile that fell
+        may have fallen because a support was taken away; the robots still believe that support
+        seen, and a rebuild on it would fall again (a demo: tile 14 rebuilt onto tile 8, taken
+        away, one scan before 8 was called missing twice). Once a support's own miss is auctioned,
+        every robot waits for it to be seen again before it rebuilds what stands on it. A support
+        whose second look was undetermined no longer holds the auction up: the run must end."""
+        for tile in sorted(self.deferred):
+            if not self.suspect & self.recheck & set(self.ctx.cons_pred[tile]):
+                self.deferred.discard(tile)
+                self._open_auction(tile, now, out)
 
     def _open_auction(self, tile: int, now: float, out: Output) -> None:
         self.missing_found.append((now, tile))

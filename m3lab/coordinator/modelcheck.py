@@ -171,7 +171,7 @@ class Report:
 
 
 _SKIP = {"ctx", "settings", "stats", "n1_of", "root_candidates", "n1", "robots", "me", "now", "version",
-         "searched_at_version", "cache_xy", "missing_found", "awards", "builder_of"}
+         "searched_at_version", "cache_xy", "missing_found", "awards", "builder_of", "order_violations"}
 
 
 def _sorted(items: list) -> tuple:

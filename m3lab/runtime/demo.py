@@ -34,6 +34,10 @@ EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab
 #: shared 2-core machine every demo at 2 and 4 lost a face in an alignment (docs/demo.md)
 DEMO_WHEEL_SPEEDUP = 1.0
 
+#: a random take-away happens within this much of the robots' own time from the start (the host's
+#: time is this over the wheel speedup): early enough in the build that its tiles are seen again
+DEMO_TAKE_AWAY_HORIZON_S = 300.0
+
 
 @dataclass
 class DemoRequest:
@@ -129,7 +133,8 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
     sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed,
-                       take_away=req.take_away, localizer=req.localizer)
+                       take_away=req.take_away, take_away_horizon_s=DEMO_TAKE_AWAY_HORIZON_S / req.wheel_speedup,
+                       localizer=req.localizer)
     with sim:
         show(f"simulated lab up: {sim.sim_lab} ({sim.robot_processes} robot processes)")
         args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
@@ -155,6 +160,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     return {"structure_size": summary.get("structure_size"),
             "placed": len(to_build & set(world["standing_ids"])),
             "violations": summary.get("violations"),
+            "order_violations": summary.get("order_violations"),
             "taken_away": len([1 for raw in (req.out / "world.jsonl").read_text().splitlines()
                                if json.loads(raw).get("event") == "TakenAway"]),
             "missing_detected": summary.get("missing_detected"),

@@ -49,6 +49,7 @@ class RobotStats(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_onl
     missing_found: list[tuple[float, TileId]] = []    # the scanning robot: (run-clock s, tile)
     awards: list[tuple[float, TileId, str]] = []      # the scanning robot: (run-clock s, tile, winner's id)
     patrols: NonNegativeInt = 0
+    order_violations: NonNegativeInt = 0          # an assembly robot's own order check (AssemblyAgent._build)
 
 
 STATS_FIELDS = tuple(RobotStats.__struct_fields__)

@@ -54,7 +54,7 @@ from m3lab.runtime.control import (
 from m3lab.runtime.motion import MotionLimits
 from m3lab.runtime.network import lab_key
 from m3lab.runtime.pose import PoseCorrector
-from m3lab.runtime.robot_run import RobotRun, link_run, prepare_run
+from m3lab.runtime.robot_run import RobotRun, link_run, prepare_run, run_stats
 from m3lab.runtime.safety import Deadman, Safeguard
 
 log = logging.getLogger(__name__)
@@ -367,6 +367,7 @@ class RobotProcess:
             if runner.error is not None:
                 self._fail(f"the agent stopped: {runner.error}")
             else:
+                self.event(run_stats(run))
                 self._set("done")
                 self._end_run(keep=True)
             return

@@ -159,3 +159,19 @@ def link_run(run: RobotRun, session, key: bytes, prefix: str, stats,  # type: ig
     runner.transport = signed_link(session, runner, run.me, key, KeySpace(run.assign.run_id, prefix),
                                    run.structure.tiles, nodes, accepts, stats, on_accepted)
     run.runner, run.transport = runner, runner.transport
+
+
+def run_stats(run: RobotRun) -> dict:
+    """The `stats` Event of a robot whose agent has ended (m3lab.runtime.events.RobotStats): its
+    link's counters, which deliveries cannot give, the scanning robot's findings, the order check."""
+    agent = run.runner.agent  # type: ignore[attr-defined]
+    link = agent.link.stats
+    record: dict = {"kind": "stats", "sent": {str(k): v for k, v in sorted(link.sent.items())}, "acks": link.acks,
+                    "retransmissions": link.retransmissions, "broadcasts": link.broadcasts,
+                    "unacked": len(agent.link.unacked)}
+    if run.scanning:
+        record.update(missing_found=[[t, tile] for t, tile in agent.missing_found],
+                      awards=[[t, tile, run.ids.name(w)] for t, tile, w in agent.awards], patrols=agent.patrols)
+    else:
+        record.update(traded_to=sorted(agent.traded_to), order_violations=agent.order_violations)
+    return record

@@ -45,6 +45,7 @@ class SimulatedLab:
     wheel_speedup: float = 1.0
     seed: int = 0
     take_away: str = ""
+    take_away_horizon_s: float = 300.0  # a random take-away's time is drawn from [0, this) of the World's clock
     clear_floor_s: float | None = 10.0  # the operator picks up fallen tiles (None: never)
     robots: list[str] | None = None     # None: every robot of the lab file
     prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
@@ -68,7 +69,7 @@ class SimulatedLab:
                 str(self.speedup), "--wheel-speedup", str(self.wheel_speedup), "--seed", str(self.seed),
                 "--log", str(self.folder / "world.jsonl"), "--truth", str(self.folder / "truth.jsonl")]
         if self.take_away:
-            args += ["--take-away", self.take_away]
+            args += ["--take-away", self.take_away, "--take-away-horizon-s", str(self.take_away_horizon_s)]
         if self.clear_floor_s is not None:
             args += ["--clear-floor-s", str(self.clear_floor_s)]
         self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),

@@ -70,6 +70,9 @@ def appendix_a(ctx: PlanningContext, plan: Plan, ids: RobotIds, placements: list
         "placements_failed": sum(1 for p in placements if p.get("left_no_tile")),
         **_correction_counts(ids, messages, stats),
         "violations": _early(ctx, placements),
+        # each assembly robot's own order check, in its stats at its end (None: one sent none)
+        "order_violations": sum(stats[r].order_violations for r in ids.assembly)
+        if all(r in stats for r in ids.assembly) else None,
         "built_once": not problems,
         "problems": problems,
         "nodes_built": {ids.assembly[r]: n for r, n in enumerate(built)},

@@ -20,6 +20,7 @@ import pytest
 
 from m3lab.mocks.robot_bench import MOTION, PASSIVE, STOP, RobotBench, first_stop_after, publish_poses
 from m3lab.runtime.control import ESTOP_SENDER, OPERATOR_SENDER, ControlSealer, Estop, Start, Stop
+from m3lab.runtime.events import robot_stats
 
 TWO_BLOCKS = Path(__file__).parents[1] / "behaviours" / "data" / "two_blocks.yaml"
 Bench = RobotBench
@@ -180,6 +181,8 @@ def test_assign_and_start_build_the_two_block_structure_with_poses_from_the_came
     placements = [e.record for e in bench.events if e.record.get("kind") == "placement"]
     assert sorted(p["tile"] for p in placements) == [1, 2] and bench.statuses[-1].tiles_placed == 2
     assert any(e.record.get("kind") == "transition" for e in bench.events)
+    (stats,) = [e.record for e in bench.events if e.record.get("kind") == "stats"]  # its counters, once, at its end
+    assert robot_stats(stats).order_violations == 0 and stats["unacked"] == 0   # alone: nothing sent, nothing owed
     tiles = [t for t in bench.fake.arm.tiles if not t.held]
     for ty in (-0.02, 0.02):
         want = np.array([1.9 + 0.04, ty, 0.05])

@@ -173,6 +173,30 @@ def test_inspector_auctions_a_missing_tile_to_the_lowest_bid(inspector) -> None:
     assert inspector.awards[-1][1:] == (2, 2)
 
 
+def test_a_tile_that_fell_off_a_support_in_doubt_is_auctioned_after_the_support(inspector) -> None:
+    """Tile 1 is seen, then taken away; tile 5, put onto it meanwhile, falls. The scan that finds
+    5 missing calls 1 missing for the first time (a seen tile needs two looks): 5's auction waits
+    for 1's second look, so every robot hears of 1's miss first and rebuilds 5 only once 1 is seen."""
+    inspector.handle(msg(0, MsgType.PLACED_REPORT, (1,)), 0.0)
+    inspector.handle(ScanDone(((1, 1),)), 10.0)
+    inspector.handle(msg(0, MsgType.PLACED_REPORT, (5,), seq=2), 20.0)
+    out = inspector.handle(ScanDone(((1, -1), (5, -1))), 30.0)
+    assert not sent(out, MsgType.MISSING) and inspector.deferred == {5}
+    assert [a for a in out.actions if isinstance(a, Scan)] == [Scan((1,))]   # the support's second look
+    out = inspector.handle(ScanDone(((1, -1),)), 40.0)
+    assert [m.data for m in sent(out, MsgType.MISSING) if m.dst == 0] == [(1, 1), (5, 1)]
+    assert not inspector.deferred
+
+
+def test_a_support_left_in_doubt_does_not_hold_the_auction_forever(inspector) -> None:
+    inspector.handle(msg(0, MsgType.PLACED_REPORT, (1,)), 0.0)
+    inspector.handle(ScanDone(((1, 1),)), 10.0)
+    inspector.handle(msg(0, MsgType.PLACED_REPORT, (5,), seq=2), 20.0)
+    inspector.handle(ScanDone(((1, -1), (5, -1))), 30.0)
+    out = inspector.handle(ScanDone(((1, 0),)), 40.0)   # its second look undetermined
+    assert [m.data for m in sent(out, MsgType.MISSING) if m.dst == 0] == [(5, 1)]
+
+
 def test_inspector_awards_at_the_timeout_among_the_bids_in(inspector) -> None:
     inspector.handle(msg(0, MsgType.PLACED_REPORT, (3,)), 0.0)
     inspector.handle(ScanDone(((3, -1),)), 10.0)
