@@ -29,6 +29,11 @@ estimated from its placements and messages alone:
 - a scan holds the faces from the last freeing before its findings to them: its duration.
 The simulator is then given each tile's work (alone, then at the face), the face, and each scan's
 duration in order (later scans: their median).
+
+And it is given the run's faults (`run_faults`), from the simulated lab's event log beside the run
+log (`world.jsonl`, written by `m3lab fake lab --log`; absent on a real lab): each tile taken away,
+at its time on the run's clock, and each tile placed more than once that was not taken away, whose
+first placement left nothing (it fell: put onto a support taken away since it was seen).
 """
 
 from __future__ import annotations
@@ -150,6 +155,33 @@ def estimated_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
     return LabTimes(work, {t: min(at_face, work[t]) for t in work}, {}, tuple(scans), measured=False)
 
 
+def run_faults(log, world_log: Path):  # type: ignore[no-untyped-def]
+    """The take-aways and failed first placements of a run on the simulated lab (module docstring).
+    The World's clock starts before the run's: its take-away times are moved onto the run's by the
+    median gap between a tile's release and its placement's end (the robot backs away between)."""
+    import json
+
+    from m3lab.sim.takeaway import TakeAwaySpec
+
+    if not world_log.exists():
+        return TakeAwaySpec(), frozenset()
+    events = [json.loads(line) for line in world_log.read_text().splitlines() if line.strip()]
+    first = _first_placements(log)
+    released = {}
+    for e in events:
+        if e.get("event") == "Release" and e.get("state") == "standing" and e.get("tile_id") is not None:
+            released.setdefault(int(e["tile_id"]), float(e["time_s"]))
+    gaps = [released[t] - float(p["end"]) for t, p in first.items() if t in released]
+    offset = statistics.median(gaps) if gaps else 0.0
+    taken = tuple((int(e["tile_id"]), max(0.0, float(e["time_s"]) - offset)) for e in events
+                  if e.get("event") == "TakenAway")
+    placed: dict[int, int] = {}
+    for p in log.placements:
+        placed[int(p["tile"])] = placed.get(int(p["tile"]), 0) + 1
+    fell = frozenset(t for t, n in placed.items() if n > 1 and t not in {tile for tile, _ in taken})
+    return TakeAwaySpec(named=taken) if taken else TakeAwaySpec(), fell
+
+
 def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     """`{"compared", "allocation_same", "differing_tiles", "demo_completion_s", "sim_completion_s",
     "completion_difference", ...}` for the run logged at `log_path`: on a lab run, the simulator
@@ -208,13 +240,16 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     if not (on_lab and agents.error_correction):
         return {**out, **run(measured, None, None), "model": "durations"}
     times = lab_times(log)
+    take_away, fell = run_faults(log, log_path.parent / "world.jsonl")
     faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
-                             scan_durations_s=times.scans_s)
+                             scan_durations_s=times.scans_s, take_away=take_away or PlacementFaults().take_away,
+                             first_fails=fell)
     zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of)
     durations_only = run(measured, PlacementFaults(), None)
     return {**out, **run(times.work_s, faults, zones), "model": "faces and scans",
             "times": "measured" if times.measured else "estimated",
             "at_face_s": times.at_face_median_s(), "alone_s": times.alone_s(), "scans_s": list(times.scans_s),
+            "taken_away": [list(x) for x in faults.take_away.named], "first_placement_fell": sorted(fell),
             "work_s": {str(t): v for t, v in sorted(times.work_s.items())},
             "durations_only": {k: durations_only[k] for k in
                                ("allocation_same", "differing_tiles", "sim_completion_s", "completion_difference", "sim_ended")}}

@@ -161,3 +161,25 @@ def test_measured_zone_and_scan_lines_give_each_tiles_face_work_and_the_scans(tm
     torn.write_text(json.dumps(head) + "\n" + json.dumps({"kind": "zone", "robot": "m3-1", "zone": "x"}) + "\n")
     with pytest.raises(ConfigError, match="line 2"):
         read_run_log(torn)
+
+
+def test_the_simulator_is_given_the_runs_take_aways_and_falls_from_the_simulated_labs_log(tmp_path: Path) -> None:
+    """Tile 8 taken away at 250 s of the World's clock, which runs 3 s ahead of the run's (each
+    release is 3 s after its placement's end there); tile 14 placed twice, not taken: it fell."""
+    from types import SimpleNamespace
+
+    from m3lab.runtime.demo_sim import run_faults
+
+    placements = [{"robot": "m3-1", "tile": 3, "start": 0.0, "end": 14.0}, {"robot": "m3-2", "tile": 8, "start": 0.0, "end": 20.0},
+                  {"robot": "m3-2", "tile": 14, "start": 20.0, "end": 40.0}, {"robot": "m3-1", "tile": 14, "start": 300.0, "end": 330.0},
+                  {"robot": "m3-1", "tile": 8, "start": 260.0, "end": 290.0}]
+    world = tmp_path / "world.jsonl"
+    world.write_text("\n".join(json.dumps(e) for e in [
+        {"event": "Release", "time_s": 17.0, "tile_id": 3, "state": "standing"},
+        {"event": "Release", "time_s": 23.0, "tile_id": 8, "state": "standing"},
+        {"event": "Release", "time_s": 43.0, "tile_id": None, "state": "floor"},
+        {"event": "TakenAway", "time_s": 250.0, "tile_id": 8}]) + "\n")
+    take_away, fell = run_faults(SimpleNamespace(placements=placements), world)
+    assert take_away.named == ((8, 247.0),) and fell == {14}
+    nothing, none = run_faults(SimpleNamespace(placements=placements), tmp_path / "absent.jsonl")  # a real lab
+    assert not nothing.any and not none
