@@ -30,9 +30,10 @@ EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab
 
 
 #: the simulated lab's wheels, with the sensors their loops close on (the Create's stream, the laser),
-#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time"). 1: on the
-#: shared 2-core machine every demo at 2 and 4 lost a face in an alignment (docs/demo.md)
-DEMO_WHEEL_SPEEDUP = 1.0
+#: run this many times faster than real time (docs/simulated_lab.md, "Dilated time"). 4: with the
+#: alignment on the newest scan and camera poses judged in the host's time, demos at 4 complete;
+#: at 6 and 8 pickups missed three times in a row on 2 cores (docs/demo.md)
+DEMO_WHEEL_SPEEDUP = 4.0
 
 #: a random take-away happens within this much of the robots' own time from the start (the host's
 #: time is this over the wheel speedup): early enough in the build that its tiles are seen again

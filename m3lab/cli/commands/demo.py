@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the simulated servos this many times faster than real time (default 8)")
     p.add_argument("--wheel-speedup", type=positive_float, default=None, metavar="W",
                    help="the simulated wheels, the Create's stream and the laser's scans this many times faster "
-                        "than real time (default 1: docs/simulated_lab.md, \"Dilated time\")")
+                        "than real time, the robots' own time dilated (default 4: docs/simulated_lab.md, "
+                        "\"Dilated time\")")
     p.add_argument("--seed", type=seed, default=0, help="the simulated sensors' noise and the random take-aways")
     p.add_argument("--robots", type=positive_int, default=None, help="assembly robots (default: the lab file's two)")
     p.add_argument("--take-away", default="random:1", metavar="ID@T,...|random:N",
