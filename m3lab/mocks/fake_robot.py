@@ -34,6 +34,7 @@ from m3lab.mocks.fake_arm import AxBus, AxServo
 from m3lab.mocks.fake_create import FakeCreate
 from m3lab.mocks.fake_urg import FakeUrg, Scene, default_scene, load_scene
 from m3lab.mocks.pty_device import Faults, LinkFaults, PtyDevice, link_from_args
+from m3lab.structure.model import TileType
 from m3lab.world import World
 from m3lab.world.bodies import GRASP_ABOVE_BOTTOM_M, CacheBody, RobotBody, WorldTile
 from m3lab.world.poses import between, compose, contains
@@ -240,19 +241,25 @@ class FakeRobot:
     def build(cls, scene: Scene | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
               model: str = "create1", noise_mm: float = 0.0, seed: int = 0,
               faults: Faults | None = None, tiles: list[Tile] | None = None, restock: bool = False,
-              link_dir: str | Path | None = None, link_faults: LinkFaults | None = None) -> FakeRobot:
+              link_dir: str | Path | None = None, link_faults: LinkFaults | None = None,
+              tile_type: TileType | None = None) -> FakeRobot:
         """A robot alone on a world of its own made from `scene` (default: the default scene).
         `tiles` default: one tile on the default scene's parts cache at (1.5, 0.8), its grasp
         point 4 cm behind the cache's front face and 5 cm up; with `restock`, a new one appears
-        there whenever the last is taken."""
-        world = World(static_segments=(scene or default_scene()).segments)
+        there whenever the last is taken. `tile_type`: the tiles' shape (default: the testbed's
+        8.5 cm square), which the world's settling judges a released tile by: a structure of 4 cm
+        blocks built with squares has its second block cut into the first, and it falls."""
+        types = None if tile_type is None else {tile_type.name: tile_type}
+        world = World(static_segments=(scene or default_scene()).segments, tile_types=types)
         world.pedestals.append(DEFAULT_BASE)
-        world.add_cache(replace(DEFAULT_CACHE, stock=None if restock else 0), stocked=tiles is None)
+        cache = replace(DEFAULT_CACHE, stock=None if restock else 0,
+                        tile_type=DEFAULT_CACHE.tile_type if tile_type is None else tile_type.name)
+        world.add_cache(cache, stocked=tiles is None)
         for t in tiles or ():
             bottom = (float(t.position[0]), float(t.position[1]), float(t.position[2]) - GRASP_ABOVE_BOTTOM_M)
-            on_cache = contains(DEFAULT_CACHE.polygon(), bottom[:2])
-            world.add_tile(DEFAULT_CACHE.tile_type, bottom, DEFAULT_CACHE.pose[2], "cache" if on_cache else "floor",
-                           cache=DEFAULT_CACHE.id if on_cache else None)
+            on_cache = contains(cache.polygon(), bottom[:2])
+            world.add_tile(cache.tile_type, bottom, cache.pose[2], "cache" if on_cache else "floor",
+                           cache=cache.id if on_cache else None)
         world.add_robot(RobotBody("robot", "assembly", start))
         return cls.on_world(world, "robot", model=model, noise_mm=noise_mm, seed=seed, faults=faults,
                             link_dir=link_dir, link_faults=link_faults)

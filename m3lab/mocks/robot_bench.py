@@ -22,6 +22,7 @@ from pathlib import Path
 
 from m3lab.coordinator.team import free_tcp_ports
 from m3lab.drivers.create_oi import codec
+from m3lab.errors import ConfigError
 from m3lab.mocks.fake_robot import FakeRobot
 from m3lab.runtime.control import (
     ESTOP_SENDER,
@@ -36,6 +37,7 @@ from m3lab.runtime.control import (
     Status,
     plan_to_json,
 )
+from m3lab.structure.model import TileType
 
 CLI = [sys.executable, "-m", "m3lab.cli.main"]
 START = (0.3, 0.6, 0.2)
@@ -43,6 +45,7 @@ STOP = codec.drive_direct(0, 0)
 PASSIVE = codec.start()
 MOTION = (codec.Opcode.DRIVE, codec.Opcode.DRIVE_DIRECT)
 SWITCH_INTERVAL_S = 0.0005   # as m3lab.mocks.fake_lab's device process
+CACHE_TILE_TYPE = "block"    # the lab file's cache holds the structure's tiles of this type
 
 LAB = """\
 cameras:
@@ -64,7 +67,7 @@ robots:
     tag_height: 0.42
     T_base_tag: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.42], [0, 0, 0, 1]]
 caches:
-  - {{id: a, pose: [1.45, 0.8, 0.0], tile_type: block, approach: [0.8, 0.8, 0.0]}}
+  - {{id: a, pose: [1.45, 0.8, 0.0], tile_type: {tile_type}, approach: [0.8, 0.8, 0.0]}}
 park_poses: {{r1: [0.5, 0.3, 0.0]}}
 structure: {{file: "{structure}", pose: [1.9, 0.0, 0.0]}}
 network: {{endpoints: ["{endpoint}"], prefix: {prefix}, key_file: "{key_file}"}}
@@ -72,10 +75,10 @@ allow_motion: true
 """
 
 
-def _serve_fake(conn, start: tuple[float, float, float]) -> None:  # type: ignore[no-untyped-def]
+def _serve_fake(conn, start: tuple[float, float, float], tile_type: TileType) -> None:  # type: ignore[no-untyped-def]
     """The child process: the simulated robot, and answers to the bench's questions about it."""
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    fake = FakeRobot.build(start=start, restock=True).start()
+    fake = FakeRobot.build(start=start, restock=True, tile_type=tile_type).start()
     log: list[tuple[float, bytes]] = []
     execute = fake.create._execute
 
@@ -111,14 +114,15 @@ class Tile:
 class RemoteFake:
     """A FakeRobot served by a child process (so its replies never wait for this process's threads:
     the arm's AX servos must answer within 34 ms), asked about over a pipe; the same attributes
-    the bench reads of a FakeRobot: paths, pose, create.wheel_mm_s and mode, arm.tiles."""
+    the bench reads of a FakeRobot: paths, pose, create.wheel_mm_s and mode, arm.tiles. Its cache
+    holds tiles of `tile_type` (the structure's, so the world settles them as the structure's)."""
 
-    def __init__(self, start: tuple[float, float, float]) -> None:
+    def __init__(self, start: tuple[float, float, float], tile_type: TileType) -> None:
         import multiprocessing
 
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve_fake, args=(child, start), daemon=True)
+        self._proc = ctx.Process(target=_serve_fake, args=(child, start, tile_type), daemon=True)
         self._proc.start()
         self._lock = threading.Lock()
         self.paths: dict[str, str] = self._conn.recv()
@@ -251,7 +255,7 @@ class RobotBench:
 
     @classmethod
     def make(cls, tmp_dir: Path, structure: Path) -> "RobotBench":
-        fake = RemoteFake(START)
+        fake = RemoteFake(START, cache_tile_type(structure))
         key = secrets.token_bytes(32)
         key_file = tmp_dir / "lab.key"
         key_file.write_text(key.hex())
@@ -260,7 +264,7 @@ class RobotBench:
         endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
         lab = tmp_dir / "lab.yaml"
         lab.write_text(LAB.format(**fake.paths, start=", ".join(map(str, START)), structure=structure.resolve(),
-                                  endpoint=endpoint, prefix=prefix, key_file=key_file))
+                                  endpoint=endpoint, prefix=prefix, key_file=key_file, tile_type=CACHE_TILE_TYPE))
         return cls(fake, lab, key, ControlKeys(prefix), endpoint, structure)
 
     def close(self) -> None:
@@ -275,6 +279,17 @@ class RobotBench:
             s.undeclare()
         self.session.close()
         self.fake.stop()
+
+
+def cache_tile_type(path: Path) -> TileType:
+    """The structure file's tile type that the bench's cache holds (`CACHE_TILE_TYPE`)."""
+    from m3lab.structure.loader import load_structure
+
+    types = load_structure(str(path)).tile_types
+    if CACHE_TILE_TYPE not in types:
+        raise ConfigError(f"{path}: no tile type {CACHE_TILE_TYPE!r} for the robot bench's cache "
+                          f"(it has {', '.join(sorted(types)) or 'none'})")
+    return types[CACHE_TILE_TYPE]
 
 
 def assignment(path: Path, run_id: str = "run1", resume: bool = False) -> Assign:

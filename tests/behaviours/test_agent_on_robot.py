@@ -39,7 +39,7 @@ def test_a_lone_robot_builds_a_two_tile_structure_with_its_behaviours():
     agent = AssemblyAgent(0, ctx, plan, (), replace(method_settings("m3lab"), grace_s=0.1, end_repeat_s=0.1))
     start = (0.3, 0.6, 0.2)
     targets = structure_targets(structure, base_top_z_m=0.05)
-    with FakeRobot.build(start=start, restock=True) as robot:
+    with FakeRobot.build(start=start, restock=True, tile_type=structure.tile_types["block"]) as robot:  # its 4 cm blocks
         with Create(robot.paths["create"]) as create, Urg(robot.paths["urg"], sync_clock=False) as urg, \
                 Arm(robot.paths["arm"]) as arm:
             create.safe()
@@ -68,3 +68,20 @@ def test_the_cli_builds_it_on_the_fake_robot(behave_on_fake_robot):
     result = json.loads(proc.stdout)
     assert [p["tile"] for p in result["placed"]] == result["order"] and len(result["order"]) == 2
     assert "build: tile" in proc.stderr
+
+
+@pytest.mark.parametrize("blocks", [True, False])
+def test_a_lone_robots_world_settles_the_structures_blocks_side_by_side_and_squares_cut_in(blocks: bool) -> None:
+    """The slow builds' premise: the robot's cache holds the structure's 4 cm blocks
+    (`tile_type`), so a block let go beside a standing one stands; the default 8.5 cm squares,
+    4 cm apart, overlap, and the second falls off the base (it was found on the floor at (1.48, -0.12))."""
+    block = load_structure(str(STRUCTURE)).tile_types["block"]
+    robot = FakeRobot.build(restock=True, tile_type=block if blocks else None)
+    robot.stop()   # its devices' ptys: only its world is asked here
+    world = robot.world
+    (stock,) = world.tiles.values()
+    assert stock.type.name == ("block" if blocks else "square")
+    world.add_tile(stock.type.name, (1.94, 0.02, 0.04), state="standing")   # tile 2 on the base, as placed
+    beside = world.tiles[world.add_tile(stock.type.name, (1.94, -0.02, 0.04), state="held")]   # tile 1's place
+    settled = world.settle(beside)
+    assert settled.state == ("standing" if blocks else "floor"), settled.reason
