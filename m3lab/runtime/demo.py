@@ -140,7 +140,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
         show(f"simulated lab up: {sim.sim_lab} ({sim.robot_processes} robot processes)")
         args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
                 "--record", str(req.out / "run.mcap"), "--report", str(req.out / "report.html"),
-                "--overwrite", "--json", "--timeout-s", "300"]
+                "--overwrite", "--json", "--timeout-s", "300", "--truth", str(req.out / "truth.jsonl")]
         if req.live_view is not None:
             args += ["--live-view", str(req.live_view)]
         operator = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

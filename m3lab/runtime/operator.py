@@ -60,6 +60,8 @@ class RunRequest:
     #: the live view, recording and report (m3lab.viz.views.RunViews), made once the plan is known:
     #: views(structure, ids, plan) -> RunViews or None; fed the plan, every log line, the summary
     views: Callable | None = None
+    #: a simulated lab's truth file (`m3lab fake lab --truth`): its true poses shown beside the estimated
+    truth_file: Path | None = None
 
 
 @dataclass
@@ -148,6 +150,10 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
             views.close()
         raise
     tracker.views, tracker.writer = views, writer
+    if views is not None:
+        from m3lab.runtime.live import LiveFeed
+
+        tracker.live = LiveFeed(views, lab, key, session, req.truth_file)
     try:
         wait_present(link, robots, req.timeout_s, req.show)
         req.show(f"run {run_id}: {len(ctx.to_build)} tiles of {structure.name} to build by {', '.join(robots)}")
@@ -155,6 +161,8 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
         # each robot's clock starts when it accepts Start: the last Start sent to it before it said so
         t0 = time.monotonic()
         tracker.rebase = Rebase({r: offset_s for r in robots})
+        if tracker.live is not None:
+            tracker.live.start(lambda: offset_s + time.monotonic() - t0)
 
         def started(robot: str) -> None:
             tracker.rebase.offset_s[robot] = offset_s + time.monotonic() - t0
@@ -170,6 +178,8 @@ def run_on_lab(req: RunRequest) -> RunOutcome:
             writer.close()
         raise
     finally:
+        if tracker.live is not None:
+            tracker.live.close()
         link.close()
         session.close()
     all_placements = sorted(prior_lines[0] + tracker.placements, key=lambda p: p["start"])
@@ -259,6 +269,8 @@ def _drain(link, tracker: RunTracker, timeout_s: float = 0.1) -> bool:  # type: 
                 changed |= tracker.on_status(record)
             elif isinstance(record, Event):
                 line = tracker.on_event(record)
+                if line is None and tracker.live is not None:
+                    _to_live(tracker, record)
                 if line is not None:
                     changed |= line["kind"] == "placement"
                     if tracker.writer is not None:
@@ -268,6 +280,21 @@ def _drain(link, tracker: RunTracker, timeout_s: float = 0.1) -> bool:  # type: 
             record = link.inbox.get_nowait()
     except queue.Empty:
         return changed
+
+
+#: the robots' Event records for the views alone (m3lab.runtime.live.LiveFeed.robot_event)
+LIVE_KINDS = ("transition", "laser_scan", "kinect_view")
+
+
+def _to_live(tracker: RunTracker, event) -> None:  # type: ignore[no-untyped-def]
+    record = event.record
+    if event.run_id != tracker.run_id or record.get("kind") not in LIVE_KINDS:
+        return
+    try:
+        t = tracker.rebase(event.robot, float(record["t"]))
+    except (KeyError, TypeError, ValueError):
+        return
+    tracker.live.robot_event(event.robot, record, t)  # type: ignore[attr-defined]
 
 
 def _until_confirmed(link, tracker: RunTracker, robots: tuple[str, ...], command, states: set[str],  # type: ignore[no-untyped-def]

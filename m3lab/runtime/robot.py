@@ -55,6 +55,7 @@ from m3lab.runtime.motion import MotionLimits
 from m3lab.runtime.network import lab_key
 from m3lab.runtime.pose import PoseCorrector
 from m3lab.runtime.robot_run import RobotRun, link_run, prepare_run, run_stats
+from m3lab.runtime.taps import FrameTap, ScanTap
 from m3lab.runtime.safety import Deadman, Safeguard
 
 log = logging.getLogger(__name__)
@@ -523,7 +524,7 @@ class RobotProcess:
         mine = [places[t].target for t in places if t not in run.structure.prebuilt]
         align = place_alignment_m(mine, d.arm.config, mount, PickupSettings().approach_m, PICKUP_DISTANCE_M)
         log.info("robot %s places from %.2f m before the base's face (the laser's distance)", self.robot.id, align)
-        return BehaviourPlacer(d.create, d.urg, d.arm, next(iter(layouts.values())), self.frames,
+        return BehaviourPlacer(d.create, ScanTap(d.urg, self._say_sensed), d.arm, next(iter(layouts.values())), self.frames,
                                mount, {t: p.target for t, p in places.items()},
                                layouts=layouts, hooks=_CycleZones(self), place_align_m=align,
                                locate=self._still_pose, leave_to=leave)
@@ -589,9 +590,16 @@ class RobotProcess:
         centre = world.centroid()
         home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
         first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
-        scanner = PatrolScanner(d.create, d.kinect, world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
+        scanner = PatrolScanner(d.create, FrameTap(d.kinect, self._say_sensed), world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
                                 self.frames, mount=mount, in_child=True)
         return _Scans(self, scanner)
+
+    def _say_sensed(self, record: dict) -> None:
+        """A tap's record (m3lab.runtime.taps) to the operator's live view; never raises into a behaviour."""
+        try:
+            self.event({**record, "robot": self.robot.id, "t": self._t()})
+        except Exception:  # noqa: BLE001 (a view's record is never worth a placement)
+            log.debug("a sensor record for the live view was not sent", exc_info=True)
 
     def _park(self) -> None:
         threading.Thread(target=self._drive_to_park, name="park", daemon=True).start()

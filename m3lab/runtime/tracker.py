@@ -38,6 +38,7 @@ class RunTracker:
     gone: set[str] = field(default_factory=set)
     views: object = None             # m3lab.viz.views.RunViews, fed each log line as it is written
     writer: object = None            # m3lab.sim.runlog.RunLogWriter: each log line as it comes
+    live: object = None              # m3lab.runtime.live.LiveFeed: the robots' other records, for the views
     timing_lines: TimingLines = field(default_factory=TimingLines)   # zone and scan lines, paired from events
     timings: list[dict] = field(default_factory=list)        # those lines
 

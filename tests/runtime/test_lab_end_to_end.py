@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 from m3lab.labconfig import load_lab_config
+from m3lab.runtime.demo import DEMO_WHEEL_SPEEDUP
 from m3lab.runtime.operator import estop_robots
 from m3lab.runtime.simlab import CLI, SimulatedLab
 
@@ -79,9 +80,10 @@ DEMO_LAB = Path(__file__).parents[2] / "examples" / "demo-lab.yaml"
 
 @pytest.mark.slow
 def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
-    """Minutes of wall time: 12 fetch-and-place cycles of about 40 s on two robots that share the
-    structure's one face, plus the scanning robot's patrols (it holds the faces' zones meanwhile)."""
-    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, localizer=True) as lab:
+    """Minutes of wall time: 12 fetch-and-place cycles on two robots that share the structure's one
+    face, plus the scanning robot's patrols (it holds the faces' zones meanwhile), in the demo's
+    dilated time (about 20 minutes at 1x)."""
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, wheel_speedup=DEMO_WHEEL_SPEEDUP, localizer=True) as lab:
         log = tmp_path / "run.jsonl"
         done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]
@@ -97,7 +99,9 @@ def test_the_testbed_is_built_on_the_demo_lab(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
-    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, take_away="3@120", localizer=True) as lab:
+    taken_at_s = 120 / DEMO_WHEEL_SPEEDUP   # 120 s of the robots' own time: after tile 3 and 7 are seen
+    with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, wheel_speedup=DEMO_WHEEL_SPEEDUP, take_away=f"3@{taken_at_s:g}",
+                      localizer=True) as lab:
         log = tmp_path / "run.jsonl"
         done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]

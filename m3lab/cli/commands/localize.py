@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,6 +22,8 @@ if TYPE_CHECKING:
 
 ZENOH_KEY = "<network.prefix>/pose/<robot id>"  # m3lab.behaviours.where.pose_key, the lab file's prefix
 log = logging.getLogger(__name__)
+#: how often `--zenoh` publishes each camera's picture, shrunk, for `m3lab run`'s live view (m3lab.runtime.live)
+PICTURE_PERIOD_S = 2.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -174,6 +177,8 @@ def run_live(
                 if key not in reported:  # once per tag and camera, and once per camera pair
                     reported.add(key)
                     log.warning("%s", message)
+            if publish is not None:
+                publish.pictures(stamps, [c.name for c in lab.cameras], images)
             tags = fuse_observations(observations)
             for record in robot_records(lab, tags, float(np.mean(stamps)), [c.name for c in lab.cameras]):
                 line = json.dumps(record)
@@ -242,6 +247,7 @@ class _ZenohPublisher:
         import zenoh
 
         from m3lab.behaviours.where import pose_key, pose_signer
+        from m3lab.runtime.live import camera_key, camera_signer
         from m3lab.runtime.network import lab_key, open_lab_session
 
         self._signer = pose_signer(lab_key(lab))
@@ -255,6 +261,23 @@ class _ZenohPublisher:
                 raise ConfigError(f"--zenoh-config {config}: {exc}") from None
             self._session = zenoh.open(settings)
         self._publishers: dict[str, Any] = {}
+        self._camera_signer = camera_signer(lab_key(lab))
+        self._camera_key = lambda camera: camera_key(camera, lab.network.prefix)
+        self._last_picture = -float("inf")
+
+    def pictures(self, stamps: list[float], cameras: list[str], images: list) -> None:  # type: ignore[type-arg]
+        """Every PICTURE_PERIOD_S, each camera's picture shrunk, for `m3lab run`'s live view (m3lab.runtime.live)."""
+        from m3lab.runtime.live import image_record
+
+        now = time.monotonic()
+        if now - self._last_picture < PICTURE_PERIOD_S:
+            return
+        self._last_picture = now
+        for stamp, camera, image in zip(stamps, cameras, images):
+            key = f"camera:{camera}"
+            if key not in self._publishers:
+                self._publishers[key] = self._session.declare_publisher(self._camera_key(camera))
+            self._publishers[key].put(self._camera_signer.seal(image_record(camera, float(stamp), image)))
 
     def __call__(self, robot: str, payload: str) -> None:
         if robot not in self._publishers:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from m3lab.cli.argtypes import positive_float
 from m3lab.cli.output import print_json
@@ -42,6 +43,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="go on after a stop or an estop from what stands by --log, appending to it")
     p.add_argument("--json", action="store_true", help="the summary as JSON, with the keys of `m3lab sim --json`")
+    p.add_argument("--truth", metavar="FILE.jsonl", default=None,
+                   help="a simulated lab's truth file (`m3lab fake lab --truth`): show its true poses in the live "
+                        "view and the recording beside the estimated ones")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     lab = load_lab_config(args.lab)
     request = RunRequest(lab, args.structure, args.method, args.split, args.built_batch, args.no_trading,
                          args.log, args.overwrite, args.timeout_s, args.resume, show=_shower(),
-                         views=views_of(args, lab))
+                         views=views_of(args, lab), truth_file=Path(args.truth) if args.truth else None)
     try:
         outcome = run_on_lab(request)
     except RunFailed as exc:
