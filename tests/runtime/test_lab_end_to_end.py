@@ -102,9 +102,22 @@ def test_a_tile_taken_away_is_found_and_rebuilt(tmp_path: Path) -> None:
     taken_at_s = 120 / DEMO_WHEEL_SPEEDUP   # 120 s of the robots' own time: after tile 3 and 7 are seen
     with SimulatedLab(DEMO_LAB, tmp_path, speedup=8, wheel_speedup=DEMO_WHEEL_SPEEDUP, take_away=f"3@{taken_at_s:g}",
                       localizer=True) as lab:
-        log = tmp_path / "run.jsonl"
-        done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", timeout_s=3000)
+        log, recording = tmp_path / "run.jsonl", tmp_path / "run.mcap"
+        done = run(lab, "--log", str(log), "--json", "--timeout-s", "180", "--record", str(recording),
+                   "--truth", str(tmp_path / "truth.jsonl"), timeout_s=3000)
         assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout)
     assert result["completed"] and result["built_once"] and result["placed"] == 12
     assert result["missing_detected"] >= 1 and result["tiles_reawarded"] >= 1
+    assert result["order_violations"] == 0
+    from mcap.reader import make_reader
+
+    with recording.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    counts = {ch.topic: summary.statistics.channel_message_counts.get(cid, 0) for cid, ch in summary.channels.items()}
+    for robot in ("m3-1", "m3-2", "scanner"):   # the live view's channels, every robot's
+        assert counts.get(f"/robots/{robot}/pose/true", 0) > 10 and counts.get(f"/robots/{robot}/pose/estimated", 0) > 10
+        assert counts.get(f"/robots/{robot}/behaviour", 0) > 0 and counts.get(f"/robots/{robot}/state", 0) > 0
+    assert counts.get("/robots/m3-1/scan", 0) > 0 and counts.get("/robots/m3-2/scan", 0) > 0
+    assert counts.get("/cameras/kinect/image", 0) > 0 and counts.get("/tiles", 0) > 0
+    assert sum(n for topic, n in counts.items() if topic.startswith("/cameras/") and "kinect" not in topic) > 0
