@@ -37,7 +37,7 @@ EXAMPLES = {
     "lab": (load_lab_config, "yaml", {
         "cameras": [{"name": "n", "device": 0, "calibration": "c.yaml", "focus": 0.0, "exposure": 150.0}],
         "robots": [{"id": "m3-1", "tag_id": 0, "tag_size": 0.1, "tag_height": 0.4, "T_base_tag": EYE4}],
-        "floor": {"structure_pose": [1.0, 0.5, 0.0]}}),
+        "floor": {"structure_pose": [1.0, 0.5, 0.0]}, "time_dilation": 2.0}),
     "camera_calibration": (load_calibration, "yaml", {
         "image_size": [1280, 720], "camera_matrix": [[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]],
         "dist_coeffs": [0.0, 0.0, 0.0, 0.0, 0.0], "T_world_camera": EYE4}),
