@@ -51,6 +51,7 @@ class PatrolScanner:
     error: BaseException | None = None
     in_child: bool = False          # inspect the views in a child process (a robot process with live devices)
     _frames: Frames | None = None
+    _pool: object = None            # that child, kept from one scan to the next (its start costs seconds)
 
     def __post_init__(self) -> None:
         self.seen_present |= set(self.structure.prebuilt)
@@ -76,13 +77,25 @@ class PatrolScanner:
         import concurrent.futures
         import multiprocessing
 
-        with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            return pool.submit(_inspect_views, job).result()
+        if self._pool is None:
+            self._pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        try:
+            return self._pool.submit(_inspect_views, job).result()  # type: ignore[attr-defined]
+        except concurrent.futures.process.BrokenProcessPool:
+            self.close()  # the child died (killed, out of memory): the next scan starts another
+            raise
 
-    def scan(self, tiles: Iterable[int]) -> dict[int, int]:
+    def close(self) -> None:
+        """The inspection's child process, if one was started, is stopped."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)  # type: ignore[attr-defined]
+
+    def scan(self, tiles: Iterable[int], views_taken: Callable[[], None] | None = None) -> dict[int, int]:
         """Patrol, inspect, and return q^s for `tiles`. A view the inspection cannot use (too few
         readings near the structure, no floor) is left out, as one that does not line up is:
-        with no usable view every tile is undetermined (0), and the inspector scans again."""
+        with no usable view every tile is undetermined (0), and the inspector scans again.
+        `views_taken()` is called once the patrol has its views, before they are inspected."""
         asked = sorted(set(tiles))
         if self._frames is None:
             self._frames = world_frames(self.create, self.world_start)
@@ -94,6 +107,8 @@ class PatrolScanner:
         outcome = run_patrol(self.create, self.plan, self._frames, capture)
         if not outcome.done:
             raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
+        if views_taken is not None:
+            views_taken()
         inspected: list[ViewInspection] = []
         self.skipped = []
         for k, result in enumerate(self._inspect_all(views, sorted(self.seen_present | set(asked)))):

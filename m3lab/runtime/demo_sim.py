@@ -62,6 +62,7 @@ class LabTimes:
     face_of: dict[int, str]       # the face each tile was placed from (measured only)
     scans_s: tuple[float, ...]    # each scan's time holding the faces, in order
     measured: bool                # from the log's zone and scan lines; else estimated (see the module)
+    scan_faces_s: tuple[float, ...] = ()   # each scan's time until it freed the faces (its views taken)
 
     def alone_s(self) -> float:
         """The median work before the face (driving to the cache, picking)."""
@@ -126,7 +127,9 @@ def measured_times(log) -> LabTimes | None:  # type: ignore[no-untyped-def]
         work[tile] = max(0.0, float(zone["asked"]) - start) + at_face[tile]
         face_of[tile] = str(zone["zone"]).removeprefix("face-")
     scans = tuple(float(s["end"]) - float(s["start"]) for s in log.scans)
-    return LabTimes(work, at_face, face_of, scans, measured=True)
+    faces = tuple(float(s.get("faces_freed") if s.get("faces_freed") is not None else s["end"]) - float(s["start"])
+                  for s in log.scans)
+    return LabTimes(work, at_face, face_of, scans, measured=True, scan_faces_s=faces)
 
 
 def estimated_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
@@ -244,7 +247,7 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
                              scan_durations_s=times.scans_s, take_away=take_away or PlacementFaults().take_away,
                              first_fails=fell)
-    zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of)
+    zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of, scan_faces_s=times.scan_faces_s)
     durations_only = run(measured, PlacementFaults(), None)
     return {**out, **run(times.work_s, faults, zones), "model": "faces and scans",
             "times": "measured" if times.measured else "estimated",

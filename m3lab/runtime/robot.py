@@ -474,6 +474,8 @@ class RobotProcess:
                 except Exception:  # noqa: BLE001 (a closed session)
                     pass
                 run.transport = None
+        if self.scanner is not None:
+            self.scanner.scanner.close()  # its inspection's child process
         self.placer = self.scanner = None
         if not keep:
             self.run = None
@@ -664,9 +666,17 @@ class _Scans:
     def _patrol(self, tiles: tuple[int, ...], done) -> None:  # type: ignore[no-untyped-def]
         """The patrol circles the structure, in front of every face: it holds every face's zone (in
         one order; an assembly robot holds one face and waits for nothing while it does), so no
-        assembly robot works at a face or drives to one while the scanning robot passes."""
+        assembly robot works at a face or drives to one while the scanning robot passes. The zones
+        are freed once the views are taken, before their inspection: the robot then stands at its
+        last viewpoint, where it stands between scans too, and a tile put down meanwhile is in no
+        view (a third of a scan at 4x: the inspection of six views)."""
         r = self.robot
         zones = _CycleZones(r)
+        freed: list[float] = []
+
+        def views_taken() -> None:
+            zones.release_all()
+            freed.append(r._t())
         try:
             if r.zones is not None and r.zones.present():
                 for zone in FACE_ZONES:
@@ -674,14 +684,15 @@ class _Scans:
             self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
             tiles = self._with_reported(tiles)
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
-            sensed = tuple(sorted(self.scanner.scan(tiles).items()))
+            sensed = tuple(sorted(self.scanner.scan(tiles, views_taken=views_taken).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.scanner.error = exc  # its faces stay held: it stands somewhere on its patrol
             return
         finally:
             r._busy.clear()
         zones.release_all()
-        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
+        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed],
+                 "faces_freed": freed[0] if freed else None})
         done(sensed)
         if r.stopping:
             r._park()

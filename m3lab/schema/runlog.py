@@ -56,12 +56,14 @@ class ZoneLine(Line, tag="zone"):
 
 
 class ScanLine(Line, tag="scan"):
-    """A scan of the scanning robot on a lab: from `start` (every face held) to `end` (its findings)."""
+    """A scan of the scanning robot on a lab: from `start` (every face held) to `end` (its findings);
+    the faces were freed at `faces_freed`, once its views were taken (absent: at its end)."""
 
     robot: RobotRef
     tiles: list[TileId]
     start: NonNegative
     end: NonNegative
+    faces_freed: NonNegative | None = None
 
 
 class HeadLine(Line, tag="run"):

@@ -136,6 +136,11 @@ class _AtFace:
     tile: int
 
 
+@dataclass(frozen=True)
+class _FacesFreed:
+    """The scanning robot has its views and frees the faces before the inspection ends (FaceZones)."""
+
+
 class SimulationError(M3labError):
     """A run could not complete (a deadlock, or the time limit was reached)."""
 
@@ -268,7 +273,11 @@ def simulate(
         """`who` holds the face(s) it asked for at `t`: its placement's end, or its scan, is due."""
         if inspector is not None and who == inspector.me:
             sensed = tuple((tile, faults.sensing.answer(seed, scans, tile, tile in finished_at)) for tile in scan_asked)
-            heapq.heappush(queue, (t + faults.scan_time_s(scans - 1), next(counter), who, ScanDone(sensed)))
+            duration = faults.scan_time_s(scans - 1)
+            hold = zones.scan_hold_s(scans - 1, duration) if zones is not None else duration
+            if hold < duration:
+                heapq.heappush(queue, (t + hold, next(counter), who, _FacesFreed()))
+            heapq.heappush(queue, (t + duration, next(counter), who, ScanDone(sensed)))
             return
         placement, hold_s = at_face.pop(who)
         placement.end = t + hold_s
@@ -320,6 +329,9 @@ def simulate(
             assert queues is not None and zones is not None
             if queues.ask(robot, (zones.face(event.tile),)):
                 granted(robot, now)
+            continue
+        if isinstance(event, _FacesFreed):
+            release(robot, now)
             continue
         if isinstance(event, (PlacementDone, ScanDone)):
             release(robot, now)

@@ -26,12 +26,15 @@ class FaceZones:
 
     A placement of tile t taking `actual[t]` s works alone for `actual[t] - at_face_s[t]` s, then
     asks for its face (`face_of`, default DEFAULT_FACE) and, once it holds it, ends `at_face_s[t]`
-    s later and frees it. A scan asks for every face and takes its duration once it holds them all.
+    s later and frees it. A scan asks for every face and takes its duration once it holds them all;
+    scan k frees the faces `scan_faces_s[k]` s after it got them (its views taken, as `m3lab robot`
+    frees them before the inspection), or at its end when that is not given.
     A tile not in `at_face_s` takes `default_at_face_s`."""
 
     at_face_s: Mapping[int, float] = field(default_factory=dict)
     default_at_face_s: float = 0.0
     face_of: Mapping[int, str] = field(default_factory=dict)
+    scan_faces_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for tile, s in [*self.at_face_s.items(), (None, self.default_at_face_s)]:
@@ -44,6 +47,10 @@ class FaceZones:
     def faces(self) -> tuple[str, ...]:
         """Every face, in the one order the scanning robot takes them."""
         return tuple(sorted({DEFAULT_FACE, *self.face_of.values()}))
+
+    def scan_hold_s(self, k: int, duration_s: float) -> float:
+        """How long scan `k` (from 0), taking `duration_s`, holds the faces."""
+        return min(self.scan_faces_s[k], duration_s) if k < len(self.scan_faces_s) else duration_s
 
     def split(self, tile: int, duration_s: float) -> tuple[float, float]:
         """(alone, at the face) of a placement of `tile` taking `duration_s` s of work."""

@@ -128,9 +128,11 @@ def test_the_operator_pairs_the_robots_zone_and_scan_events_into_log_lines() -> 
     assert event("scanner", kind="scan", sensed=[[3, 1], [7, 1]], t=125.0) == {
         "kind": "scan", "robot": "scanner", "tiles": [3, 7], "start": 52.0, "end": 127.0}
     assert event("scanner", kind="scan", sensed=[], t=130.0) is None   # no start heard: nothing to say
+    assert event("scanner", kind="scan_start", tiles=[3], t=140.0) is None
+    assert event("scanner", kind="scan", sensed=[[3, 1]], t=160.0, faces_freed=150.0)["faces_freed"] == 152.0
     bad = tracker.on_event(Event(robot="m3-2", run_id="run", record={"kind": "zone", "robot": "m3-1", "zone": "x",
                                                                    "t": 1.0}))
-    assert bad is None and tracker.bad_events == 1 and len(tracker.timings) == 3
+    assert bad is None and tracker.bad_events == 1 and len(tracker.timings) == 4
 
 
 def test_measured_zone_and_scan_lines_give_each_tiles_face_work_and_the_scans(tmp_path: Path) -> None:

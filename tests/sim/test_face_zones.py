@@ -104,3 +104,14 @@ def test_without_zones_a_run_is_what_it_was() -> None:
 
 def test_a_run_whose_scans_outlast_the_patrol_period_ends() -> None:
     _run(FaceZones(default_at_face_s=20.0), PlacementFaults(scan_s=75.0))
+
+
+def test_a_scan_that_frees_the_faces_with_its_views_lets_placements_in_during_its_inspection() -> None:
+    """`m3lab robot` frees the faces once the patrol has its views: a placement may hold the face
+    while the views are inspected, and the run is shorter than with the faces held to the end."""
+    held_to_end = _run(FaceZones(default_at_face_s=20.0), PlacementFaults(scan_s=30.0))
+    freed_early = _run(FaceZones(default_at_face_s=20.0, scan_faces_s=(10.0,) * 40), PlacementFaults(scan_s=30.0))
+    assert FaceZones(scan_faces_s=(10.0,)).scan_hold_s(0, 30.0) == 10.0
+    assert FaceZones(scan_faces_s=(10.0,)).scan_hold_s(1, 30.0) == 30.0 == FaceZones().scan_hold_s(0, 30.0)
+    assert freed_early.violations == 0 and len({p.tile for p in freed_early.placements}) == 12
+    assert max(p.end for p in freed_early.placements) < max(p.end for p in held_to_end.placements)
