@@ -89,6 +89,10 @@ def test_the_views_are_inspected_alike_in_a_child_process():
     depth = VirtualKinect(_scene(structure, {13}), T, rng=1).grab().depth_metres(scanner.calibration)
     views, believed = [(depth, T), (np.zeros_like(depth), T)], sorted(structure.tiles)
     child = scanner._inspect_all(views, believed)
+    pool = scanner._pool
+    assert scanner._inspect_all(views[:1], believed)[0].states == child[0].states and scanner._pool is pool  # kept
+    scanner.close()
+    assert scanner._pool is None
     scanner.in_child = False
     here = scanner._inspect_all(views, believed)
     assert child[0].states == here[0].states and child[0].states[13] == here[0].states[13]
