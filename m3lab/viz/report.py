@@ -77,11 +77,25 @@ def _placing_robots(events: EventLog) -> set[str]:
 
 
 def _frames(events: EventLog) -> list[Image]:
+    """At most MAX_IMAGES frames: all when there are no more; else each fixed camera's last picture
+    and, in the rest, the inspection's images (a camera riding on a robot: the Kinect's views)
+    spread over the run, or every camera's when no robot carries one."""
     frames = events.of(Image)
     if len(frames) <= MAX_IMAGES:
         return frames
-    step = (len(frames) - 1) / (MAX_IMAGES - 1)
-    return [frames[round(i * step)] for i in range(MAX_IMAGES)]
+    fixed = {f.camera: f for f in frames if f.robot is None}
+    riding = [f for f in frames if f.robot is not None]
+    if not riding or len(fixed) >= MAX_IMAGES:
+        return _spread(frames, MAX_IMAGES)
+    chosen = _spread(riding, MAX_IMAGES - len(fixed)) + list(fixed.values())
+    return sorted(chosen, key=lambda f: f.t)
+
+
+def _spread(frames: list[Image], n: int) -> list[Image]:
+    if len(frames) <= n:
+        return frames
+    step = (len(frames) - 1) / (n - 1) if n > 1 else 0.0
+    return [frames[round(i * step)] for i in range(n)]
 
 
 def _zip_longest(columns: list[list]) -> list[list]:

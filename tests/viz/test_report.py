@@ -127,3 +127,20 @@ def test_a_run_with_no_events_still_reports_what_it_lacks():
     for said in ("No allocation in this run's events", "No placements in this run's events",
                  "No camera frames in this run's events", "no robot poses in this run"):
         assert said in page
+
+
+def test_a_long_run_shows_the_inspections_views_and_each_fixed_cameras_last_picture():
+    import numpy as np
+
+    from m3lab.viz.events import EventLog, Image
+    from m3lab.viz.report import MAX_IMAGES, _frames
+
+    log = EventLog()
+    for k in range(100):
+        log.emit(Image(float(k), "north" if k % 2 else "south", np.zeros((4, 4), np.uint8)))
+        if k % 5 == 0:
+            log.emit(Image(k + 0.5, "kinect", np.zeros((4, 4), np.uint16), "scanner"))
+    shown = _frames(log)
+    assert len(shown) == MAX_IMAGES and [f.t for f in shown] == sorted(f.t for f in shown)
+    assert {f.t for f in shown if f.robot is None} == {98.0, 99.0}          # each fixed camera's last
+    assert sum(f.camera == "kinect" for f in shown) == MAX_IMAGES - 2 and shown[0].t == 0.5
