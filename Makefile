@@ -36,7 +36,7 @@ install: system-packages $(STAMP)
 
 # The testbed built on the simulated lab (section 6), a tile taken away at random and rebuilt (README).
 demo: install
-	$(VENV)/bin/m3lab demo
+	$(VENV)/bin/m3lab demo --out demo-out/$$(date -u +%Y%m%dT%H%M%SZ)
 
 test: install
 	$(PY) -m pytest -q $(PYTEST_FAST)
