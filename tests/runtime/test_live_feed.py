@@ -111,7 +111,8 @@ def test_the_localizers_poses_and_pictures_are_shown_and_forged_ones_are_not() -
         pictures.put(camera_signer(bytes(32)).seal(image_record("north", 2.0, grey)))
         pictures.put(b"not sealed")
         deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and (len(views.of(RobotPose)) < 5 or not views.of(Image)):
+        while time.monotonic() < deadline and (len(views.of(RobotPose)) < 5 or not views.of(Image)
+                                               or feed.rejected["camera_forged"] < 1 or sum(feed.rejected.values()) < 2):
             time.sleep(0.05)
     finally:
         feed.close()
