@@ -15,17 +15,10 @@ if TYPE_CHECKING:
     from m3lab.drivers.urg_lrf.device import Urg
 
 
-#: the Create driver's watchdog: the wheels stop when no motion command came for this long (the robots' time)
-CREATE_WATCHDOG_S = 0.5
-
-
-def open_create(guard: Safeguard, url: str, model: str, limits: MotionLimits, time_dilation: float = 1.0) -> Create:
-    """`time_dilation`: a simulated lab's (the lab file's): the watchdog runs in the host's time,
-    so it is that many times shorter, and a stalled process's last command turns a robot of
-    dilated time no farther than at 1x (at W = 4 a stall of 0.5 s had turned one 1.6 rad past its heading)."""
+def open_create(guard: Safeguard, url: str, model: str, limits: MotionLimits) -> Create:
     from m3lab.drivers.create_oi.device import Create
 
-    return guard.watch(Create(url, model, watchdog_s=CREATE_WATCHDOG_S / time_dilation, **limits.create_kwargs()))
+    return guard.watch(Create(url, model, **limits.create_kwargs()))
 
 
 def open_arm(guard: Safeguard, url: str, config, limits: MotionLimits,  # type: ignore[no-untyped-def]

@@ -137,7 +137,7 @@ class RobotProcess:
         spec = self.robot.devices
         if spec.create is None:
             raise ConfigError(f"{self.lab.path}: robot {self.robot.id} has no devices.create")
-        create = open_create(self.guard, spec.create.url, spec.create.model, self.limits, self.lab.time_dilation)
+        create = open_create(self.guard, spec.create.url, spec.create.model, self.limits)
         devices = Devices(create, closers=[create.close])
         try:
             create.safe()

@@ -275,18 +275,3 @@ def test_the_wheels_are_stopped_before_anything_else() -> None:
     guard.watch(Holder("arm"))
     failures = guard.make_safe("test")
     assert order == ["wheels", "arm", "urg"] and len(failures) == 2  # one failing does not stop the others
-
-
-def test_a_create_in_dilated_time_has_its_watchdog_that_many_times_shorter() -> None:
-    """At W = 4 a process stalled 0.5 s with a turn commanded turned the robot 1.6 rad past its
-    heading: the watchdog runs in the host's time, so a simulated lab's robot gets it W times shorter."""
-    from m3lab.runtime.devices import CREATE_WATCHDOG_S, open_create
-    from m3lab.runtime.motion import MotionLimits
-
-    with PtyDevice(FakeCreate("create1")) as device, Safeguard() as guard:
-        real = open_create(guard, device.path, "create1", MotionLimits())
-        assert real.watchdog_s == CREATE_WATCHDOG_S
-        real.close()
-        dilated = open_create(guard, device.path, "create1", MotionLimits(), time_dilation=4.0)
-        assert dilated.watchdog_s == CREATE_WATCHDOG_S / 4
-        dilated.close()
