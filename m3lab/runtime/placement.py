@@ -41,11 +41,6 @@ FACE_NORMALS = {"front": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, -1.0), "
 DEFAULT_REACH_M = 0.25
 #: the approach pose's distance in front of a face: where the laser sees the whole face
 DEFAULT_STANDOFF_M = 1.1
-#: a robot approaches a face in front of the tile it places, up to this far from the face's middle:
-#: the alignment squares the robot up but cannot move it sideways, and from in front of the middle
-#: the testbed's outer tiles were 5-25 mm inside the arm's reach (a robot 3 cm to the side of its
-#: approach missed tile 11 twice); the face stays in the laser's 0.8 m window
-APPROACH_SHIFT_MAX_M = 0.1
 
 
 def wrap(angle: float) -> float:
@@ -133,12 +128,6 @@ class TilePlacement:
     target: FacePoint                       # the point the placement aims at, in the face's frame
     gripper_yaw_rad: float                  # the tile's yaw relative to the robot squared up to the face
     face_middle_floor: tuple[float, float] | None = None   # the middle of that face on the floor (world)
-    approach_along_m: float = 0.0           # how far to the left of the face's middle the approach is
-
-    @property
-    def target_from_approach(self) -> FacePoint:
-        """The target as the laser sees it from the approach: its `along_m` less the approach's own."""
-        return replace(self.target, along_m=self.target.along_m - self.approach_along_m)
 
 
 def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_top_z_m: float = 0.05,
@@ -151,11 +140,10 @@ def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_t
     face = faces["front"] if x - faces["front"].middle[0] <= reach_m else _nearest_face(faces, x, y)
     mx, my = to_floor(structure_pose, *face.middle)
     nx, ny = to_floor((0.0, 0.0, structure_pose[2]), *face.normal)
-    target = face.point(x, y, grasp_z_of_level_0(structure, base_top_z_m) + z)
-    shift = max(-APPROACH_SHIFT_MAX_M, min(APPROACH_SHIFT_MAX_M, target.along_m))   # in front of the tile
-    approach = (mx - standoff_m * nx - shift * ny, my - standoff_m * ny + shift * nx, wrap(structure_pose[2] + face.yaw))
+    approach = (mx - standoff_m * nx, my - standoff_m * ny, wrap(structure_pose[2] + face.yaw))
     return TilePlacement(tile_id, (*to_floor(structure_pose, x, y), z), wrap(structure_pose[2] + tile.yaw), face.name,
-                         approach, target, half_turn(tile.yaw - face.yaw), (mx, my), shift)
+                         approach, face.point(x, y, grasp_z_of_level_0(structure, base_top_z_m) + z),
+                         half_turn(tile.yaw - face.yaw), (mx, my))
 
 
 def grasp_z_of_level_0(structure: Structure, base_top_z_m: float) -> float:
@@ -186,38 +174,26 @@ def structure_on_floor(structure: Structure, structure_pose: Pose2) -> Structure
 
 
 def place_alignment_m(targets: list[FacePoint], arm_config, laser_mount: tuple[float, float, float],  # type: ignore[no-untyped-def]
-                      approach_m: float, longest_m: float, shortest_m: float = 0.05, step_m: float = 0.01,
-                      margin_m: tuple[float, float] = (0.015, 0.03)) -> float:
+                      approach_m: float, longest_m: float, shortest_m: float = 0.05, step_m: float = 0.01) -> float:
     """The laser's distance to the base's face from which the arm reaches every target (and the
-    point `approach_m` above it) with the tool pointing down, with the robot up to `margin_m` off
-    (nearer or farther, to either side: the alignment's tolerance and the approach's drift, which
-    the alignment cannot correct sideways): the longest, from `longest_m` (the cache's) down to
-    `shortest_m` in steps; without the margin if no distance has it. The testbed's tiles lie 8.5
-    cm behind its base's edge and up to 21 cm to the side: from 13 cm, 10 of its 12 goals are out
-    of the default arm's reach."""
+    point `approach_m` above it) with the tool pointing down: the longest, from `longest_m` (the
+    cache's) down to `shortest_m` in steps. The testbed's tiles lie 8.5 cm behind its base's edge
+    and up to 21 cm to the side: from 13 cm, 10 of its 12 goals are out of the default arm's reach."""
     from m3lab.drivers.crustcrawler.kinematics import ToolPose, UnreachableError, from_base_link, inverse
     from m3lab.errors import M3labError
 
     mx, my, myaw = laser_mount
     c, s = math.cos(myaw), math.sin(myaw)
-
-    def reaches(distance: float, off_m: float, side_m: float) -> bool:
+    distance = longest_m
+    while distance >= shortest_m - 1e-9:
         try:
             for t in targets:
-                px, py = distance + t.behind_m + off_m, t.along_m + side_m   # the face squarely ahead of the laser
+                px, py = distance + t.behind_m, t.along_m      # the face squarely ahead of the laser
                 bx, by = mx + c * px - s * py, my + s * px + c * py
                 for dz in (0.0, approach_m):
                     inverse(arm_config, ToolPose(*from_base_link(arm_config, [bx, by, t.z_m + dz]), math.pi / 2))
+            return round(distance, 3)
         except (UnreachableError, M3labError):
-            return False
-        return True
-
-    near, side = margin_m
-    for offsets in ([(a, b) for a in (-near, 0.0, near) for b in (-side, 0.0, side)], [(0.0, 0.0)]):
-        distance = longest_m
-        while distance >= shortest_m - 1e-9:
-            if all(reaches(distance, a, b) for a, b in offsets):
-                return round(distance, 3)
             distance -= step_m
     raise M3labError(f"no alignment distance from {longest_m:g} m down to {shortest_m:g} m puts every tile in the arm's reach")
 

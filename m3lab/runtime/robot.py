@@ -523,7 +523,7 @@ class RobotProcess:
         d = self.devices
         assert d is not None
         mount = self.robot.laser_mount or DEFAULT_LASER_MOUNT
-        mine = [places[t].target_from_approach for t in places if t not in run.structure.prebuilt]
+        mine = [places[t].target for t in places if t not in run.structure.prebuilt]
         align = place_alignment_m(mine, d.arm.config, mount, PickupSettings().approach_m, PICKUP_DISTANCE_M)
         log.info("robot %s places from %.2f m before the base's face (the laser's distance)", self.robot.id, align)
         return BehaviourPlacer(d.create, ScanTap(d.urg, self._say_sensed), d.arm, next(iter(layouts.values())), self.frames,

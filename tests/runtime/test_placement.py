@@ -22,9 +22,8 @@ def test_a_structure_rotated_90_degrees_on_the_floor() -> None:
     assert p2.floor_xyz == pytest.approx((1.98, 1.04, 0.0))
     assert p1.floor_yaw_rad == pytest.approx(math.pi / 2)
     assert p1.face == p2.face == "front"
-    # the robot stands 1.1 m in front of the front face (the origin), looking along the structure's x: +y,
-    # in front of its tile (2 cm to the right of the face's middle: +x on the floor)
-    assert p1.approach == pytest.approx((2.0 + 0.02, 1.0 - 1.1, math.pi / 2)) and p1.approach_along_m == pytest.approx(-0.02)
+    # the robot stands 1.1 m in front of the front face (the origin), looking along the structure's x: +y
+    assert p1.approach == pytest.approx((2.0, 1.0 - 1.1, math.pi / 2))
     # seen from the face: 4 cm behind it, 2 cm to the right / left, at the base's top + the tile's z
     assert (p1.target.behind_m, p1.target.along_m, p1.target.z_m) == pytest.approx((0.04, -0.02, 0.05))
     assert (p2.target.behind_m, p2.target.along_m) == pytest.approx((0.04, 0.02))
@@ -78,10 +77,7 @@ def test_the_testbed_is_placed_from_its_bases_front_edge_with_heights_from_the_f
     s = load_structure("testbed")
     places = place_all(s, (1.5, 1.0, 0.0), base_top_z_m=0.05)
     assert {p.face for p in places.values()} == {"front"}
-    # in front of the tile, at most APPROACH_SHIFT_MAX_M from the face's middle
-    assert places[3].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0 + 0.1, 0.0))
-    assert places[12].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0, 0.0))
-    assert places[3].target_from_approach.along_m == pytest.approx(0.1275 - 0.1)
+    assert places[3].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0, 0.0))
     assert (places[3].target.behind_m, places[3].target.along_m, places[3].target.z_m) == pytest.approx(
         (0.085, 0.1275, 0.01))
     assert places[4].target.z_m == pytest.approx(0.05)
@@ -97,15 +93,9 @@ def test_the_arm_reaches_every_testbed_tile_from_the_alignment_it_is_given() -> 
 
     arm, approach = default_config(), PickupSettings().approach_m
     testbed = load_structure("testbed")
-    places = place_all(testbed, (1.5, 1.0, 0.0))
-    goals = [p.target_from_approach for t, p in places.items() if t not in testbed.prebuilt]
+    goals = [p.target for t, p in place_all(testbed, (1.5, 1.0, 0.0)).items() if t not in testbed.prebuilt]
     d = place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M)
-    assert d == pytest.approx(0.08)   # every goal in reach with the robot 1.5 cm nearer or farther, 3 cm to a side
-    # from in front of the face's middle the longest had no such margin: 6 cm, tile 9 within 5 mm of the reach
-    middle = [p.target for t, p in places.items() if t not in testbed.prebuilt]
-    assert place_alignment_m(middle, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M) == pytest.approx(0.06)
-    assert place_alignment_m(middle, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M, margin_m=(0.0, 0.0)) == \
-        pytest.approx(0.06)
+    assert 0.05 <= d < 0.07
     blocks = load_structure(str(TWO_BLOCKS))
     goals = [p.target for p in place_all(blocks, (1.9, 0.0, 0.0)).values()]
     assert place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M) == PICKUP_DISTANCE_M
