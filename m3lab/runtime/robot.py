@@ -667,16 +667,11 @@ class _Scans:
         """The patrol circles the structure, in front of every face: it holds every face's zone (in
         one order; an assembly robot holds one face and waits for nothing while it does), so no
         assembly robot works at a face or drives to one while the scanning robot passes. The zones
-        are freed once the views are taken, before their inspection: the robot then stands at its
-        last viewpoint, where it stands between scans too, and a tile put down meanwhile is in no
-        view (a third of a scan at 4x: the inspection of six views)."""
+        are freed when the inspection ends. (Freeing them once the views were taken, before the
+        inspection, changed the order at the face and two seed-0 demos then failed on a place
+        out of the arm's reach, docs/demo.md row 28: kept off until that margin is built.)"""
         r = self.robot
         zones = _CycleZones(r)
-        freed: list[float] = []
-
-        def views_taken() -> None:
-            zones.release_all()
-            freed.append(r._t())
         try:
             if r.zones is not None and r.zones.present():
                 for zone in FACE_ZONES:
@@ -684,15 +679,14 @@ class _Scans:
             self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
             tiles = self._with_reported(tiles)
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
-            sensed = tuple(sorted(self.scanner.scan(tiles, views_taken=views_taken).items()))
+            sensed = tuple(sorted(self.scanner.scan(tiles).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.scanner.error = exc  # its faces stay held: it stands somewhere on its patrol
             return
         finally:
             r._busy.clear()
         zones.release_all()
-        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed],
-                 "faces_freed": freed[0] if freed else None})
+        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
         done(sensed)
         if r.stopping:
             r._park()
