@@ -8,6 +8,7 @@ import pytest
 
 from m3lab.drivers.crustcrawler.arm import Arm
 from m3lab.mocks.fake_arm import AxBus, AxServo
+from m3lab.mocks.fake_lab import SIMULATED_ARM_LATENCY_TIMER_MS
 from m3lab.mocks.pty_device import PtyDevice
 
 
@@ -25,5 +26,8 @@ def pty_bus(bus: AxBus) -> Iterator[PtyDevice]:
 
 @pytest.fixture
 def arm(pty_bus: PtyDevice) -> Iterator[Arm]:
-    with Arm(pty_bus.path) as a:
+    """The driver with the simulated lab's latency timer: a simulated servo answers when the test's
+    process gets the CPU, not in the AX's 0.5 ms, and the SDK's 34 ms window failed a grip test on a
+    loaded CI machine (the timeouts themselves are tested with the real 16 ms: test_arm_sdk_sim)."""
+    with Arm(pty_bus.path, latency_timer_ms=SIMULATED_ARM_LATENCY_TIMER_MS) as a:
         yield a
