@@ -56,11 +56,10 @@ def image_record(camera: str, stamp: float, grey: np.ndarray, shrink: int = 4) -
 
 
 def image_pixels(record: dict) -> np.ndarray:
-    width, height = int(record["width"]), int(record["height"])
-    raw = base64.b64decode(record["grey_b64"], validate=True)
-    if width <= 0 or height <= 0 or len(raw) != width * height:
-        raise ValueError(f"a {width}x{height} picture of {len(raw)} bytes")
-    return np.frombuffer(raw, dtype=np.uint8).reshape(height, width)
+    """An `image_record`'s picture (HxW uint8); ValueError when it does not fit."""
+    from m3lab.runtime.taps import decoded_image
+
+    return decoded_image(record, "grey_b64", np.dtype(np.uint8))
 
 
 class LiveFeed:
@@ -136,11 +135,12 @@ class LiveFeed:
                                              lambda sample, v=verifier: self._on_picture(v, sample, LOCALIZER_SENDER))
             self._closers.append(sub.undeclare)
 
-    def _due(self, what: tuple[str, str], period_s: float) -> float | None:
-        """The run's time now if `what` was last shown `period_s` ago or more, else None."""
+    def _due(self, what: tuple[str, str], period_s: float, now: float | None = None) -> float | None:
+        """`now` (default: the run's time now) if `what` was last shown `period_s` before it or
+        more, else None; None before the run starts."""
         if self.clock is None:
             return None
-        now = self.clock()
+        now = self.clock() if now is None else now
         with self._lock:
             if now - self._last_shown.get(what, -float("inf")) < period_s:
                 return None
@@ -215,8 +215,5 @@ class LiveFeed:
                 if t < 0:
                     continue
                 for robot, (x, y, yaw) in robots.items():
-                    with self._lock:
-                        if t - self._last_shown.get((robot, "true"), -float("inf")) < self.pose_period_s:
-                            continue
-                        self._last_shown[(robot, "true")] = t
-                    self.views.emit(RobotPose(t, robot, Pose2D(x, y, yaw), "true"))
+                    if self._due((robot, "true"), self.pose_period_s, t) is not None:
+                        self.views.emit(RobotPose(t, robot, Pose2D(x, y, yaw), "true"))

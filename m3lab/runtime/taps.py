@@ -78,8 +78,14 @@ def view_record(depth_m: np.ndarray, shrink: int = 4) -> dict:
 
 def view_pixels(record: dict) -> np.ndarray:
     """A `kinect_view` record's depth image (HxW uint16 mm); ValueError when it does not fit."""
+    return decoded_image(record, "depth_mm_b64", np.dtype("<u2")).astype(np.uint16)
+
+
+def decoded_image(record: dict, field: str, dtype: np.dtype) -> np.ndarray:
+    """The HxW image a record carries base64-encoded in `field` with its `width` and `height`;
+    ValueError when its bytes are not width x height pixels of `dtype`."""
     width, height = int(record["width"]), int(record["height"])
-    raw = base64.b64decode(record["depth_mm_b64"], validate=True)
-    if width <= 0 or height <= 0 or len(raw) != 2 * width * height:
-        raise ValueError(f"a {width}x{height} view of {len(raw)} bytes")
-    return np.frombuffer(raw, dtype="<u2").reshape(height, width).astype(np.uint16)
+    raw = base64.b64decode(record[field], validate=True)
+    if width <= 0 or height <= 0 or len(raw) != dtype.itemsize * width * height:
+        raise ValueError(f"a {width}x{height} image of {len(raw)} bytes")
+    return np.frombuffer(raw, dtype=dtype).reshape(height, width)
