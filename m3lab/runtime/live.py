@@ -191,7 +191,7 @@ class LiveFeed:
             time.sleep(0.2)
         if self._stop.is_set():
             return
-        with path.open() as lines:
+        with path.open(encoding="utf-8", errors="replace") as lines:   # a bad byte: a line that does not fit
             pending = ""
             while not self._stop.is_set():
                 chunk = lines.readline()

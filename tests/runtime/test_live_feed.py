@@ -147,3 +147,24 @@ def test_a_simulated_labs_truth_file_is_shown_as_it_is_written(tmp_path) -> None
     poses = views.of(RobotPose)
     assert [round(p.pose.x_m, 3) for p in poses] == [0.0, 0.1, 0.2] and all(p.source == "true" for p in poses)
     assert [round(p.t, 2) for p in poses] == [0.0, 0.1, 0.2]
+
+
+def test_a_truth_file_in_no_folder_is_one_line_and_a_bad_byte_in_it_does_not_stop_its_reader(tmp_path, capsys) -> None:
+    from pathlib import Path
+
+    from m3lab.cli.main import main
+
+    lab_file = Path(__file__).parents[2] / "examples" / "lab.yaml"
+    assert main(["run", "--lab", str(lab_file), "--truth", str(tmp_path / "none" / "truth.jsonl")]) == 2
+    assert "--truth" in capsys.readouterr().err
+    views, truth = Views(), tmp_path / "truth.jsonl"
+    truth.write_bytes(b'{"stamp": 1e99, "robots": {"m3-1": [0.0, 0.0, 0.0]}, "x": "caf\xe9"}\n')
+    feed = LiveFeed(views, lab(), KEY, truth_file=truth)
+    feed.start(lambda: 0.0)
+    try:
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not feed.rejected["truth_garbage"] and not views.of(RobotPose):
+            time.sleep(0.05)
+    finally:
+        feed.close()
+    assert len(views.of(RobotPose)) == 1   # read, not a dead thread: the bad byte is replaced

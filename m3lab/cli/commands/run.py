@@ -9,6 +9,7 @@ from pathlib import Path
 
 from m3lab.cli.argtypes import positive_float
 from m3lab.cli.output import print_json
+from m3lab.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from m3lab.runtime.operator import RunFailed, RunRequest, run_on_lab
 
     lab = load_lab_config(args.lab)
+    if args.truth and not Path(args.truth).parent.is_dir():
+        raise ConfigError(f"--truth {args.truth}: no folder {Path(args.truth).parent} (the simulated lab's truth file is written there)")
     request = RunRequest(lab, args.structure, args.method, args.split, args.built_batch, args.no_trading,
                          args.log, args.overwrite, args.timeout_s, args.resume, show=_shower(),
                          views=views_of(args, lab), truth_file=Path(args.truth) if args.truth else None)
