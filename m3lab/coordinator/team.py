@@ -73,11 +73,12 @@ def free_tcp_ports(n: int) -> list[int]:
 
 
 def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], settings: AgentSettings,
-             base_port: int | None = None, timeout_s: float = 120.0, record_log: bool = False,
+             base_port: int | None = None, ports: list[int] | None = None, timeout_s: float = 120.0, record_log: bool = False,
              faults=None, inspector_settings: InspectorSettings | None = None, seed: int = 0,
              key: bytes | None = None, prefix: str = "m3lab", run_id: str | None = None,
              join: list[str] | None = None, sink=None, fail: dict[int, float] | None = None) -> TeamRecord:
-    """`base_port` None lets the OS choose one free port per robot. Every time, in the record and
+    """`ports`: one TCP port per robot; else `base_port` and the ports after it; else the OS chooses
+    one free port per robot. Every time, in the record and
     in the agents, is seconds on one team clock; `record_log` keeps each delivery, as a run log has it.
     Messages are signed under `key` (None: a random key for this run, which only this process
     holds) on keys under `prefix` and `run_id` (None: a new random id). `join`: Zenoh endpoints of
@@ -138,7 +139,10 @@ def run_team(ctx: PlanningContext, plan: Plan, durations: dict[int, float], sett
         if sink is not None:
             sink.message(entry)
     sessions, runners = [], []
-    ports = free_tcp_ports(nodes) if base_port is None else [base_port + r for r in range(nodes)]
+    if ports is None:
+        ports = free_tcp_ports(nodes) if base_port is None else [base_port + r for r in range(nodes)]
+    elif len(ports) != nodes:
+        raise M3labError(f"run_team: {len(ports)} ports given for {nodes} robots")
     endpoints = [f"tcp/127.0.0.1:{port}" for port in ports]
     for r in range(nodes):
         sessions.append(zenoh.open(zenoh_config([endpoints[r]], endpoints[:r] or list(join or []))))

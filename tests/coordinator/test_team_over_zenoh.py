@@ -81,10 +81,12 @@ def test_two_runs_on_one_network_never_mix():
             hung[name] = exc
 
     def both(**kw) -> None:  # type: ignore[no-untyped-def]
-        base = free_tcp_ports(1)[0]
-        first = threading.Thread(target=team, args=("a",), kwargs={"base_port": base, **kw})
+        # every port both teams listen on, each free at once (a base port's next ones may not be: CI
+        # once found one taken and the first team never started)
+        ports = free_tcp_ports(2 * 3)
+        first = threading.Thread(target=team, args=("a",), kwargs={"ports": ports[:3], **kw})
         first.start()
-        team("b", join=[f"tcp/127.0.0.1:{base}"], **kw)
+        team("b", ports=ports[3:], join=[f"tcp/127.0.0.1:{ports[0]}"], **kw)
         first.join(90)
 
     both()
