@@ -57,3 +57,31 @@ def test_no_face_in_the_window_is_none():
     assert find_face(ANGLES, wall(3.0, 0.0, 5.0)) is None                      # only the far wall
     assert find_face(ANGLES, wall(0.5, 0.0, 0.15, lateral=1.0)) is None        # off to the side
     assert find_face(ANGLES, wall(0.5, 0.0, 0.15), FaceWindow(min_points=10_000)) is None
+
+
+@pytest.mark.parametrize("distance", [0.07, 0.3, 0.9, 1.2])
+def test_a_face_set_back_beside_it_does_not_tilt_the_fit(distance):
+    """The testbed's base with a tile standing 4 cm behind its face, beside it (tile 9 on level 1):
+    scored by all its inliers, a line grazing both won, 10 degrees off, and a robot aligning from
+    0.9 m came up to 7 cm to the side. A face is one unbroken run of points."""
+    base = wall(distance, 0.0, 0.085)
+    beside = wall(distance + 0.0425, 0.0, 0.0425, lateral=0.2125)
+    face = find_face(ANGLES, np.minimum(base, beside))
+    assert face.yaw_rad == pytest.approx(0.0, abs=2e-3)
+    assert face.distance_m == pytest.approx(distance, abs=1e-3)
+    assert face.width_m == pytest.approx(0.17, abs=0.02)
+
+
+@pytest.mark.parametrize("distance", [0.07, 0.3, 0.9])
+def test_a_slanted_side_face_meeting_it_at_a_corner_barely_tilts_the_fit(distance):
+    """A trapezoid beside the base: its side face leaves the base's face at a shallow angle from
+    the corner, its first points within the RANSAC band; the refit's band, set by the residuals,
+    leaves them out."""
+    base = wall(distance, 0.0, 0.085)
+    slant = -0.35  # rad between the side face and the base's face (it runs away from the laser)
+    n = np.array([math.cos(slant), math.sin(slant)])
+    corner = np.array([distance, 0.085])
+    side = wall(float(n @ corner), slant, 0.06, lateral=float(np.array([-n[1], n[0]]) @ corner) + 0.06)
+    face = find_face(ANGLES, np.minimum(base, side))
+    assert abs(face.yaw_rad) < math.radians(0.3)
+    assert face.distance_m == pytest.approx(distance, abs=2e-3)
