@@ -154,6 +154,7 @@ def run_live(
             cameras.append(Camera(config.name, config.device, calibration.image_size, config.focus, config.exposure))
         step = 0
         reported: set[tuple[str, int, int]] = set()  # warnings already given, not repeated every frame
+        last_seen: dict[int, tuple[float, float]] = {}  # each tag's last fused place: a missed tag is looked for there
         while frames is None or step < frames:
             try:
                 shot = grab_all(cameras)
@@ -170,7 +171,7 @@ def run_live(
             stamps = [f.stamp for f in shot]
             if recorder is not None:
                 recorder.write(step, shot)
-            observations = observe(images, calibrations, specs, tag_detector, method, stamps)
+            observations = observe(images, calibrations, specs, tag_detector, method, stamps, expected=last_seen)
             warnings = [(("size", *k), m) for k, m in scale_warnings(observations).items()]
             warnings += [(("pair", *k), m) for k, m in disagreements(observations).items()]
             for key, message in warnings:
@@ -180,6 +181,7 @@ def run_live(
             if publish is not None:
                 publish.pictures(stamps, [c.name for c in lab.cameras], images)
             tags = fuse_observations(observations)
+            last_seen.update({tag_id: (t.pose.x, t.pose.y) for tag_id, t in tags.items()})
             for record in robot_records(lab, tags, float(np.mean(stamps)), [c.name for c in lab.cameras]):
                 line = json.dumps(record)
                 print(line, flush=True)

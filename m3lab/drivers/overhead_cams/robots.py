@@ -76,17 +76,21 @@ def observe(
     detector: TagDetector,
     method: str = "plane",
     stamps: Sequence[float] | None = None,
+    expected: dict[int, tuple[float, float]] | None = None,
 ) -> list[Observation]:
     """Detect the tags in each camera's frame and compute each known tag's floor pose.
 
     `tag_specs` is either one spec for every tag, or a mapping that also says which ids count.
     A tag whose pose cannot be computed in one camera (a ray missing its plane) is left out.
+    `expected`: tag id -> its floor x, y (where it was last seen); a camera whose detector missed
+    it looks again about that place (`TagDetector.detect`'s `near`).
     """
     found: list[Observation] = []
     for index, (frame, camera) in enumerate(zip(frames, cameras, strict=True)):
         stamp = stamps[index] if stamps is not None else float("nan")
         groups: dict[TagSpec, list[TagDetection]] = {}
-        for detection in detector.detect(frame, camera):
+        near = expected_pixels(camera, expected, tag_specs) if expected else None
+        for detection in detector.detect(frame, camera, near=near):
             spec = tag_specs if isinstance(tag_specs, TagSpec) else tag_specs.get(detection.tag_id)
             if spec is not None:
                 groups.setdefault(spec, []).append(detection)
@@ -103,6 +107,31 @@ def observe(
                 if p is not None
             ]
     return found
+
+
+def expected_pixels(camera: CameraCalibration, expected: dict[int, tuple[float, float]],
+                    tag_specs: dict[int, TagSpec] | TagSpec) -> dict[int, tuple[float, float]]:
+    """Where each expected tag (floor x, y at its spec's height) is in this camera's image: only
+    the tags in front of it and inside its frame."""
+    if camera.T_world_camera is None:
+        return {}
+    import cv2
+
+    ids, points = [], []
+    for tag_id, (x, y) in expected.items():
+        spec = tag_specs if isinstance(tag_specs, TagSpec) else tag_specs.get(tag_id)
+        if spec is not None:
+            ids.append(tag_id)
+            points.append((x, y, spec.height))
+    if not points:
+        return {}
+    T_camera_world = np.linalg.inv(camera.T_world_camera)
+    in_camera = np.asarray(points) @ T_camera_world[:3, :3].T + T_camera_world[:3, 3]
+    px, _ = cv2.projectPoints(in_camera.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.camera_matrix,
+                              camera.dist_coeffs)
+    w, h = camera.image_size
+    return {tag_id: (float(u), float(v)) for tag_id, (u, v), z in zip(ids, px.reshape(-1, 2), in_camera[:, 2])
+            if z > 0 and 0 <= u < w and 0 <= v < h}
 
 
 def _pose_or_none(detection: TagDetection, camera: CameraCalibration, spec: TagSpec, method: str) -> FloorPose | None:

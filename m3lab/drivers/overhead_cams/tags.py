@@ -101,18 +101,27 @@ class TagDetector:
         self._opencv = self._apriltag = None
         if backend in ("opencv", "both"):
             params = cv2.aruco.DetectorParameters()
-            # Two adaptive-threshold windows (13 and 23 px) instead of OpenCV's default three (3, 13,
-            # 23): the 3 px window only adds noise candidates and took two thirds of the time here.
-            params.adaptiveThreshWinSizeMin = 13
+            # Adaptive-threshold windows of 7, 15 and 23 px instead of OpenCV's default 3, 13 and 23:
+            # the 3 px window only adds noise candidates and took two thirds of the time here; 13 and
+            # 23 alone lost a 20 px tag near an overhead camera's edge for minutes (a demo robot's
+            # deadman stopped it at its far cache). Hard set, 15 frames: 50 of 180 found against 43,
+            # corner error p95 0.66 px against 1.37, 0 wrong ids, the same 6.6 ms a frame.
+            params.adaptiveThreshWinSizeMin = 7
             params.adaptiveThreshWinSizeMax = 23
-            params.adaptiveThreshWinSizeStep = 10
+            params.adaptiveThreshWinSizeStep = 8
             params.cornerRefinementMethod = REFINEMENTS[refine]
             self._opencv = cv2.aruco.ArucoDetector(dictionary(), params)
         if backend in ("apriltag", "both"):
             self._apriltag = _apriltag_detector()
 
-    def detect(self, image: np.ndarray, camera: CameraCalibration | None = None) -> list[TagDetection]:
-        """The tags in an image, corners in the official order; give the camera to fit its edges undistorted."""
+    def detect(self, image: np.ndarray, camera: CameraCalibration | None = None,
+               near: dict[int, tuple[float, float]] | None = None) -> list[TagDetection]:
+        """The tags in an image, corners in the official order; give the camera to fit its edges undistorted.
+
+        `near`: tag id -> the pixel where that tag is expected (where it was last seen). A tag this
+        pass did not find is looked for again with AprilTag 3 in a box about that pixel
+        (NEAR_BOX_PX): the reference detector's recall on small tags for a few milliseconds, where
+        the whole frame would take a hundred."""
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         gray = np.ascontiguousarray(gray, dtype=np.uint8)
         found: dict[int, np.ndarray] = {}
@@ -129,6 +138,11 @@ class TagDetector:
                     if int(i) not in found:
                         found[int(i)] = c.reshape(4, 2)[list(OPENCV_TO_OFFICIAL)].astype(np.float64) - self._half_pixel
                         opencv_ids.add(int(i))
+        for tag_id, (u, v) in (near or {}).items():
+            if tag_id not in found:
+                corners = _apriltag_near(gray, tag_id, u, v)
+                if corners is not None:
+                    found[tag_id] = corners
         if not found:
             return []
         ids = sorted(found)
@@ -142,6 +156,27 @@ class TagDetector:
                 lens = (camera.camera_matrix, camera.dist_coeffs) if camera is not None else None
                 official[fit] = refine_corners(gray, official[fit], lens)
         return [TagDetection(i, c) for i, c in zip(ids, official)]
+
+
+#: the box (px, each way from the expected pixel) a missed tag is looked for in again
+NEAR_BOX_PX = 48
+
+
+def _apriltag_near(gray: np.ndarray, tag_id: int, u: float, v: float) -> np.ndarray | None:
+    """Tag `tag_id`'s corners (official order, OpenCV's pixel convention) if AprilTag 3 finds it in
+    the box about (u, v); None when the box is off the image or the tag is not in it."""
+    h, w = gray.shape
+    x0, y0 = max(0, int(u) - NEAR_BOX_PX), max(0, int(v) - NEAR_BOX_PX)
+    x1, y1 = min(w, int(u) + NEAR_BOX_PX), min(h, int(v) + NEAR_BOX_PX)
+    if x1 - x0 < 16 or y1 - y0 < 16:
+        return None
+    crop = np.ascontiguousarray(gray[y0:y1, x0:x1])
+    with _APRILTAG_LOCK:
+        found = _apriltag_detector().detect(crop)
+    for d in found:
+        if int(d.tag_id) == tag_id:
+            return np.asarray(d.corners, np.float64)[[3, 2, 1, 0]] - 0.5 + np.array([x0, y0])
+    return None
 
 
 @functools.cache
