@@ -287,6 +287,25 @@ def odometry_pose(create) -> tuple[float, float, float]:
     return p.x, p.y, p.yaw
 
 
+#: a camera pose older than this (by its picture's stamp) is paired with the odometry of now
+PAIR_AGE_MAX_S = 1.0
+
+
+def odometry_at(create, stamp: float | None) -> tuple[float, float, float]:
+    """The odometry pose when a picture stamped `stamp` (time.time()'s clock) was taken: a camera
+    pose paired with the odometry of its arrival was off by the robot's motion meanwhile (a robot
+    turning at 2 rad/s, its pose 0.15 s late, headed 16 degrees wrong to a cache 2 m away). The
+    current pose for no stamp, a stamp from the future or older than PAIR_AGE_MAX_S (clocks that
+    disagree: the lab's hosts keep theirs in step, NTP), or a driver without a history."""
+    if stamp is None or not hasattr(create, "pose_at"):
+        return odometry_pose(create)
+    age = time.time() - stamp
+    if not 0 < age <= PAIR_AGE_MAX_S:
+        return odometry_pose(create)
+    p = create.pose_at(time.monotonic() - age)
+    return p.x, p.y, p.yaw
+
+
 def world_frames(create, world_start: tuple[float, float, float] | Frames) -> Frames:
     """World <-> odometry for a robot whose world pose is `world_start` now (or the Frames of an
     earlier behaviour, whose odometry goes on). Starts the odometry stream if it is not running

@@ -118,6 +118,11 @@ class PoseIntake:
         self._last = (float(stamp), x, y, yaw)
         return x, y, yaw
 
+    @property
+    def last_stamp(self) -> float | None:
+        """The picture time (the localizer's clock, seconds since the epoch) of the last good pose."""
+        return None if self._last is None else self._last[0]
+
     def _reject(self, kind: str, detail: str) -> None:
         self.rejected[kind] += 1
         self.last_reason = f"{kind}: {detail}"

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import statistics
 import subprocess
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,17 +145,24 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
         if req.live_view is not None:
             args += ["--live-view", str(req.live_view)]
         operator = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # the run's whole time is bounded: the terminal's lines are read until m3lab run ends
+        timed_out: list[bool] = []
+        limit = threading.Timer(req.timeout_s, lambda: (timed_out.append(True), operator.terminate()))
+        limit.daemon = True
+        limit.start()
         try:
             for line in operator.stderr:  # type: ignore[union-attr]
                 show(line.rstrip())
-            operator.wait(req.timeout_s)
+            operator.wait(30)
             summary = json.loads(operator.stdout.read() or "{}")  # type: ignore[union-attr]
         finally:
+            limit.cancel()
             if operator.poll() is None:
                 operator.terminate()
                 operator.wait(30)
     if not summary:
-        raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary")
+        raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary"
+                          + (f": stopped after the demo's {req.timeout_s:g} s" if timed_out else ""))
     world = truth(req.out / "world.jsonl")
     structure = load_structure(summary["structure"]) if summary.get("structure") else None
     to_build = set(structure.to_build()) if structure else set()

@@ -353,14 +353,19 @@ def _follow(link, tracker: RunTracker, to_build: int, show: Callable[[str], None
 
 def _stop_the_rest_if_one_is_lost(link, tracker: RunTracker, lost: set[str],  # type: ignore[no-untyped-def]
                                   show: Callable[[str], None]) -> None:
-    """A robot that failed or is gone cannot finish its share, and the others' agents would wait for
-    it: say why, and stop the others (each finishes its placement and parks), so the run ends and
-    `--resume` can go on once the robot is back. Stop is resent with every new loss and while
-    a robot is still running."""
-    newly = {r for r in tracker.robots if r not in lost and (r in tracker.gone or tracker.in_run(r, {"failed"}))}
+    """A robot that failed, is gone or was estopped cannot finish its share, and the others' agents
+    would wait for it: say why, and stop the others (each finishes its placement and parks), so the
+    run ends and `--resume` can go on once the robot is back. (An estopped robot waits for a person;
+    the others waited with it for ever: a demo's m3-2, stopped by its pose deadman at a cache,
+    kept the scanning robot patrolling for half an hour.) Stop is resent with every new loss and
+    while a robot is still running."""
+    newly = {r for r in tracker.robots
+             if r not in lost and (r in tracker.gone or tracker.in_run(r, {"failed", "estopped"}))}
     for r in sorted(newly):
-        error = tracker.status[r].error if r in tracker.status else ""
-        show(f"robot {r} {'is gone' if r in tracker.gone else 'failed'}{': ' + error if error else ''}; "
+        status = tracker.status.get(r)
+        said = "is gone" if r in tracker.gone else "was estopped" if status and status.state == "estopped" else "failed"
+        why = status.error if status else ""
+        show(f"robot {r} {said}{': ' + why if why else ''}; "
              "the run cannot complete without it: stopping the others (they finish their placement and park)")
     lost |= newly
     if not lost:

@@ -291,13 +291,13 @@ class RobotProcess:
             log.exception("a pose from the cameras could not be used")
 
     def _pose(self, sample) -> None:  # type: ignore[no-untyped-def]
-        from m3lab.behaviours.runner import odometry_pose
+        from m3lab.behaviours.runner import odometry_at
 
         pose = self._pose_intake.offer(bytes(sample.payload.to_bytes())) if self._pose_intake else None
         if pose is None or self.devices is None:
             return
         self._camera_pose = pose
-        self.corrector.seen(pose, odometry_pose(self.devices.create))
+        self.corrector.seen(pose, odometry_at(self.devices.create, self._pose_intake.last_stamp))  # type: ignore[union-attr]
         if self._pose_deadman is not None:
             self._pose_deadman.feed()
         elif self.state in ("running", "stopping") and self.run is not None:

@@ -80,14 +80,14 @@ class RobotDouble:
             self._set("running")
             threading.Thread(target=self._work, daemon=True).start()
 
-    def _set(self, state: str) -> None:
-        self.state = state
+    def _set(self, state: str, error: str = "") -> None:
+        self.state, self.error = state, error
         self._status()
 
     def _status(self) -> None:
         self.session.put(self.keys.status(self.robot), self.sealer.seal(Status(
             robot=self.robot, state=self.state, run_id=self.run_id, tile=self.tile, tiles_placed=self.placed,
-            stamp=time.time())))
+            error=getattr(self, "error", ""), stamp=time.time())))
 
     def _event(self, record: dict) -> None:
         self.session.put(self.keys.event(self.robot), self.sealer.seal(Event(robot=self.robot, run_id=self.run_id, record=record)))

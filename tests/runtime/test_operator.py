@@ -217,6 +217,29 @@ def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys)
     assert robots[1].state in ("parked", "done")
 
 
+def test_an_estopped_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """A robot its pose deadman stopped waits for a person; the others' agents waited with it for
+    ever (a demo ran on for half an hour). Now the run ends as for a failed robot, `--resume` goes on."""
+    robots = doubles(lab, "testbed", place_s=0.3)
+    log = tmp_path / "run.jsonl"
+    try:
+        thread, box = _run_in_thread(lab, log)
+        deadline = time.monotonic() + 30
+        while sum(r.placed for r in robots) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        robots[0].estopped = True
+        robots[0]._set("estopped", "deadman: no pose from the overhead cameras for 10.0 s: devices made safe")
+        thread.join(30)
+        assert not thread.is_alive()
+    finally:
+        for r in robots:
+            r.close()
+    assert box["code"] == 1
+    err = capsys.readouterr().err
+    assert "robot m3-a was estopped: deadman: no pose" in err and "stopping the others" in err
+    assert robots[1].state in ("parked", "done")
+
+
 def test_resume_needs_the_log_of_a_run_of_this_lab_that_was_cut_short(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     assert run_cli("run", "--lab", str(lab.path), "--resume") == 2
     assert "--resume: give the --log" in capsys.readouterr().err

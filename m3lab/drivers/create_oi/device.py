@@ -13,6 +13,8 @@ signal. Every motion command is held to the speed limit (and the acceleration li
 
 from __future__ import annotations
 
+import bisect
+import collections
 import contextlib
 import logging
 import math
@@ -52,6 +54,10 @@ ODOMETRY_STREAM = {
     "create1": (7, 19, 20, 22, 35, 39, 40, 41, 42),
     "create2": (7, 19, 20, 22, 35, 43, 44),
 }
+
+
+#: odometry poses kept for pose_at: about 4 s of frames at 15 ms (1 s in a 4 times dilated lab)
+ODOMETRY_HISTORY = 256
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,6 +141,9 @@ class Create:
         self.odometry: Create1Odometry | Create2Odometry = (
             Create2Odometry(self.spec.axle_m, self.spec.encoder_mm_per_count or 0.0)
             if self.spec.name == "create2" else Create1Odometry(self.spec.axle_m))
+        # (monotonic time, pose) of the last ODOMETRY_HISTORY frames: a camera pose is paired with
+        # the odometry of its picture's time (pose_at), not of its arrival
+        self._history: collections.deque[tuple[float, Pose]] = collections.deque(maxlen=ODOMETRY_HISTORY)
         try:
             self.mode = self._wake()
         except BaseException:
@@ -442,6 +451,15 @@ class Create:
     def pose(self) -> Pose:
         return self.odometry.pose
 
+    def pose_at(self, t: float) -> Pose:
+        """The odometry pose at monotonic time `t`: the last one read by then (the oldest kept if
+        `t` is before it; the current one if `t` is now or later, or none is kept)."""
+        history = list(self._history)
+        if not history or t >= history[-1][0]:
+            return self.odometry.pose
+        k = bisect.bisect_right([at for at, _ in history], t)
+        return history[max(0, k - 1)][1]
+
     def next_reading(self, timeout_s: float | None = None) -> Reading:
         """The oldest reading not yet returned, waiting up to `timeout_s` for one.
 
@@ -601,7 +619,10 @@ class Create:
         new = []
         for values in frames:
             self._seq += 1
-            new.append(Reading(values, now, self._seq, self._update_odometry(values)))
+            pose = self._update_odometry(values)
+            if pose is not None:
+                self._history.append((now, pose))
+            new.append(Reading(values, now, self._seq, pose))
         self._latest = new[-1]
         return new
 
