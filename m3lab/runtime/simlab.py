@@ -146,20 +146,22 @@ class SimulatedLab:
         procs = dict(self.procs)
         if self.localizer_proc is not None:
             procs["localizer"] = self.localizer_proc
-        order = [n for n in procs if n != "fake lab"] + (["fake lab"] if "fake lab" in procs else [])
-        for name in order:
-            proc = procs[name]
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        for name in order:
-            proc = procs[name]
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
-                proc.kill()
-                proc.wait(10)
+        # the robots end before the fake lab: stopped together, each robot's last words to its
+        # devices (stop the wheels, hold the arm) found their ptys gone and were logged as errors
+        clients = [n for n in procs if n != "fake lab"]
+        for group in (clients, ["fake lab"] if "fake lab" in procs else []):
+            for name in group:
+                if procs[name].poll() is None:
+                    procs[name].send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + grace_s
+            for name in group:
+                proc = procs[name]
+                try:
+                    proc.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
+                    proc.kill()
+                    proc.wait(10)
         if self._router is not None:
             self._router.close()  # type: ignore[attr-defined]
             self._router = None
