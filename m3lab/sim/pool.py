@@ -140,8 +140,10 @@ def _run_on_processes(func: Callable, items: Sequence, workers: int,
     context = _context(func)
     pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context,
                                   initializer=_ignore_interrupts)
-    futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
     try:
+        # submitting starts the workers, through the fork server (on a cold start it is still
+        # importing func's module): a Ctrl-C then is stopped here too, or exit waited for the runs
+        futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
         for future in cf.as_completed(futures):
             settle(futures[future], future.result())
     except cf.process.BrokenProcessPool as exc:

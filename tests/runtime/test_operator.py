@@ -196,7 +196,14 @@ def test_a_status_signed_by_another_robot_is_not_taken(lab) -> None:  # type: ig
     assert states["m3-a"] == "running" and states["m3-b"] == "idle"   # at rest: nothing to stop
 
 
-def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("state, error, said", [
+    ("failed", "", "robot m3-a failed"),
+    # its pose deadman stopped it: it waits for a person, and the others' agents waited with it for
+    # ever (a demo ran on for half an hour); the run now ends as for a failed robot
+    ("estopped", "deadman: no pose from the overhead cameras for 10.0 s: devices made safe",
+     "robot m3-a was estopped: deadman: no pose"),
+])
+def test_a_robot_lost_to_the_run_stops_the_others_and_the_run_ends(lab, tmp_path, capsys, state, error, said) -> None:  # type: ignore[no-untyped-def]
     robots = doubles(lab, "testbed", place_s=0.3)
     log = tmp_path / "run.jsonl"
     try:
@@ -205,7 +212,7 @@ def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys)
         while sum(r.placed for r in robots) < 1 and time.monotonic() < deadline:
             time.sleep(0.02)
         robots[0].estopped = True        # its work loop ends without a word
-        robots[0]._set("failed")
+        robots[0]._set(state, error)
         thread.join(30)
         assert not thread.is_alive()
     finally:
@@ -213,30 +220,7 @@ def test_a_failed_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys)
             r.close()
     assert box["code"] == 1
     err = capsys.readouterr().err
-    assert "robot m3-a failed" in err and "stopping the others" in err
-    assert robots[1].state in ("parked", "done")
-
-
-def test_an_estopped_robot_stops_the_others_and_the_run_ends(lab, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    """A robot its pose deadman stopped waits for a person; the others' agents waited with it for
-    ever (a demo ran on for half an hour). Now the run ends as for a failed robot, `--resume` goes on."""
-    robots = doubles(lab, "testbed", place_s=0.3)
-    log = tmp_path / "run.jsonl"
-    try:
-        thread, box = _run_in_thread(lab, log)
-        deadline = time.monotonic() + 30
-        while sum(r.placed for r in robots) < 1 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        robots[0].estopped = True
-        robots[0]._set("estopped", "deadman: no pose from the overhead cameras for 10.0 s: devices made safe")
-        thread.join(30)
-        assert not thread.is_alive()
-    finally:
-        for r in robots:
-            r.close()
-    assert box["code"] == 1
-    err = capsys.readouterr().err
-    assert "robot m3-a was estopped: deadman: no pose" in err and "stopping the others" in err
+    assert said in err and "stopping the others" in err
     assert robots[1].state in ("parked", "done")
 
 
