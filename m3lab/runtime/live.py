@@ -187,8 +187,9 @@ class LiveFeed:
         """Tail the truth file: each robot's true pose, at most `pose_hz` a second each."""
         from m3lab.viz.events import Pose2D, RobotPose
 
-        while not self._stop.is_set() and not path.exists():
-            time.sleep(0.2)
+        # from the run's start only: a line read before it was dropped (a loaded test lost its one line)
+        while not self._stop.is_set() and (self._epoch_at_zero is None or not path.exists()):
+            time.sleep(0.05)
         if self._stop.is_set():
             return
         with path.open(encoding="utf-8", errors="replace") as lines:   # a bad byte: a line that does not fit
@@ -202,11 +203,9 @@ class LiveFeed:
                 if not pending.endswith("\n"):
                     continue  # a line still being written
                 line, pending = pending, ""
-                if self._epoch_at_zero is None:
-                    continue
                 try:
                     record = json.loads(line)
-                    t = float(record["stamp"]) - self._epoch_at_zero
+                    t = float(record["stamp"]) - self._epoch_at_zero  # type: ignore[operator]
                     robots = {str(r): tuple(float(v) for v in pose) for r, pose in record["robots"].items()}
                 except (KeyError, TypeError, ValueError) as exc:
                     self.rejected["truth_garbage"] += 1

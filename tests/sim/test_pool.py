@@ -117,7 +117,10 @@ def test_a_worker_that_dies_ends_the_sweep_with_one_error():
 
 
 SWEEP_THEN_CTRL_C = """
-import sys, time
+import signal, sys, time
+# Ctrl-C as a terminal gives it: a test run started in the background by a shell (`make test &`)
+# hands its children SIGINT ignored, and Python then never raises KeyboardInterrupt
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, {tests!r})
 from test_pool import square_after
 from m3lab.sim.pool import map_runs
