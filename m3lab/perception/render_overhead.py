@@ -23,7 +23,7 @@ from statistics import NormalDist
 import cv2
 import numpy as np
 
-from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration
+from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration, project
 from m3lab.drivers.overhead_cams.pose import UNDISTORT_CRITERIA
 from m3lab.drivers.overhead_cams.tags import BLACK_CELLS, TAG_CELLS, tag_corners_local
 
@@ -74,16 +74,6 @@ def overhead_camera(
     T[:3, :3] = cv2.Rodrigues(axis)[0] @ looking_down
     T[:3, 3] = position
     return CameraCalibration(tuple(image_size), np.asarray(K, float), np.asarray(dist, float), T, "<rendered>")
-
-
-def project(camera: CameraCalibration, points_world: np.ndarray) -> np.ndarray:
-    """Distorted pixel positions of N×3 floor-frame points (OpenCV's model), N×2."""
-    T_camera_world = np.linalg.inv(camera.require_pose())
-    rvec = cv2.Rodrigues(T_camera_world[:3, :3])[0]
-    px, _ = cv2.projectPoints(
-        np.asarray(points_world, float).reshape(-1, 1, 3), rvec, T_camera_world[:3, 3], camera.camera_matrix, camera.dist_coeffs
-    )
-    return px.reshape(-1, 2)
 
 
 def true_tag_corners(camera: CameraCalibration, T_world_tag: np.ndarray, size: float) -> np.ndarray:

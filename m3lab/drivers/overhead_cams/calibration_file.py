@@ -64,6 +64,16 @@ class CameraCalibration:
         return data
 
 
+def project(camera: CameraCalibration, points_world: np.ndarray) -> np.ndarray:
+    """Distorted pixel positions of N×3 floor-frame points (OpenCV's model), N×2."""
+    T_camera_world = np.linalg.inv(camera.require_pose())
+    rvec = cv2.Rodrigues(T_camera_world[:3, :3])[0]
+    px, _ = cv2.projectPoints(
+        np.asarray(points_world, float).reshape(-1, 1, 3), rvec, T_camera_world[:3, 3], camera.camera_matrix, camera.dist_coeffs
+    )
+    return px.reshape(-1, 2)
+
+
 def load_calibration(path: str | Path) -> CameraCalibration:
     """Read and check a calibration file (m3lab/schema/camera.py); every problem names the file and the key."""
     where = str(path)

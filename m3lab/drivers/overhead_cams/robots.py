@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration
+from m3lab.drivers.overhead_cams.calibration_file import CameraCalibration, project
 from m3lab.drivers.overhead_cams.fusion import fuse
 from m3lab.drivers.overhead_cams.pose import FloorPose, PoseError, apparent_scales, tag_floor_poses, wrap_angle
 from m3lab.drivers.overhead_cams.tags import TagDetection, TagDetector
@@ -91,7 +91,7 @@ def observe(
         groups: dict[TagSpec, list[TagDetection]] = {}
         near = expected_pixels(camera, expected, tag_specs) if expected else None
         for detection in detector.detect(frame, camera, near=near):
-            spec = tag_specs if isinstance(tag_specs, TagSpec) else tag_specs.get(detection.tag_id)
+            spec = _spec_of(tag_specs, detection.tag_id)
             if spec is not None:
                 groups.setdefault(spec, []).append(detection)
         for spec, detections in groups.items():
@@ -115,23 +115,20 @@ def expected_pixels(camera: CameraCalibration, expected: dict[int, tuple[float, 
     the tags in front of it and inside its frame."""
     if camera.T_world_camera is None:
         return {}
-    import cv2
-
-    ids, points = [], []
-    for tag_id, (x, y) in expected.items():
-        spec = tag_specs if isinstance(tag_specs, TagSpec) else tag_specs.get(tag_id)
-        if spec is not None:
-            ids.append(tag_id)
-            points.append((x, y, spec.height))
-    if not points:
+    known = [(tag_id, (x, y, spec.height)) for tag_id, (x, y) in expected.items()
+             if (spec := _spec_of(tag_specs, tag_id)) is not None]
+    if not known:
         return {}
-    T_camera_world = np.linalg.inv(camera.T_world_camera)
-    in_camera = np.asarray(points) @ T_camera_world[:3, :3].T + T_camera_world[:3, 3]
-    px, _ = cv2.projectPoints(in_camera.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.camera_matrix,
-                              camera.dist_coeffs)
+    points = np.array([p for _, p in known])
+    depth = (points - camera.T_world_camera[:3, 3]) @ camera.T_world_camera[:3, 2]   # along the optical axis
     w, h = camera.image_size
-    return {tag_id: (float(u), float(v)) for tag_id, (u, v), z in zip(ids, px.reshape(-1, 2), in_camera[:, 2])
+    return {tag_id: (float(u), float(v)) for (tag_id, _), (u, v), z in zip(known, project(camera, points), depth)
             if z > 0 and 0 <= u < w and 0 <= v < h}
+
+
+def _spec_of(tag_specs: dict[int, TagSpec] | TagSpec, tag_id: int) -> TagSpec | None:
+    """One spec for every tag, or the mapping's (None: not a tag that counts)."""
+    return tag_specs if isinstance(tag_specs, TagSpec) else tag_specs.get(tag_id)
 
 
 def _pose_or_none(detection: TagDetection, camera: CameraCalibration, spec: TagSpec, method: str) -> FloorPose | None:

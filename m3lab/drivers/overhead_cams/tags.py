@@ -129,8 +129,8 @@ class TagDetector:
         if self._apriltag is not None:
             with _APRILTAG_LOCK:  # one detector per process (see _apriltag_detector)
                 reference = self._apriltag.detect(gray)
-            for d in reference:  # corners BL, BR, TR, TL
-                found.setdefault(int(d.tag_id), np.asarray(d.corners, np.float64)[[3, 2, 1, 0]] - 0.5)
+            for d in reference:
+                found.setdefault(int(d.tag_id), _official_corners(d))
         if self._opencv is not None:
             corners, ids, _rejected = self._opencv.detectMarkers(gray)
             if ids is not None:  # OpenCV 5 gives an empty array, not None, on some images without tags
@@ -175,8 +175,14 @@ def _apriltag_near(gray: np.ndarray, tag_id: int, u: float, v: float) -> np.ndar
         found = _apriltag_detector().detect(crop)
     for d in found:
         if int(d.tag_id) == tag_id:
-            return np.asarray(d.corners, np.float64)[[3, 2, 1, 0]] - 0.5 + np.array([x0, y0])
+            return _official_corners(d) + np.array([x0, y0])
     return None
+
+
+def _official_corners(detection) -> np.ndarray:  # type: ignore[no-untyped-def]  # a pupil_apriltags Detection
+    """AprilTag 3's corners (BL, BR, TR, TL, pixel centres at 0.5) in the official order and
+    OpenCV's pixel convention."""
+    return np.asarray(detection.corners, np.float64)[[3, 2, 1, 0]] - 0.5
 
 
 @functools.cache
