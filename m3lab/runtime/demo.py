@@ -146,8 +146,12 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
             args += ["--live-view", str(req.live_view)]
         operator = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # the run's whole time is bounded: the terminal's lines are read until m3lab run ends
-        timed_out: list[bool] = []
-        limit = threading.Timer(req.timeout_s, lambda: (timed_out.append(True), operator.terminate()))
+        timed_out = threading.Event()
+
+        def stop_the_run() -> None:
+            timed_out.set()
+            operator.terminate()
+        limit = threading.Timer(req.timeout_s, stop_the_run)
         limit.daemon = True
         limit.start()
         try:
@@ -162,7 +166,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
                 operator.wait(30)
     if not summary:
         raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary"
-                          + (f": stopped after the demo's {req.timeout_s:g} s" if timed_out else ""))
+                          + (f": stopped after the demo's {req.timeout_s:g} s" if timed_out.is_set() else ""))
     world = truth(req.out / "world.jsonl")
     structure = load_structure(summary["structure"]) if summary.get("structure") else None
     to_build = set(structure.to_build()) if structure else set()

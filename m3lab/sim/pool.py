@@ -141,8 +141,7 @@ def _run_on_processes(func: Callable, items: Sequence, workers: int,
     pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=context,
                                   initializer=_ignore_interrupts)
     try:
-        # submitting starts the workers, through the fork server (on a cold start it is still
-        # importing func's module): a Ctrl-C then is stopped here too, or exit waited for the runs
+        # submitting starts the workers (through the fork server): a Ctrl-C then stops them too
         futures = {pool.submit(_call, func, item): i for i, item in enumerate(items)}
         for future in cf.as_completed(futures):
             settle(futures[future], future.result())
