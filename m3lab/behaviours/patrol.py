@@ -63,9 +63,9 @@ class ScanPatrol(Behaviour, StateMachine):
     next_view = capturing.to(moving, cond="views_left")
     finished = capturing.to(done, unless="views_left")
 
-    def __init__(self, plan: PatrolPlan) -> None:
+    def __init__(self, plan: PatrolPlan, reverse: bool = False) -> None:
         self.plan = plan
-        self.points = plan.viewpoints()
+        self.points = plan.viewpoints()[::-1] if reverse else plan.viewpoints()
         self.index = 0
         self.reason = ""
         super().__init__()

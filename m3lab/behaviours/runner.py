@@ -439,18 +439,30 @@ class PatrolOutcome:
                 "elapsed_s": self.elapsed_s}
 
 
+#: a viewpoint is reached within 5 cm and 3 degrees: a view is taken with the pose odometry believes
+#: there, not the one planned, so the centimetre a placement needs only lengthened each stop's
+#: slow end (a sixth of the demo's patrol)
+PATROL_GOTO = GoToSettings(tolerance_m=0.05, tolerance_rad=0.05)
+
+
 def run_patrol(create, plan, world_start: tuple[float, float, float],
                capture: Callable[[int, tuple[float, float, float]], object],
-               on_view: Callable[[ScanPatrol], None] | None = None) -> PatrolOutcome:
-    """Visit each viewpoint of `plan` with the Create and call `capture(index, world pose)` there
-    (the pose the robot believes it has: its start pose carried on odometry)."""
-    machine = ScanPatrol(plan)
+               on_view: Callable[[ScanPatrol], None] | None = None,
+               before_leg: Callable[[tuple[float, float, float], tuple[float, float, float]], None] | None = None,
+               reverse: bool = False) -> PatrolOutcome:
+    """Visit each viewpoint of `plan` (last to first when `reverse`) with the Create and call
+    `capture(index, world pose)` there (the pose the robot believes it has: its start pose carried
+    on odometry). `before_leg(here, viewpoint)` is called before each leg is driven (the scanning
+    robot takes the zones it crosses)."""
+    machine = ScanPatrol(plan, reverse)
     frames = world_frames(create, world_start)
     views: list[dict] = []
     t0 = time.monotonic()
     while not machine.is_terminated:
         target = machine.goal()
-        went = run_goto(create, frames.to_odom(target))
+        if before_leg is not None:
+            before_leg(frames.to_world(odometry_pose(create)), target)
+        went = run_goto(create, frames.to_odom(target), PATROL_GOTO)
         machine.arrived(went.arrived, went.reason)
         if machine.is_terminated:
             break

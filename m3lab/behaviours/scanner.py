@@ -52,6 +52,7 @@ class PatrolScanner:
     in_child: bool = False          # inspect the views in a child process (a robot process with live devices)
     _frames: Frames | None = None
     _pool: object = None            # that child, kept from one scan to the next (its start costs seconds)
+    patrols: int = 0                # patrols driven: every other one goes back the way the last came
 
     def __post_init__(self) -> None:
         self.seen_present |= set(self.structure.prebuilt)
@@ -66,12 +67,14 @@ class PatrolScanner:
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.error = exc
 
-    def _inspect_all(self, views: list[tuple[np.ndarray, np.ndarray]], believed: list[int]) -> list:
-        """Each view's inspection against the tiles `believed` built (or its InspectionError), in a
-        child process when `in_child`: the inspection holds Python's lock for seconds at a time, and
-        in the robot's own process the Create's stream reader then missed its 1 s deadline (the
-        demo's scanning robot failed on "no stream frame in 1.0 s" right after a patrol, load 10)."""
-        job = (self.structure, believed, views, self.calibration, self.settings)
+    def _inspect_all(self, views: list[tuple[np.ndarray, np.ndarray]], believed: list[int] | list[list[int]]) -> list:
+        """Each view's inspection against the tiles believed built (one list for every view, or one
+        list per view), or its InspectionError; in a child process when `in_child`: the inspection
+        holds Python's lock for seconds at a time, and in the robot's own process the Create's
+        stream reader then missed its 1 s deadline (the demo's scanning robot failed on "no stream
+        frame in 1.0 s" right after a patrol, load 10)."""
+        per_view = believed if believed and isinstance(believed[0], list) else [believed] * len(views)
+        job = (self.structure, [(d, T, sorted(b)) for (d, T), b in zip(views, per_view)], self.calibration, self.settings)
         if not self.in_child:
             return _inspect_views(job)
         import concurrent.futures
@@ -91,27 +94,35 @@ class PatrolScanner:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)  # type: ignore[attr-defined]
 
-    def scan(self, tiles: Iterable[int], views_taken: Callable[[], None] | None = None) -> dict[int, int]:
+    def scan(self, tiles: Iterable[int],
+             before_leg: Callable[[tuple[float, float, float], tuple[float, float, float]], None] | None = None,
+             reported: Callable[[], set[int]] | None = None) -> dict[int, int]:
         """Patrol, inspect, and return q^s for `tiles`. A view the inspection cannot use (too few
         readings near the structure, no floor) is left out, as one that does not line up is:
         with no usable view every tile is undetermined (0), and the inspector scans again.
-        `views_taken()` is called once the patrol has its views, before they are inspected."""
+        `before_leg` is run_patrol's hook. `reported()`, asked at each view, is the tiles reported
+        placed by then: the assembly robots place while the patrol is on the structure's other
+        sides, and a view inspected without a tile that stood when it was taken calls the tiles
+        about it wrong (the demo's tile 7 missing under an unbelieved tile 5)."""
         asked = sorted(set(tiles))
         if self._frames is None:
             self._frames = world_frames(self.create, self.world_start)
         views: list[tuple[np.ndarray, np.ndarray]] = []
+        believed: list[list[int]] = []
 
         def capture(index: int, pose: tuple[float, float, float]) -> None:
             views.append((self.kinect.grab().depth_metres(self.calibration), self.mount.T_world_camera(pose)))
+            believed.append(sorted(self.seen_present | set(asked) | (reported() if reported is not None else set())))
 
-        outcome = run_patrol(self.create, self.plan, self._frames, capture)
+        # back and forth: a patrol starts where the last one ended, not a leg away from it
+        outcome = run_patrol(self.create, self.plan, self._frames, capture, before_leg=before_leg,
+                             reverse=self.patrols % 2 == 1)
+        self.patrols += 1
         if not outcome.done:
             raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
-        if views_taken is not None:
-            views_taken()
         inspected: list[ViewInspection] = []
         self.skipped = []
-        for k, result in enumerate(self._inspect_all(views, sorted(self.seen_present | set(asked)))):
+        for k, result in enumerate(self._inspect_all(views, believed)):
             if isinstance(result, InspectionError):  # like a view that does not line up: it says nothing
                 self.skipped.append(f"view {k}: {result}")
             else:
@@ -127,14 +138,18 @@ class PatrolScanner:
 
 
 def _inspect_views(job: tuple) -> list:  # type: ignore[type-arg]
-    """Every view's inspection, or the InspectionError that says a view is of no use (its own
-    process may run it: the virtual structure, whose ray caster does not pickle, is made here)."""
-    structure, believed, views, calibration, settings = job
-    virtual = VirtualStructure(structure, believed)
+    """Every view's inspection against its own tiles believed built, or the InspectionError that
+    says a view is of no use (its own process may run it: the virtual structures, whose ray caster
+    does not pickle, are made here, one for each set of tiles believed)."""
+    structure, views, calibration, settings = job
+    virtual: dict[tuple[int, ...], VirtualStructure] = {}
     out: list = []
-    for depth, T_guess in views:
+    for depth, T_guess, believed in views:
+        key = tuple(believed)
+        if key not in virtual:
+            virtual[key] = VirtualStructure(structure, list(key))
         try:
-            out.append(inspect_view(depth, T_guess, virtual, calibration, settings))
+            out.append(inspect_view(depth, T_guess, virtual[key], calibration, settings))
         except InspectionError as exc:
             out.append(exc)
     return out

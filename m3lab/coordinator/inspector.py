@@ -321,6 +321,10 @@ class InspectorAgent:
             # delay pending, and the next scan was the patrol's alone: tiles 7, 6 and 4 were never
             # looked at, and the robots waiting for their sighting stood still (docs/demo.md)
             tiles |= self.reported
+            # and the supports seen before of each reported tile: a tile that fell because a support
+            # was taken away is then found with it, and its auction waits for the support's (the
+            # demo's tile 4, found missing alone, was rebuilt onto the taken tile 3 and fell again)
+            tiles |= {s for t in self.reported for s in self.ctx.cons_pred[t] if s in self.present} - self.ctx.structure.prebuilt
             self.scanning = True
             out.actions.append(Scan(tuple(sorted(tiles))))  # type: ignore[arg-type]
 

@@ -10,13 +10,14 @@ built each tile and when the last placement ended.
 
 A placement measured on a lab holds more than the robot's work: its wait for the structure's face,
 which the other assembly robot or the scanning robot held (m3lab.runtime.robot: one face for the
-testbed, every face held by the scanning robot for the whole of its patrol). Given those durations
+testbed, held by the scanning robot while its patrol passes it). Given those durations
 as they are, the simulator would count the waits twice where it makes them and miss them where it
 does not. So `lab_times` takes the lab's own times apart, and the simulator makes the waits itself
 with `m3lab.sim.zones.FaceZones`. `m3lab run` logs each zone a robot got (when it asked, when it
-held it) and each scan (faces held, findings): from those lines each tile's face, its work alone
-(start to asking for the face) and its time at the face (holding it to the end), and each scan's
-time, are measured. A log without them (written before they were, as the demo b8's) is
+held it) and each scan (when its patrol first asked for a face and last freed one, its
+findings): from those lines each tile's face, its work alone (start to asking for the face) and
+its time at the face (holding it to the end), and each scan's time alone, holding the faces and
+in all (less its waits for them), are measured. A log without them (written before they were, as the demo b8's) is
 estimated from its placements and messages alone:
 - the face is freed when a placement ends (the robot backs away first) and when a scan ends, which
   is when the scanning robot's findings (types 12, 13) are delivered;
@@ -62,7 +63,8 @@ class LabTimes:
     face_of: dict[int, str]       # the face each tile was placed from (measured only)
     scans_s: tuple[float, ...]    # each scan's time holding the faces, in order
     measured: bool                # from the log's zone and scan lines; else estimated (see the module)
-    scan_faces_s: tuple[float, ...] = ()   # each scan's time until it freed the faces (its views taken)
+    scan_faces_s: tuple[float, ...] = ()        # each scan's time holding the faces
+    scan_faces_from_s: tuple[float, ...] = ()   # each scan's time before its patrol asked for them
 
     def alone_s(self) -> float:
         """The median work before the face (driving to the cache, picking)."""
@@ -126,10 +128,22 @@ def measured_times(log) -> LabTimes | None:  # type: ignore[no-untyped-def]
         at_face[tile] = end - float(zone["held"])
         work[tile] = max(0.0, float(zone["asked"]) - start) + at_face[tile]
         face_of[tile] = str(zone["zone"]).removeprefix("face-")
-    scans = tuple(float(s["end"]) - float(s["start"]) for s in log.scans)
-    faces = tuple(float(s.get("faces_freed") if s.get("faces_freed") is not None else s["end"]) - float(s["start"])
-                  for s in log.scans)
-    return LabTimes(work, at_face, face_of, scans, measured=True, scan_faces_s=faces)
+    scans, faces, faces_from = [], [], []
+    for s in log.scans:
+        start, end = float(s["start"]), float(s["end"])
+        if s.get("faces_asked") is None:  # every face held from its start (an older log) or to it
+            scans.append(end - start)
+            faces.append(float(s["faces_freed"] if s.get("faces_freed") is not None else end) - start)
+            faces_from.append(0.0)
+            continue
+        # its patrol's waits for the faces, which the simulator makes itself
+        wait = sum(float(z["held"]) - float(z["asked"]) for z in log.zones if z["robot"] == s["robot"]
+                   and str(z["zone"]).startswith("face-") and start <= float(z["held"]) <= end)
+        scans.append(end - start - wait)
+        faces_from.append(float(s["faces_asked"]) - start)
+        faces.append(max(0.0, float(s["faces_freed"]) - float(s["faces_asked"]) - wait))
+    return LabTimes(work, at_face, face_of, tuple(scans), measured=True, scan_faces_s=tuple(faces),
+                    scan_faces_from_s=tuple(faces_from))
 
 
 def estimated_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
@@ -247,7 +261,8 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
                              scan_durations_s=times.scans_s, take_away=take_away or PlacementFaults().take_away,
                              first_fails=fell)
-    zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of, scan_faces_s=times.scan_faces_s)
+    zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of, scan_faces_s=times.scan_faces_s,
+                      scan_faces_from_s=times.scan_faces_from_s)
     durations_only = run(measured, PlacementFaults(), None)
     return {**out, **run(times.work_s, faults, zones), "model": "faces and scans",
             "times": "measured" if times.measured else "estimated",

@@ -130,8 +130,9 @@ class TimingLines:
             if start is None:
                 return None  # its start was before this operator heard it (a resumed run)
             line = {"kind": "scan", "robot": robot, "tiles": tiles, "start": start, "end": max(start, t)}
-            if record.get("faces_freed") is not None:
-                line["faces_freed"] = min(max(start, rebase(robot, float(record["faces_freed"]))), line["end"])
+            for key in ("faces_asked", "faces_freed"):  # the patrol's first face asked for, its last freed
+                if record.get(key) is not None:
+                    line[key] = min(max(start, rebase(robot, float(record[key]))), line["end"])
             msgspec.convert(line, ScanLine)
             return line
         except (KeyError, TypeError, ValueError, msgspec.ValidationError) as exc:

@@ -582,7 +582,8 @@ class RobotProcess:
         from m3lab.behaviours.patrol import PatrolPlan
         from m3lab.behaviours.scanner import PatrolScanner
         from m3lab.perception.inspection.views import KinectMount
-        from m3lab.runtime.placement import structure_on_floor
+        from m3lab.runtime.patrol_zones import face_corridors
+        from m3lab.runtime.placement import place_all, structure_on_floor
 
         d = self.devices
         assert d is not None
@@ -594,7 +595,8 @@ class RobotProcess:
         first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
         scanner = PatrolScanner(d.create, FrameTap(d.kinect, self._say_sensed), world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
                                 self.frames, mount=mount, in_child=True)
-        return _Scans(self, scanner)
+        return _Scans(self, scanner, face_corridors(place_all(run.structure, self._structure_pose(),
+                                                             self.settings.base_top_z_m).values()))
 
     def _say_sensed(self, record: dict) -> None:
         """A tap's record (m3lab.runtime.taps) to the operator's live view; never raises into a behaviour."""
@@ -649,8 +651,8 @@ class _Scans:
     """The scanning robot's scanner as the runner calls it: the world frame re-anchored on the
     cameras before each patrol, the scan's start and end as events, and a stop after it."""
 
-    def __init__(self, robot: RobotProcess, scanner) -> None:  # type: ignore[no-untyped-def]
-        self.robot, self.scanner = robot, scanner
+    def __init__(self, robot: RobotProcess, scanner, corridors) -> None:  # type: ignore[no-untyped-def]
+        self.robot, self.scanner, self.corridors = robot, scanner, corridors
 
     @property
     def error(self) -> BaseException | None:
@@ -664,32 +666,37 @@ class _Scans:
         threading.Thread(target=self._patrol, args=(tuple(tiles), done), name="scan", daemon=True).start()
 
     def _patrol(self, tiles: tuple[int, ...], done) -> None:  # type: ignore[no-untyped-def]
-        """The patrol circles the structure, in front of every face: it holds every face's zone (in
-        one order; an assembly robot holds one face and waits for nothing while it does), so no
-        assembly robot works at a face or drives to one while the scanning robot passes. The zones
-        are freed when the inspection ends. (Freeing them once the views were taken, before the
-        inspection, changed the order at the face and two seed-0 demos then failed on a place
-        out of the arm's reach, docs/demo.md row 28: kept off until that margin is built.)"""
+        """The patrol circles the structure and holds a face's zone only on the legs that pass the
+        face's corridor (m3lab.runtime.patrol_zones), so no assembly robot works at a face or
+        drives to one while the scanning robot passes, and they place from it while the patrol is
+        on the other sides. Each view is inspected against the tiles reported placed by the time
+        it was taken."""
         r = self.robot
-        zones = _CycleZones(r)
+        faces = _PatrolFaces(r, self.corridors)
         try:
-            if r.zones is not None and r.zones.present():
-                for zone in FACE_ZONES:
-                    zones._take(zone)
             self.scanner._frames = r.corrector.anchor(self.scanner._frames or r.frames)
             tiles = self._with_reported(tiles)
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
-            sensed = tuple(sorted(self.scanner.scan(tiles).items()))
+            present = r.zones is not None and r.zones.present()
+            sensed = tuple(sorted(self.scanner.scan(tiles, faces.before_leg if present else None,
+                                                    self._reported).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.scanner.error = exc  # its faces stay held: it stands somewhere on its patrol
             return
         finally:
             r._busy.clear()
-        zones.release_all()
-        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed]})
+        faces.release_all()
+        r.event({"kind": "scan", "robot": r.robot.id, "t": r._t(), "sensed": [list(s) for s in sensed],
+                 **faces.times()})
         done(sensed)
         if r.stopping:
             r._park()
+
+    def _reported(self) -> set[int]:
+        run = self.robot.run
+        if run is None:
+            return set()
+        return run.runner.agent.reported.copy()  # type: ignore[attr-defined]  # one step: safe beside the runner thread
 
     def _with_reported(self, tiles: tuple[int, ...]) -> tuple[int, ...]:
         """The scan's tiles and every tile reported placed by now: the scan was asked for before
@@ -698,15 +705,9 @@ class _Scans:
         under it missing (asked about too, every tile came out right); in a take-away run tile 4
         was called present with its spot empty in a scan that began as tile 5 was put down. The
         inspector takes an answer for any reported tile."""
-        run = self.robot.run
-        if run is None:
-            return tiles
-        reported = run.runner.agent.reported.copy()  # type: ignore[attr-defined]  # one step: safe beside the runner thread
-        return tuple(sorted(set(tiles) | reported))
+        return tuple(sorted(set(tiles) | self._reported()))
 
 
-#: the zones of the structure's faces (m3lab.runtime.placement.FACE_NORMALS), in the one order they are taken
-FACE_ZONES = tuple(f"face-{name}" for name in ("back", "front", "left", "right"))
 
 
 class _CycleZones:
@@ -772,6 +773,43 @@ class _CycleZones:
             self.held.remove(zone)
             assert self.robot.zones is not None
             self.robot.zones.release(zone)
+
+
+class _PatrolFaces:
+    """The face zones of one patrol, taken and freed leg by leg, and when it first asked for one
+    and last freed one (the scan's line in the run log: the simulator holds the faces as long)."""
+
+    def __init__(self, robot: RobotProcess, corridors) -> None:  # type: ignore[no-untyped-def]
+        self.robot, self.corridors = robot, corridors
+        self.zones = _CycleZones(robot)
+        self.asked: float | None = None
+        self.freed: float | None = None
+
+    def before_leg(self, here, goal) -> None:  # type: ignore[no-untyped-def]
+        from m3lab.runtime.patrol_zones import faces_for_leg
+
+        need = faces_for_leg(here[:2], goal[:2], self.corridors)
+        for zone in [z for z in self.zones.held if z not in need]:
+            self._free(zone)
+        for zone in need:
+            if zone not in self.zones.held:
+                if self.asked is None:
+                    self.asked = self.robot._t()
+                self.zones._take(zone)
+
+    def _free(self, zone: str) -> None:
+        self.zones._leave(zone)
+        self.freed = self.robot._t()
+
+    def release_all(self) -> None:
+        for zone in list(self.zones.held):
+            self._free(zone)
+
+    def times(self) -> dict[str, float]:
+        """The scan event's faces_asked / faces_freed (absent: the patrol took no face)."""
+        if self.asked is None or self.freed is None:
+            return {}
+        return {"faces_asked": self.asked, "faces_freed": self.freed}
 
 
 class _TransitionEvents:

@@ -105,6 +105,14 @@ def prepare_run(assign: Assign, robot_id: str) -> RobotRun:
     return RobotRun(assign, structure, ctx, plan, ids, assign.robots.index(robot_id), correcting)
 
 
+#: how long a lab robot keeps answering once it knows every robot has finished: the simulator's
+#: 30 s covers a lossy network, and on a lab it kept every robot "running" 30 s after the last tile
+#: stood (the demo's wall time). The lab's transport is reliable (Zenoh over TCP), and a finished
+#: robot repeats its end broadcast every 1-2 s (AgentSettings.end_repeat_s), so a peer that missed
+#: the complete list hears it twice within this, and says its own, which is answered at once.
+LAB_GRACE_S = 5.0
+
+
 def agent_settings(method: str, correcting: bool, split: bool | None = None, built_batch: int | None = None,
                    no_trading: bool = False):  # type: ignore[no-untyped-def]
     """The AgentSettings of a run on a lab (its Assign, or its run log's settings): the method's,
@@ -123,7 +131,7 @@ def agent_settings(method: str, correcting: bool, split: bool | None = None, bui
         settings = replace(settings, trading=False, split=False)  # as `m3lab team --no-trading`
     # an M3 robot's laser scans one plane above the floor: it cannot see whether a tile stands on
     # a higher level, so it rebuilds on the scanning robot's word (its Kinect found the tile missing)
-    return replace(settings, look_before_rebuild=False)
+    return replace(settings, look_before_rebuild=False, grace_s=LAB_GRACE_S)
 
 
 def make_agent(run: RobotRun, cache_xy: tuple[float, float] | None):  # type: ignore[no-untyped-def]

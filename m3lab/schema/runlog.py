@@ -47,7 +47,7 @@ class PlacementLine(Line, tag="placement"):
 class ZoneLine(Line, tag="zone"):
     """A lab robot got a zone it reserves (a cache, a face of the structure: m3lab.runtime.zones):
     it asked at `asked` and held it from `held` (s); it holds a face until its placement ends, and
-    the scanning robot every face until its scan ends."""
+    the scanning robot each face while its patrol passes it."""
 
     robot: RobotRef
     zone: str
@@ -56,13 +56,16 @@ class ZoneLine(Line, tag="zone"):
 
 
 class ScanLine(Line, tag="scan"):
-    """A scan of the scanning robot on a lab: from `start` (every face held) to `end` (its findings);
-    the faces were freed at `faces_freed`, once its views were taken (absent: at its end)."""
+    """A scan of the scanning robot on a lab, from `start` to `end` (its findings). Its patrol
+    held face zones from `faces_asked` (when it first asked for one) to `faces_freed` (when it
+    freed the last); both absent: it held none (a log written before patrols took faces leg by
+    leg held every face from `start` to `end`)."""
 
     robot: RobotRef
     tiles: list[TileId]
     start: NonNegative
     end: NonNegative
+    faces_asked: NonNegative | None = None
     faces_freed: NonNegative | None = None
 
 

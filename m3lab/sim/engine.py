@@ -137,6 +137,11 @@ class _AtFace:
 
 
 @dataclass(frozen=True)
+class _ScanAtFaces:
+    """The scanning robot's patrol has come to the faces and asks for them (FaceZones)."""
+
+
+@dataclass(frozen=True)
 class _FacesFreed:
     """The scanning robot has its views and frees the faces before the inspection ends (FaceZones)."""
 
@@ -274,10 +279,10 @@ def simulate(
         if inspector is not None and who == inspector.me:
             sensed = tuple((tile, faults.sensing.answer(seed, scans, tile, tile in finished_at)) for tile in scan_asked)
             duration = faults.scan_time_s(scans - 1)
-            hold = zones.scan_hold_s(scans - 1, duration) if zones is not None else duration
-            if hold < duration:
+            before, hold = zones.scan_window(scans - 1, duration) if zones is not None else (0.0, duration)
+            if hold < duration - before:
                 heapq.heappush(queue, (t + hold, next(counter), who, _FacesFreed()))
-            heapq.heappush(queue, (t + duration, next(counter), who, ScanDone(sensed)))
+            heapq.heappush(queue, (t + duration - before, next(counter), who, ScanDone(sensed)))
             return
         placement, hold_s = at_face.pop(who)
         placement.end = t + hold_s
@@ -330,6 +335,11 @@ def simulate(
             if queues.ask(robot, (zones.face(event.tile),)):
                 granted(robot, now)
             continue
+        if isinstance(event, _ScanAtFaces):
+            assert queues is not None and zones is not None
+            if queues.ask(robot, zones.faces()):
+                granted(robot, now)
+            continue
         if isinstance(event, _FacesFreed):
             release(robot, now)
             continue
@@ -375,7 +385,10 @@ def simulate(
                 scans += 1
                 if queues is not None and zones is not None:
                     scan_asked = action.tiles
-                    if queues.ask(robot, zones.faces()):
+                    before, _ = zones.scan_window(scans - 1, faults.scan_time_s(scans - 1))
+                    if before > 0:
+                        heapq.heappush(queue, (now + before, next(counter), robot, _ScanAtFaces()))
+                    elif queues.ask(robot, zones.faces()):
                         granted(robot, now)
                     continue
                 sensed = tuple((t, faults.sensing.answer(seed, scans, t, t in finished_at)) for t in action.tiles)

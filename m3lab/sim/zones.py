@@ -1,15 +1,16 @@
 """The structure's faces as zones that one robot holds at a time, as `m3lab robot` reserves them.
 
 On a lab (m3lab.runtime.robot) an assembly robot works alone at its cache, then holds the face it
-places from (driving there, aligning, placing, backing away), and the scanning robot holds every
-face while it patrols (in one order, one face after another). Two robots that place from one face
-take turns, and every scan waits for the faces and keeps them for as long as it takes. `FaceZones`
+places from (driving there, aligning, placing, backing away), and the scanning robot holds a face
+while its patrol passes in front of it (m3lab.runtime.patrol_zones). Two robots that place from
+one face take turns, and a scan waits for the faces when its patrol comes to them. `FaceZones`
 says how long each tile's placement holds its face; `ZoneQueues` is who holds each face and who
 waits, first come first served (the lab's Ricart-Agrawala serves requests in the order asked).
 """
 
 from __future__ import annotations
 
+import statistics
 from collections import deque
 from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
@@ -26,15 +27,17 @@ class FaceZones:
 
     A placement of tile t taking `actual[t]` s works alone for `actual[t] - at_face_s[t]` s, then
     asks for its face (`face_of`, default DEFAULT_FACE) and, once it holds it, ends `at_face_s[t]`
-    s later and frees it. A scan asks for every face and takes its duration once it holds them all;
-    scan k frees the faces `scan_faces_s[k]` s after it got them (its views taken, as `m3lab robot`
-    frees them before the inspection), or at its end when that is not given.
+    s later and frees it. Scan k works alone `scan_faces_from_s[k]` s (its patrol on the other
+    sides; 0 when not given), asks for every face, holds them `scan_faces_s[k]` s once it has them
+    all (to its end when not given), and ends the rest of its duration after it got them; scans
+    past the lists are given their medians.
     A tile not in `at_face_s` takes `default_at_face_s`."""
 
     at_face_s: Mapping[int, float] = field(default_factory=dict)
     default_at_face_s: float = 0.0
     face_of: Mapping[int, str] = field(default_factory=dict)
     scan_faces_s: tuple[float, ...] = ()
+    scan_faces_from_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for tile, s in [*self.at_face_s.items(), (None, self.default_at_face_s)]:
@@ -48,14 +51,23 @@ class FaceZones:
         """Every face, in the one order the scanning robot takes them."""
         return tuple(sorted({DEFAULT_FACE, *self.face_of.values()}))
 
-    def scan_hold_s(self, k: int, duration_s: float) -> float:
-        """How long scan `k` (from 0), taking `duration_s`, holds the faces."""
-        return min(self.scan_faces_s[k], duration_s) if k < len(self.scan_faces_s) else duration_s
+    def scan_window(self, k: int, duration_s: float) -> tuple[float, float]:
+        """(alone, holding the faces) of scan `k` (from 0), taking `duration_s` of its own; a scan
+        past those measured is given their medians."""
+        before = min(_kth_or_median(self.scan_faces_from_s, k, 0.0), duration_s)
+        rest = duration_s - before
+        return before, min(_kth_or_median(self.scan_faces_s, k, rest), rest)
 
     def split(self, tile: int, duration_s: float) -> tuple[float, float]:
         """(alone, at the face) of a placement of `tile` taking `duration_s` s of work."""
         at_face = min(self.at_face_s.get(tile, self.default_at_face_s), duration_s)
         return duration_s - at_face, at_face
+
+
+def _kth_or_median(values: tuple[float, ...], k: int, default: float) -> float:
+    if k < len(values):
+        return values[k]
+    return statistics.median(values) if values else default
 
 
 class ZoneQueues:

@@ -106,12 +106,17 @@ def test_a_run_whose_scans_outlast_the_patrol_period_ends() -> None:
     _run(FaceZones(default_at_face_s=20.0), PlacementFaults(scan_s=75.0))
 
 
-def test_a_scan_that_frees_the_faces_with_its_views_lets_placements_in_during_its_inspection() -> None:
-    """`m3lab robot` frees the faces once the patrol has its views: a placement may hold the face
-    while the views are inspected, and the run is shorter than with the faces held to the end."""
+def test_a_scan_holds_the_faces_only_while_its_patrol_passes_them() -> None:
+    """`m3lab robot`'s patrol holds a face only on the legs in front of it
+    (m3lab.runtime.patrol_zones): placements hold the face while the patrol is on the other sides,
+    and the run is shorter than with every face held for the whole scan."""
     held_to_end = _run(FaceZones(default_at_face_s=20.0), PlacementFaults(scan_s=30.0))
-    freed_early = _run(FaceZones(default_at_face_s=20.0, scan_faces_s=(10.0,) * 40), PlacementFaults(scan_s=30.0))
-    assert FaceZones(scan_faces_s=(10.0,)).scan_hold_s(0, 30.0) == 10.0
-    assert FaceZones(scan_faces_s=(10.0,)).scan_hold_s(1, 30.0) == 30.0 == FaceZones().scan_hold_s(0, 30.0)
-    assert freed_early.violations == 0 and len({p.tile for p in freed_early.placements}) == 12
-    assert max(p.end for p in freed_early.placements) < max(p.end for p in held_to_end.placements)
+    windowed = _run(FaceZones(default_at_face_s=20.0, scan_faces_s=(8.0,) * 40, scan_faces_from_s=(10.0,) * 40),
+                    PlacementFaults(scan_s=30.0))
+    assert FaceZones(scan_faces_s=(8.0,), scan_faces_from_s=(10.0,)).scan_window(0, 30.0) == (10.0, 8.0)
+    assert FaceZones(scan_faces_s=(10.0,)).scan_window(0, 30.0) == (0.0, 10.0)
+    assert FaceZones(scan_faces_s=(10.0, 14.0)).scan_window(5, 30.0) == (0.0, 12.0)  # past them: the medians
+    assert FaceZones().scan_window(0, 30.0) == (0.0, 30.0)
+    assert FaceZones(scan_faces_s=(40.0,), scan_faces_from_s=(25.0,)).scan_window(0, 30.0) == (25.0, 5.0)
+    assert windowed.violations == 0 and len({p.tile for p in windowed.placements}) == 12
+    assert max(p.end for p in windowed.placements) < max(p.end for p in held_to_end.placements)
