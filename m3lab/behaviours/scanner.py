@@ -103,7 +103,8 @@ class PatrolScanner:
         `before_leg` is run_patrol's hook. `reported()`, asked at each view, is the tiles reported
         placed by then: the assembly robots place while the patrol is on the structure's other
         sides, and a view inspected without a tile that stood when it was taken calls the tiles
-        about it wrong (the demo's tile 7 missing under an unbelieved tile 5)."""
+        about it wrong (the demo's tile 7 missing under an unbelieved tile 5). A tile reported
+        during the patrol and seen in place by the views since is said present (1) too."""
         asked = sorted(set(tiles))
         if self._frames is None:
             self._frames = world_frames(self.create, self.world_start)
@@ -129,6 +130,11 @@ class PatrolScanner:
                 inspected.append(result)
         merged = merge_states({t: (v.states[t], v.virtual[t]) for t in v.states} for v in inspected)
         q = sensing_vector({t: merged.get(t, TileState.OCCLUDED) for t in asked})
+        # a tile reported while the patrol went is judged by the views taken since (only they
+        # believe it) and said only when they see it in place: what stands on it need not wait
+        # for the next patrol; a miss of it waits for a patrol that looks at it from every side
+        late = set().union(*map(set, believed)) - set(asked) - self.seen_present
+        q.update({t: 1 for t in sorted(late) if merged.get(t) is TileState.PRESENT})
         self.seen_present |= {t for t, v in q.items() if v == 1}
         self.seen_present -= {t for t, v in q.items() if v == -1}
         if self.on_scan is not None:

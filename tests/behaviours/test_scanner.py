@@ -50,6 +50,36 @@ def test_a_scan_patrols_the_testbed_finds_the_missing_tile_and_sees_it_once_plac
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("stands", [True, False])
+def test_a_tile_reported_during_the_patrol_is_said_present_by_the_views_since_and_never_missing(stands):
+    """Robots place while the patrol is on the other sides: a tile reported after the first two
+    views is believed by the views taken since; seen there it is said present, and not seen (it
+    fell) it is left for the next patrol, never called missing by half a patrol."""
+    structure = load_structure("testbed")
+    plan = PatrolPlan(structure.centroid(), radius_m=0.8, views=4)
+    start = plan.viewpoints()[0]
+    asked = tuple(t for t in range(3, 15) if t != 13)
+    with FakeRobot.build(start=start) as robot:
+        kinect = MountedVirtualKinect(VirtualKinect(_scene(structure, {13}), np.eye(4), rng=1), lambda: robot.pose)
+        with Create(robot.paths["create"]) as create:
+            create.safe()
+            scanner = PatrolScanner(create, kinect, structure, plan, start, seen_present={1, 2})
+            legs = []
+            reported: set[int] = set()
+
+            def before_leg(here, goal):  # type: ignore[no-untyped-def]
+                legs.append(goal)
+                if len(legs) == 3:        # two views taken: tile 13 is put down (or falls) and reported
+                    if stands:
+                        kinect.kinect.scene = _scene(structure, set())
+                    reported.add(13)
+
+            got = scanner.scan(asked, before_leg, lambda: set(reported))
+    assert set(asked) <= set(got) and all(got[t] != -1 for t in asked)
+    assert got.get(13) == (1 if stands else None)
+
+
+@pytest.mark.slow
 def test_the_cli_scan_calls_no_tile_missing_from_views_of_something_else(tmp_path, behave_on_fake_robot):
     import json
 
