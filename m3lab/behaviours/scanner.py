@@ -96,7 +96,8 @@ class PatrolScanner:
 
     def scan(self, tiles: Iterable[int],
              before_leg: Callable[[tuple[float, float, float], tuple[float, float, float]], None] | None = None,
-             reported: Callable[[], set[int]] | None = None) -> dict[int, int]:
+             reported: Callable[[], set[int]] | None = None,
+             views_taken: Callable[[], None] | None = None) -> dict[int, int]:
         """Patrol, inspect, and return q^s for `tiles`. A view the inspection cannot use (too few
         readings near the structure, no floor) is left out, as one that does not line up is:
         with no usable view every tile is undetermined (0), and the inspector scans again.
@@ -104,7 +105,8 @@ class PatrolScanner:
         placed by then: the assembly robots place while the patrol is on the structure's other
         sides, and a view inspected without a tile that stood when it was taken calls the tiles
         about it wrong (the demo's tile 7 missing under an unbelieved tile 5). A tile reported
-        during the patrol and seen in place by the views since is said present (1) too."""
+        during the patrol and seen in place by the views since is said present (1) too.
+        `views_taken()` is called once the patrol has its views, before they are inspected."""
         asked = sorted(set(tiles))
         if self._frames is None:
             self._frames = world_frames(self.create, self.world_start)
@@ -121,6 +123,8 @@ class PatrolScanner:
         self.patrols += 1
         if not outcome.done:
             raise ScanFailed(f"scan of tiles {asked}: the patrol ended without its views: {outcome.reason}")
+        if views_taken is not None:
+            views_taken()
         inspected: list[ViewInspection] = []
         self.skipped = []
         for k, result in enumerate(self._inspect_all(views, believed)):

@@ -130,7 +130,7 @@ class TimingLines:
             if start is None:
                 return None  # its start was before this operator heard it (a resumed run)
             line = {"kind": "scan", "robot": robot, "tiles": tiles, "start": start, "end": max(start, t)}
-            for key in ("faces_asked", "faces_freed"):  # the patrol's first face asked for, its last freed
+            for key in ("faces_asked", "faces_freed", "views_taken"):  # its first face asked for, last freed, last view
                 if record.get(key) is not None:
                     line[key] = min(max(start, rebase(robot, float(record[key]))), line["end"])
             msgspec.convert(line, ScanLine)

@@ -679,7 +679,7 @@ class _Scans:
             r.event({"kind": "scan_start", "robot": r.robot.id, "tiles": list(tiles), "t": r._t()})
             present = r.zones is not None and r.zones.present()
             sensed = tuple(sorted(self.scanner.scan(tiles, faces.before_leg if present else None,
-                                                    self._reported).items()))
+                                                    self._reported, faces.views_taken).items()))
         except BaseException as exc:  # the host loop sees it and stops the robot
             self.scanner.error = exc  # its faces stay held: it stands somewhere on its patrol
             return
@@ -776,14 +776,16 @@ class _CycleZones:
 
 
 class _PatrolFaces:
-    """The face zones of one patrol, taken and freed leg by leg, and when it first asked for one
-    and last freed one (the scan's line in the run log: the simulator holds the faces as long)."""
+    """The face zones of one patrol, taken and freed leg by leg, when it first asked for one and
+    last freed one, and when its views were taken (the scan's line in the run log: the simulator
+    holds the faces as long, and answers for the tiles placed before the views were taken)."""
 
     def __init__(self, robot: RobotProcess, corridors) -> None:  # type: ignore[no-untyped-def]
         self.robot, self.corridors = robot, corridors
         self.zones = _CycleZones(robot)
         self.asked: float | None = None
         self.freed: float | None = None
+        self.views: float | None = None
 
     def before_leg(self, here, goal) -> None:  # type: ignore[no-untyped-def]
         from m3lab.runtime.patrol_zones import faces_for_leg
@@ -797,6 +799,9 @@ class _PatrolFaces:
                     self.asked = self.robot._t()
                 self.zones._take(zone)
 
+    def views_taken(self) -> None:
+        self.views = self.robot._t()
+
     def _free(self, zone: str) -> None:
         self.zones._leave(zone)
         self.freed = self.robot._t()
@@ -806,10 +811,12 @@ class _PatrolFaces:
             self._free(zone)
 
     def times(self) -> dict[str, float]:
-        """The scan event's faces_asked / faces_freed (absent: the patrol took no face)."""
-        if self.asked is None or self.freed is None:
-            return {}
-        return {"faces_asked": self.asked, "faces_freed": self.freed}
+        """The scan event's views_taken, faces_asked and faces_freed (absent: not taken, or the
+        patrol took no face)."""
+        out = {} if self.views is None else {"views_taken": self.views}
+        if self.asked is not None and self.freed is not None:
+            out.update(faces_asked=self.asked, faces_freed=self.freed)
+        return out
 
 
 class _TransitionEvents:

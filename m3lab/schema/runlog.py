@@ -59,7 +59,8 @@ class ScanLine(Line, tag="scan"):
     """A scan of the scanning robot on a lab, from `start` to `end` (its findings). Its patrol
     held face zones from `faces_asked` (when it first asked for one) to `faces_freed` (when it
     freed the last); both absent: it held none (a log written before patrols took faces leg by
-    leg held every face from `start` to `end`)."""
+    leg held every face from `start` to `end`). Its patrol had its views at `views_taken`: a tile
+    reported before then may be in its findings too."""
 
     robot: RobotRef
     tiles: list[TileId]
@@ -67,6 +68,7 @@ class ScanLine(Line, tag="scan"):
     end: NonNegative
     faces_asked: NonNegative | None = None
     faces_freed: NonNegative | None = None
+    views_taken: NonNegative | None = None
 
 
 class HeadLine(Line, tag="run"):
