@@ -29,7 +29,9 @@ estimated from its placements and messages alone:
   waited is given the median work alone plus the time at the face (at most its duration);
 - a scan holds the faces from the last freeing before its findings to them: its duration.
 The simulator is then given each tile's work (alone, then at the face), the face, and each scan's
-duration in order (later scans: their median).
+duration in order (later scans: their median), with its window at the faces and its inspection
+after its last view: a tile that stood before that view is answered too, as the lab's patrol
+says present a tile reported during it and seen by the views since.
 
 And it is given the run's faults (`run_faults`), from the simulated lab's event log beside the run
 log (`world.jsonl`, written by `m3lab fake lab --log`; absent on a real lab): each tile taken away,
@@ -65,6 +67,7 @@ class LabTimes:
     measured: bool                # from the log's zone and scan lines; else estimated (see the module)
     scan_faces_s: tuple[float, ...] = ()        # each scan's time holding the faces
     scan_faces_from_s: tuple[float, ...] = ()   # each scan's time before its patrol asked for them
+    scan_inspect_s: tuple[float, ...] = ()      # each scan's inspection after its last view (() : not logged)
 
     def alone_s(self) -> float:
         """The median work before the face (driving to the cache, picking)."""
@@ -129,6 +132,7 @@ def measured_times(log) -> LabTimes | None:  # type: ignore[no-untyped-def]
         work[tile] = max(0.0, float(zone["asked"]) - start) + at_face[tile]
         face_of[tile] = str(zone["zone"]).removeprefix("face-")
     scans, faces, faces_from = [], [], []
+    inspect = tuple(float(s["end"]) - float(s["views_taken"]) for s in log.scans if s.get("views_taken") is not None)
     for s in log.scans:
         start, end = float(s["start"]), float(s["end"])
         if s.get("faces_asked") is None:  # every face held from its start (an older log) or to it
@@ -143,7 +147,8 @@ def measured_times(log) -> LabTimes | None:  # type: ignore[no-untyped-def]
         faces_from.append(float(s["faces_asked"]) - start)
         faces.append(max(0.0, float(s["faces_freed"]) - float(s["faces_asked"]) - wait))
     return LabTimes(work, at_face, face_of, tuple(scans), measured=True, scan_faces_s=tuple(faces),
-                    scan_faces_from_s=tuple(faces_from))
+                    scan_faces_from_s=tuple(faces_from),
+                    scan_inspect_s=inspect if len(inspect) == len(log.scans) else ())
 
 
 def estimated_times(log) -> LabTimes:  # type: ignore[no-untyped-def]
@@ -260,7 +265,7 @@ def simulator_comparison(log_path: Path, seed: int = 0) -> dict:
     take_away, fell = run_faults(log, log_path.parent / "world.jsonl")
     faults = PlacementFaults(scan_s=statistics.median(times.scans_s) if times.scans_s else 10.0,
                              scan_durations_s=times.scans_s, take_away=take_away or PlacementFaults().take_away,
-                             first_fails=fell)
+                             first_fails=fell, scan_inspect_s=times.scan_inspect_s)
     zones = FaceZones(at_face_s=times.at_face_s, face_of=times.face_of, scan_faces_s=times.scan_faces_s,
                       scan_faces_from_s=times.scan_faces_from_s)
     durations_only = run(measured, PlacementFaults(), None)

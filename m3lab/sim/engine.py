@@ -17,6 +17,7 @@ import heapq
 import itertools
 import math
 import random
+import statistics
 import time
 from dataclasses import dataclass, field
 
@@ -51,6 +52,10 @@ class PlacementFaults:
     sensing: SensingModel = PERFECT          # the scanning robot's answers (m3lab.sim.sensing)
     # scan k (from 0) takes the k-th of these (a lab run's, measured), later ones scan_s (simulator only)
     scan_durations_s: tuple[float, ...] = ()
+    # scan k's inspection after its last view (a lab run's, measured; later ones their median): a
+    # tile that stood before that view and was not asked about is answered too, when it is seen
+    # (the lab's patrol judges it by the views taken since, m3lab.behaviours.scanner); none: not at all
+    scan_inspect_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if any(not s > 0.0 for s in (self.scan_s, *self.scan_durations_s)):
@@ -59,6 +64,13 @@ class PlacementFaults:
     def scan_time_s(self, k: int) -> float:
         """How long scan number `k` (from 0) takes."""
         return self.scan_durations_s[k] if k < len(self.scan_durations_s) else self.scan_s
+
+    def late_answers_before(self, k: int, done_at: float) -> float | None:
+        """Scan `k` ending at `done_at` answers for the tiles that stood by this time (None: for none)."""
+        if not self.scan_inspect_s:
+            return None
+        inspect = self.scan_inspect_s[k] if k < len(self.scan_inspect_s) else statistics.median(self.scan_inspect_s)
+        return done_at - inspect
 
     @property
     def longest_scan_s(self) -> float:
@@ -144,6 +156,19 @@ class _ScanAtFaces:
 @dataclass(frozen=True)
 class _FacesFreed:
     """The scanning robot has its views and frees the faces before the inspection ends (FaceZones)."""
+
+
+def _with_late_answers(done: ScanDone, now: float, faults: PlacementFaults, seed: int, scans: int, began: float,
+                       finished_at: dict[int, float], prebuilt) -> ScanDone:  # type: ignore[no-untyped-def]
+    """A scan's findings, ending `now`, with the tiles that stood between its start and its last
+    view and that it was not asked about, each said present when the sensing sees it."""
+    until = faults.late_answers_before(scans - 1, now)
+    if until is None:
+        return done
+    asked = {t for t, _ in done.sensed}
+    late = sorted(t for t, when in finished_at.items() if began <= when <= until and t not in asked and t not in prebuilt)
+    seen = tuple((t, 1) for t in late if faults.sensing.answer(seed, scans, t, True) == 1)
+    return ScanDone(done.sensed + seen) if seen else done
 
 
 class SimulationError(M3labError):
@@ -270,6 +295,7 @@ def simulate(
     heapq.heapify(queue)
     being_placed: set[int] = set()
     scans = 0
+    scan_began = 0.0
     queues = ZoneQueues(zones.faces()) if zones is not None else None
     at_face: dict[int, tuple[Placement, float]] = {}   # robot -> its placement waiting for its face, time there
     scan_asked: tuple[int, ...] = ()                    # the tiles of the scan waiting for the faces
@@ -345,6 +371,8 @@ def simulate(
             continue
         if isinstance(event, (PlacementDone, ScanDone)):
             release(robot, now)
+        if isinstance(event, ScanDone):
+            event = _with_late_answers(event, now, faults, seed, scans, scan_began, finished_at, ctx.structure.prebuilt)
         if isinstance(event, Message) and (record_log or sink is not None):
             entry = {"t": now, **event.to_dict()}
             if record_log:
@@ -383,6 +411,7 @@ def simulate(
         for action in out.actions:
             if isinstance(action, Scan):
                 scans += 1
+                scan_began = now
                 if queues is not None and zones is not None:
                     scan_asked = action.tiles
                     before, _ = zones.scan_window(scans - 1, faults.scan_time_s(scans - 1))

@@ -120,3 +120,17 @@ def test_a_scan_holds_the_faces_only_while_its_patrol_passes_them() -> None:
     assert FaceZones(scan_faces_s=(40.0,), scan_faces_from_s=(25.0,)).scan_window(0, 30.0) == (25.0, 5.0)
     assert windowed.violations == 0 and len({p.tile for p in windowed.placements}) == 12
     assert max(p.end for p in windowed.placements) < max(p.end for p in held_to_end.placements)
+
+
+def test_a_scan_answers_for_the_tiles_that_stood_before_its_last_view_as_the_lab_patrol_does() -> None:
+    """The lab's patrol says present a tile reported during it and seen by the views since
+    (m3lab.behaviours.scanner): the simulator given each scan's inspection time after its views
+    answers for the tiles standing by then, so what stands on them waits one scan less."""
+    zones = FaceZones(default_at_face_s=10.0, scan_faces_s=(6.0,) * 40, scan_faces_from_s=(6.0,) * 40)
+    asked_only = _run(zones, PlacementFaults(scan_s=20.0))
+    late = _run(zones, PlacementFaults(scan_s=20.0, scan_inspect_s=(1.0,)))
+    for trace in (asked_only, late):
+        assert trace.violations == 0 and len({p.tile for p in trace.placements}) == 12
+    assert max(p.end for p in late.placements) < max(p.end for p in asked_only.placements)
+    assert PlacementFaults(scan_inspect_s=(1.0, 3.0)).late_answers_before(7, 50.0) == 48.0   # past them: the median
+    assert PlacementFaults().late_answers_before(0, 50.0) is None
