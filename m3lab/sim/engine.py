@@ -155,7 +155,7 @@ class _ScanAtFaces:
 
 @dataclass(frozen=True)
 class _FacesFreed:
-    """The scanning robot has its views and frees the faces before the inspection ends (FaceZones)."""
+    """The scanning robot's patrol is past the faces and frees them before the scan ends (FaceZones)."""
 
 
 def _with_late_answers(done: ScanDone, now: float, faults: PlacementFaults, seed: int, scans: int, began: float,
