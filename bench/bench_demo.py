@@ -1,6 +1,6 @@
 """Issue 16's figures: `m3lab demo` with its defaults, run as a user runs it, N times.
 
-    python bench/bench_demo.py [--runs N] [--out DIR] [--json] [-- DEMO ARGS...]
+    python bench/bench_demo.py [--runs N] [--first-seed S] [--out DIR] [--json] [-- DEMO ARGS...]
 
 Each run is `m3lab demo --json --out DIR/run-K --seed K` (its own processes: the simulated lab,
 the localizer, three `m3lab robot`, `m3lab run`), then from what it wrote:
@@ -64,11 +64,13 @@ def mm(v: float | None) -> str:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=1)
+    p.add_argument("--first-seed", type=int, default=0, help="seeds FIRST .. FIRST+RUNS-1 (default 0)")
     p.add_argument("--out", type=Path, default=Path("bench-demo-out"))
     p.add_argument("--json", action="store_true")
     p.add_argument("demo_args", nargs="*", help="more `m3lab demo` flags (after --)")
     args = p.parse_args()
-    runs = [one_run(args.out / f"run-{k}", k, args.demo_args) for k in range(args.runs)]
+    runs = [one_run(args.out / f"run-{k}", k, args.demo_args)
+            for k in range(args.first_seed, args.first_seed + args.runs)]
     if args.json:
         print(json.dumps(runs))
         return 0
