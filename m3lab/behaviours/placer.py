@@ -58,7 +58,8 @@ class BehaviourPlacer:
     hooks: CycleHooks | None = None
     place_align_m: float | None = None         # the laser's distance to the base's face when placing
     locate: Callable[[], tuple[float, float, float] | None] | None = None   # the cameras' world pose, if fresh
-    leave_to: dict[int, tuple[float, float, float]] | None = None  # after a tile: back away to this world pose
+    # after a tile: back away to the first of these world poses, then drive on through the others
+    leave_to: dict[int, tuple[tuple[float, float, float], ...]] | None = None
     placed: list[tuple[int, CycleOutcome]] = field(default_factory=list)
     error: BaseException | None = None
     _frames: Frames | None = None
@@ -81,10 +82,12 @@ class BehaviourPlacer:
                                           locate=self.locate,
                                           on_step=None if hooks is None else (lambda m: hooks.step(tile, m)))
             if outcome.done and self.leave_to and tile in self.leave_to:  # still in the face's zone
-                left = run_goto(self.create, self._frames.to_odom(self.leave_to[tile], reverse=True))
-                if not left.arrived:
-                    outcome = CycleOutcome("failed", f"leaving the structure: {left.reason}", outcome.steps,
-                                           outcome.elapsed_s)
+                for k, pose in enumerate(self.leave_to[tile]):
+                    left = run_goto(self.create, self._frames.to_odom(pose, reverse=k == 0))
+                    if not left.arrived:
+                        outcome = CycleOutcome("failed", f"leaving the structure: {left.reason}", outcome.steps,
+                                               outcome.elapsed_s)
+                        break
             if hooks is not None:
                 hooks.end(tile, outcome)
             if self.on_cycle is not None:

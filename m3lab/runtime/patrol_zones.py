@@ -1,7 +1,7 @@
 """Which faces' zones a leg of the scanning robot's patrol needs: the faces whose corridor it passes.
 
-An assembly robot holding a face's zone drives to the face's approach pose and in to the face
-(m3lab.runtime.robot). The patrol circles the structure and crosses that corridor on a few legs
+An assembly robot holding a face's zone drives to the face's approach pose and in to the face,
+then backs out to the approach and drives sideways to its leave pose (m3lab.runtime.robot). The patrol circles the structure and crosses that corridor on a few legs
 only, so the scanning robot holds a face's zone on the legs (and at the viewpoints they end at)
 that come within `PATROL_CLEARANCE_M` of the corridor, and frees it once it is past: robots place
 from a face while the patrol is on the structure's other sides. Held for the whole patrol, the
@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 
-from m3lab.runtime.placement import TilePlacement
+from m3lab.runtime.placement import TilePlacement, leave_pose
 from m3lab.world.bodies import CREATE_RADIUS_M
 from m3lab.world.world import SAFETY_DISTANCE_M
 
@@ -30,11 +30,23 @@ FACE_ZONES = tuple(f"face-{name}" for name in ("back", "front", "left", "right")
 PATROL_CLEARANCE_M = 2 * CREATE_RADIUS_M + SAFETY_DISTANCE_M + 0.2
 
 
-def face_corridors(placements: Iterable[TilePlacement]) -> dict[str, tuple[XY, XY]]:
-    """For each face some tile is placed from, in FACE_ZONES order: its zone -> (approach point,
-    face middle) on the floor, the line an assembly robot drives holding the zone."""
-    out = {f"face-{p.face}": ((p.approach[0], p.approach[1]), p.face_middle_floor)
-           for p in placements if p.face_middle_floor is not None}
+def face_corridors(placements: Iterable[TilePlacement],
+                   homes: Iterable[XY] = ()) -> dict[str, tuple[tuple[XY, XY], ...]]:
+    """For each face some tile is placed from, in FACE_ZONES order: its zone -> the segments on the
+    floor an assembly robot drives holding it: from the approach to the face's middle, and from
+    the approach to its leave pose (runtime.placement.leave_path), for each robot's home in `homes`."""
+    out: dict[str, tuple[tuple[XY, XY], ...]] = {}
+    for p in placements:
+        zone = f"face-{p.face}"
+        if p.face_middle_floor is None or zone in out:
+            continue
+        approach = (p.approach[0], p.approach[1])
+        legs = [(approach, p.face_middle_floor)]
+        for home in homes:
+            leave = leave_pose(p.approach, home)
+            if (leave[0], leave[1]) != approach:
+                legs.append((approach, (leave[0], leave[1])))
+        out[zone] = tuple(legs)
     return {zone: out[zone] for zone in FACE_ZONES if zone in out}
 
 
@@ -59,8 +71,8 @@ def segment_distance(a0: XY, a1: XY, b0: XY, b1: XY) -> float:
                _point_segment(b0, a0, a1), _point_segment(b1, a0, a1))
 
 
-def faces_for_leg(start: XY, goal: XY, corridors: Mapping[str, tuple[XY, XY]],
+def faces_for_leg(start: XY, goal: XY, corridors: Mapping[str, tuple[tuple[XY, XY], ...]],
                   clearance_m: float = PATROL_CLEARANCE_M) -> tuple[str, ...]:
     """The face zones a straight leg from `start` to `goal` needs, in the order they are taken."""
-    return tuple(zone for zone, (approach, middle) in corridors.items()
-                 if segment_distance(start, goal, approach, middle) < clearance_m)
+    return tuple(zone for zone, segments in corridors.items()
+                 if any(segment_distance(start, goal, a, b) < clearance_m for a, b in segments))

@@ -225,3 +225,12 @@ def leave_pose(approach: Pose2, home: tuple[float, float] | None, sideways_m: fl
     tx, ty = -math.sin(ayaw), math.cos(ayaw)
     side = 1.0 if (home[0] - ax) * tx + (home[1] - ay) * ty >= 0 else -1.0
     return (ax + side * sideways_m * tx, ay + side * sideways_m * ty, ayaw)
+
+
+def leave_path(approach: Pose2, home: tuple[float, float] | None) -> tuple[Pose2, ...]:
+    """The poses a robot backs away through from a face, holding its zone: straight back out to
+    the approach, then sideways to its leave pose. Backing straight to the leave pose swept the
+    diagonal across the structure's side, where the scanning robot may stand waiting for the face
+    (m3lab.runtime.patrol_zones: a demo's m3-2 passed it 9.98 cm off, docs/demo.md row 37)."""
+    leave = leave_pose(approach, home)
+    return (approach,) if leave == approach else (approach, leave)

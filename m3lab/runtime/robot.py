@@ -506,7 +506,7 @@ class RobotProcess:
         from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT
         from m3lab.behaviours.placer import BehaviourPlacer
         from m3lab.behaviours.pickup import PICKUP_DISTANCE_M, PickupSettings
-        from m3lab.runtime.placement import cache_for, leave_pose, place_alignment_m, place_all
+        from m3lab.runtime.placement import cache_for, leave_path, place_alignment_m, place_all
 
         if not self.lab.caches:
             raise ConfigError(f"{self.lab.path}: no parts cache (caches:) for robot {self.robot.id} to fetch from")
@@ -518,7 +518,7 @@ class RobotProcess:
             tile_type = run.structure.tiles[t].type
             cache = cache_for(self.lab.caches, tile_type, home_xy)
             layouts[t] = Layout(tuple(cache.approach), p.approach, p.face_middle_floor)  # type: ignore[arg-type]
-            leave[t] = leave_pose(p.approach, home_xy)
+            leave[t] = leave_path(p.approach, home_xy)
             self._zones_of[t] = (f"cache-{cache.id}", f"face-{p.face}")
         d = self.devices
         assert d is not None
@@ -595,8 +595,10 @@ class RobotProcess:
         first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
         scanner = PatrolScanner(d.create, FrameTap(d.kinect, self._say_sensed), world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
                                 self.frames, mount=mount, in_child=True)
-        return _Scans(self, scanner, face_corridors(place_all(run.structure, self._structure_pose(),
-                                                             self.settings.base_top_z_m).values()))
+        homes = [self.lab.park_poses.get(r.id) or r.start_pose for r in self.lab.robots if r.role == "assembly"]
+        return _Scans(self, scanner, face_corridors(
+            place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m).values(),
+            [(float(h[0]), float(h[1])) for h in homes if h is not None]))
 
     def _say_sensed(self, record: dict) -> None:
         """A tap's record (m3lab.runtime.taps) to the operator's live view; never raises into a behaviour."""

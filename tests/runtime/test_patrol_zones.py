@@ -15,11 +15,12 @@ from m3lab.structure.loader import load_structure
 
 DEMO_STRUCTURE_POSE = (1.5, 1.0, 0.0)     # examples/demo-lab.yaml
 DEMO_SCANNER_HOME = (3.0, 1.0)
+DEMO_ASSEMBLY_HOMES = [(0.3, 2.3), (0.3, -0.3)]   # m3-1's and m3-2's park poses
 
 
 def _demo_patrol() -> tuple[dict, list]:
     structure = load_structure("testbed")
-    corridors = face_corridors(place_all(structure, DEMO_STRUCTURE_POSE).values())
+    corridors = face_corridors(place_all(structure, DEMO_STRUCTURE_POSE).values(), DEMO_ASSEMBLY_HOMES)
     centre = structure_on_floor(structure, DEMO_STRUCTURE_POSE).centroid()
     first = math.atan2(DEMO_SCANNER_HOME[1] - centre[1], DEMO_SCANNER_HOME[0] - centre[0])
     return corridors, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5).viewpoints()
@@ -28,8 +29,9 @@ def _demo_patrol() -> tuple[dict, list]:
 def test_the_testbed_is_placed_from_its_front_face_alone() -> None:
     corridors, _ = _demo_patrol()
     assert list(corridors) == ["face-front"]
-    (ax, ay), (mx, my) = corridors["face-front"]
-    assert (ax, ay) == pytest.approx((0.31, 1.0), abs=0.01) and (mx, my) == pytest.approx((1.41, 1.0), abs=0.01)
+    (approach, middle), (_, leave_1), (_, leave_2) = corridors["face-front"]   # in, and out to each side
+    assert approach == pytest.approx((0.31, 1.0), abs=0.01) and middle == pytest.approx((1.41, 1.0), abs=0.01)
+    assert leave_1 == pytest.approx((0.31, 1.7), abs=0.01) and leave_2 == pytest.approx((0.31, 0.3), abs=0.01)
 
 
 def test_the_demo_patrol_holds_the_front_face_on_the_two_legs_in_front_of_it() -> None:
@@ -41,6 +43,22 @@ def test_the_demo_patrol_holds_the_front_face_on_the_two_legs_in_front_of_it() -
     assert needs == [(), (), (), ("face-front",), ("face-front",), ()]
     front = points[3]
     assert math.hypot(front[0] - 0.31, front[1] - 1.0) < PATROL_CLEARANCE_M   # the viewpoint stands in it
+
+
+def test_a_robot_backing_straight_to_its_leave_pose_would_have_swept_past_a_waiting_scanner() -> None:
+    """A demo's m3-2 backed from the face diagonally to its leave pose and passed the scanning
+    robot, waiting at viewpoint 4 for the face, 9.98 cm off: the way out now runs back along the
+    corridor, then sideways (runtime.placement.leave_path), clear of every viewpoint outside it."""
+    from m3lab.runtime.placement import leave_path
+
+    corridors, points = _demo_patrol()
+    path = leave_path((0.31, 1.0, 0.0), DEMO_ASSEMBLY_HOMES[1])
+    assert [p[:2] for p in path] == [pytest.approx((0.31, 1.0)), pytest.approx((0.31, 0.3))]
+    outside = [p for k, p in enumerate(points) if k not in (3,)]
+    diagonal = ((1.23, 0.96), (0.31, 0.3))      # face to leave pose, as it was driven
+    assert min(segment_distance(p[:2], p[:2], *diagonal) for p in outside) < PATROL_CLEARANCE_M
+    for p in outside:
+        assert all(segment_distance(p[:2], p[:2], a, b) >= PATROL_CLEARANCE_M for a, b in corridors["face-front"])
 
 
 def test_segment_distance() -> None:

@@ -122,6 +122,9 @@ def test_a_robot_backs_away_from_the_face_toward_its_own_side() -> None:
     assert leave_pose(approach, (0.3, 2.3)) == pytest.approx((0.315, 1.7, 0.0))
     assert leave_pose(approach, (0.3, -0.3)) == pytest.approx((0.315, 0.3, 0.0))
     assert leave_pose(approach, None) == approach
+    from m3lab.runtime.placement import leave_path
+    assert leave_path(approach, (0.3, -0.3)) == (approach, pytest.approx((0.315, 0.3, 0.0)))   # out, then sideways
+    assert leave_path(approach, None) == (approach,)
 
 
 def test_the_face_middle_seen_from_the_cameras_pose_replaces_the_seen_stretchs_middle() -> None:
