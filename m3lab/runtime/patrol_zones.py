@@ -1,8 +1,8 @@
 """Which faces' zones a leg of the scanning robot's patrol needs: the faces whose corridor it passes.
 
 An assembly robot holding a face's zone drives to the face's approach pose and in to the face,
-then backs out to the approach and drives sideways to its leave pose (m3lab.runtime.robot). The patrol circles the structure and crosses that corridor on a few legs
-only, so the scanning robot holds a face's zone on the legs (and at the viewpoints they end at)
+then backs out to the approach and drives sideways to its leave pose (m3lab.runtime.robot). The
+patrol circles the structure and crosses that corridor on a few legs only, so the scanning robot holds a face's zone on the legs (and at the viewpoints they end at)
 that come within `PATROL_CLEARANCE_M` of the corridor, and frees it once it is past: robots place
 from a face while the patrol is on the structure's other sides. Held for the whole patrol, the
 testbed's one face was the demo's bottleneck (each assembly robot waited 123 s of a 395 s run for
@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 
-from m3lab.runtime.placement import TilePlacement, leave_pose
+from m3lab.runtime.placement import TilePlacement, leave_path
 from m3lab.world.bodies import CREATE_RADIUS_M
 from m3lab.world.world import SAFETY_DISTANCE_M
 
@@ -40,12 +40,10 @@ def face_corridors(placements: Iterable[TilePlacement],
         zone = f"face-{p.face}"
         if p.face_middle_floor is None or zone in out:
             continue
-        approach = (p.approach[0], p.approach[1])
-        legs = [(approach, p.face_middle_floor)]
-        for home in homes:
-            leave = leave_pose(p.approach, home)
-            if (leave[0], leave[1]) != approach:
-                legs.append((approach, (leave[0], leave[1])))
+        legs = [((p.approach[0], p.approach[1]), p.face_middle_floor)]
+        for home in homes:  # the way out each robot drives, leg by leg
+            path = [(x, y) for x, y, _ in leave_path(p.approach, home)]
+            legs += zip(path, path[1:])
         out[zone] = tuple(legs)
     return {zone: out[zone] for zone in FACE_ZONES if zone in out}
 

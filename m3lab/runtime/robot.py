@@ -498,6 +498,11 @@ class RobotProcess:
             return None
         return from_floor(self._structure_pose(), *self.lab.caches[0].pose[:2])
 
+    def _home_of(self, robot):  # type: ignore[no-untyped-def]
+        """Where `robot` belongs (its park pose, else its start pose; None: neither): the side its
+        caches are chosen and it leaves the face toward."""
+        return self.lab.park_poses.get(robot.id) or robot.start_pose
+
     def _structure_pose(self) -> tuple[float, float, float]:
         return tuple(self.lab.floor.structure_pose)  # type: ignore[return-value]
 
@@ -511,7 +516,7 @@ class RobotProcess:
         if not self.lab.caches:
             raise ConfigError(f"{self.lab.path}: no parts cache (caches:) for robot {self.robot.id} to fetch from")
         places = place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m)
-        home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
+        home = self._home_of(self.robot)
         home_xy = None if home is None else (float(home[0]), float(home[1]))
         layouts, self._zones_of, leave = {}, {}, {}
         for t, p in places.items():
@@ -591,11 +596,11 @@ class RobotProcess:
         m = self.robot.kinect_mount
         mount = KinectMount() if m is None else KinectMount(m.x_m, m.y_m, m.z_m, m.pitch_rad)
         centre = world.centroid()
-        home = self.lab.park_poses.get(self.robot.id) or self.robot.start_pose
+        home = self._home_of(self.robot)
         first = math.pi if home is None else math.atan2(home[1] - centre[1], home[0] - centre[0])  # begin near home
         scanner = PatrolScanner(d.create, FrameTap(d.kinect, self._say_sensed), world, PatrolPlan(centre, 1.0, 6, first_angle_rad=first, keep_out_m=0.5),
                                 self.frames, mount=mount, in_child=True)
-        homes = [self.lab.park_poses.get(r.id) or r.start_pose for r in self.lab.robots if r.role == "assembly"]
+        homes = [self._home_of(r) for r in self.lab.robots if r.role == "assembly"]
         return _Scans(self, scanner, face_corridors(
             place_all(run.structure, self._structure_pose(), self.settings.base_top_z_m).values(),
             [(float(h[0]), float(h[1])) for h in homes if h is not None]))
