@@ -18,7 +18,11 @@ outside it: its origin is the middle of that base's *front* face, x into the str
 front face is the line x = 0, and its z is up from the base's top (`base_top_z_m`, in base_link).
 The other three faces (back, left, right) are the sides of the box around the tiles' footprints
 and the front. A tile is placed from the front when the arm reaches it from there
-(`reach_m` behind the face), otherwise from the nearest other face. The robot, aligned to a
+(`reach_m` behind the face), otherwise from the nearest other face. A robot places from the
+face's *station*: the point of the face halfway along the stretch its tiles span, which is not
+the face's middle when the tiles stand to one side of it (the testbed's span -12 to +21 cm of
+its base's middle: from the middle, tiles 9 and 13 were in the arm's reach only with the robot
+less than 1 cm to the side, docs/demo.md row 39). The robot, aligned to a
 face, looks along its inward normal, so a tile's yaw relative to the gripper is its yaw in the
 structure frame less the normal's; a tile that is symmetric under a half turn (the paper's
 square tiles, the blocks) is gripped the same either way, so the yaw is given in (-pi/2, pi/2].
@@ -30,6 +34,7 @@ import math
 from dataclasses import dataclass, replace
 
 from m3lab.behaviours.pickup import FacePoint
+from m3lab.errors import M3labError
 from m3lab.structure.model import Structure
 from m3lab.world.bodies import GRASP_ABOVE_BOTTOM_M
 
@@ -81,6 +86,16 @@ class Face:
         """The direction of the inward normal in the structure frame: a robot facing the face looks along it."""
         return math.atan2(self.normal[1], self.normal[0])
 
+    def along(self, x: float, y: float) -> float:
+        """How far a structure-frame point lies along the face from its middle (to the left, seen from before it)."""
+        nx, ny = self.normal
+        return -(x - self.middle[0]) * ny + (y - self.middle[1]) * nx
+
+    def moved_along(self, d: float) -> "Face":
+        """The same face line with its middle `d` along it."""
+        nx, ny = self.normal
+        return replace(self, middle=(self.middle[0] - d * ny, self.middle[1] + d * nx))
+
     def point(self, x: float, y: float, z: float) -> FacePoint:
         """A structure-frame point as the face sees it: behind it, along it (to the left), up."""
         nx, ny = self.normal
@@ -116,6 +131,27 @@ def base_faces(structure: Structure) -> dict[str, Face]:
             "right": Face("right", ((x0 + x1) / 2, y0), FACE_NORMALS["right"])}
 
 
+def face_stations(structure: Structure, reach_m: float = DEFAULT_REACH_M) -> dict[str, Face]:
+    """The base's faces, each with its middle moved to its station: halfway along the stretch the
+    centres of the tiles placed from it span (a face no tile is placed from keeps its middle).
+    Placement targets and approach poses are measured from the station, so the arm's reach is
+    shared evenly between the tiles at the stretch's two ends."""
+    faces = base_faces(structure)
+    spans: dict[str, list[float]] = {}
+    for t, tile in structure.tiles.items():
+        if t in structure.prebuilt:
+            continue
+        face = _face_for(faces, tile.position[0], tile.position[1], reach_m)
+        spans.setdefault(face.name, []).append(face.along(tile.position[0], tile.position[1]))
+    return {name: face.moved_along((min(spans[name]) + max(spans[name])) / 2) if name in spans else face
+            for name, face in faces.items()}
+
+
+def _face_for(faces: dict[str, Face], x: float, y: float, reach_m: float) -> Face:
+    """The face a tile at (x, y) is placed from: the front if the arm reaches it from there, else the nearest other."""
+    return faces["front"] if x - faces["front"].middle[0] <= reach_m else _nearest_face(faces, x, y)
+
+
 @dataclass(frozen=True)
 class TilePlacement:
     """Where one tile goes and how the robot gets there."""
@@ -127,17 +163,18 @@ class TilePlacement:
     approach: Pose2                         # the robot's world pose in front of that face, facing it
     target: FacePoint                       # the point the placement aims at, in the face's frame
     gripper_yaw_rad: float                  # the tile's yaw relative to the robot squared up to the face
-    face_middle_floor: tuple[float, float] | None = None   # the middle of that face on the floor (world)
+    face_middle_floor: tuple[float, float] | None = None   # that face's station on the floor (world)
 
 
 def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_top_z_m: float = 0.05,
                reach_m: float = DEFAULT_REACH_M, standoff_m: float = DEFAULT_STANDOFF_M,
                faces: dict[str, Face] | None = None) -> TilePlacement:
-    """The placement of `tile_id` with the structure at `structure_pose` on the floor."""
-    faces = faces or base_faces(structure)
+    """The placement of `tile_id` with the structure at `structure_pose` on the floor, from its
+    face's station (`faces`: `face_stations(structure, reach_m)`)."""
+    faces = faces or face_stations(structure, reach_m)
     tile = structure.tiles[tile_id]
     x, y, z = tile.position
-    face = faces["front"] if x - faces["front"].middle[0] <= reach_m else _nearest_face(faces, x, y)
+    face = _face_for(faces, x, y, reach_m)
     mx, my = to_floor(structure_pose, *face.middle)
     nx, ny = to_floor((0.0, 0.0, structure_pose[2]), *face.normal)
     approach = (mx - standoff_m * nx, my - standoff_m * ny, wrap(structure_pose[2] + face.yaw))
@@ -160,7 +197,7 @@ def _nearest_face(faces: dict[str, Face], x: float, y: float) -> Face:
 
 def place_all(structure: Structure, structure_pose: Pose2, base_top_z_m: float = 0.05,
               reach_m: float = DEFAULT_REACH_M, standoff_m: float = DEFAULT_STANDOFF_M) -> dict[int, TilePlacement]:
-    faces = base_faces(structure)
+    faces = face_stations(structure, reach_m)
     return {t: place_tile(structure, t, structure_pose, base_top_z_m, reach_m, standoff_m, faces)
             for t in structure.tiles}
 
@@ -173,29 +210,49 @@ def structure_on_floor(structure: Structure, structure_pose: Pose2) -> Structure
     return replace(structure, tiles=tiles)
 
 
+#: how far to a side of its face's station a robot may stand and still reach every target: by
+#: the truth, the drive to the face ended 0.6-3.4 cm to the side in the demos (docs/demo.md rows 28, 38)
+PLACE_LATERAL_TOLERANCE_M = 0.04
+#: and how far nearer or farther than the alignment's distance (its own tolerance, and some)
+PLACE_DISTANCE_TOLERANCE_M = 0.005
+
+
 def place_alignment_m(targets: list[FacePoint], arm_config, laser_mount: tuple[float, float, float],  # type: ignore[no-untyped-def]
-                      approach_m: float, longest_m: float, shortest_m: float = 0.05, step_m: float = 0.01) -> float:
+                      approach_m: float, longest_m: float, shortest_m: float = 0.05, step_m: float = 0.01,
+                      lateral_m: float = PLACE_LATERAL_TOLERANCE_M,
+                      distance_m: float = PLACE_DISTANCE_TOLERANCE_M) -> float:
     """The laser's distance to the base's face from which the arm reaches every target (and the
-    point `approach_m` above it) with the tool pointing down: the longest, from `longest_m` (the
-    cache's) down to `shortest_m` in steps. The testbed's tiles lie 8.5 cm behind its base's edge
-    and up to 21 cm to the side: from 13 cm, 10 of its 12 goals are out of the default arm's reach."""
+    point `approach_m` above it) with the tool pointing down, the robot standing up to `lateral_m`
+    to either side of the station and `distance_m` nearer or farther: the longest such distance,
+    from `longest_m` (the cache's) down to `shortest_m` in steps. The testbed's tiles lie 8.5 cm
+    behind its base's edge and 17 cm to either side of its station: from 13 cm, 10 of its 12
+    goals are out of the default arm's reach."""
+    distance = longest_m
+    while distance >= shortest_m - 1e-9:
+        if all(_reaches(arm_config, laser_mount, t, distance + dd, side, dz)
+               for t in targets for dd in (-distance_m, 0.0, distance_m)
+               for side in (-lateral_m, -lateral_m / 2, 0.0, lateral_m / 2, lateral_m) for dz in (0.0, approach_m)):
+            return round(distance, 3)
+        distance -= step_m
+    raise M3labError(f"no alignment distance from {longest_m:g} m down to {shortest_m:g} m puts every tile in the "
+                     f"arm's reach with the robot up to {lateral_m * 100:g} cm to a side of its station")
+
+
+def _reaches(arm_config, laser_mount: tuple[float, float, float], target: FacePoint, distance: float,  # type: ignore[no-untyped-def]
+             side: float, dz: float) -> bool:
+    """Whether the arm reaches `dz` above `target`, the laser `distance` before the face squarely
+    and the robot `side` along the face (to the left) from the station."""
     from m3lab.drivers.crustcrawler.kinematics import ToolPose, UnreachableError, from_base_link, inverse
-    from m3lab.errors import M3labError
 
     mx, my, myaw = laser_mount
     c, s = math.cos(myaw), math.sin(myaw)
-    distance = longest_m
-    while distance >= shortest_m - 1e-9:
-        try:
-            for t in targets:
-                px, py = distance + t.behind_m, t.along_m      # the face squarely ahead of the laser
-                bx, by = mx + c * px - s * py, my + s * px + c * py
-                for dz in (0.0, approach_m):
-                    inverse(arm_config, ToolPose(*from_base_link(arm_config, [bx, by, t.z_m + dz]), math.pi / 2))
-            return round(distance, 3)
-        except (UnreachableError, M3labError):
-            distance -= step_m
-    raise M3labError(f"no alignment distance from {longest_m:g} m down to {shortest_m:g} m puts every tile in the arm's reach")
+    px, py = distance + target.behind_m, target.along_m - side
+    bx, by = mx + c * px - s * py, my + s * px + c * py
+    try:
+        inverse(arm_config, ToolPose(*from_base_link(arm_config, [bx, by, target.z_m + dz]), math.pi / 2))
+    except (UnreachableError, M3labError):
+        return False
+    return True
 
 
 def cache_for(caches, tile_type: str, home: tuple[float, float] | None):  # type: ignore[no-untyped-def]

@@ -717,25 +717,15 @@ class _Scans:
 
 
 
-class _CycleZones:
-    """BehaviourPlacer's hooks: the world frame re-anchored on the cameras before each cycle; the
-    cache's zone held from the start to the structure's leg, then the face's until the tile is down
-    (a cache's zone is always taken before a face's, and a face's never waits for a cache's)."""
+class _HeldZones:
+    """The zones one of this robot's activities holds: each taken through the zone service
+    (waiting, as the run log's `zone_wait`, until every peer has let it in) and freed once."""
 
     def __init__(self, robot: RobotProcess) -> None:
         self.robot = robot
         self.held: list[str] = []
 
-    def frames(self, tile: int, current):  # type: ignore[no-untyped-def]
-        fix = self.robot.corrector
-        before = fix.reanchored
-        frames = fix.anchor(current or self.robot.frames)
-        if fix.reanchored > before:
-            log.info("tile %d: the world frame re-anchored on the cameras (odometry was %.3f m off)", tile,
-                     fix.last_error_m)
-        return frames
-
-    def _take(self, zone: str) -> None:
+    def take(self, zone: str) -> None:
         robot = self.robot
         assert robot.zones is not None
 
@@ -752,34 +742,54 @@ class _CycleZones:
         robot.event({"kind": "zone", "robot": robot.robot.id, "zone": zone, "t": robot._t()})
         robot._changed.set()
 
+    def leave(self, zone: str) -> None:
+        if zone in self.held:
+            self.held.remove(zone)
+            assert self.robot.zones is not None
+            self.robot.zones.release(zone)
+
+    def release_all(self) -> None:
+        for zone in list(self.held):
+            self.leave(zone)
+
+
+class _CycleZones:
+    """BehaviourPlacer's hooks: the world frame re-anchored on the cameras before each cycle; the
+    cache's zone held from the start to the structure's leg, then the face's until the tile is down
+    (a cache's zone is always taken before a face's, and a face's never waits for a cache's)."""
+
+    def __init__(self, robot: RobotProcess) -> None:
+        self.robot = robot
+        self.zones = _HeldZones(robot)
+
+    def frames(self, tile: int, current):  # type: ignore[no-untyped-def]
+        fix = self.robot.corrector
+        before = fix.reanchored
+        frames = fix.anchor(current or self.robot.frames)
+        if fix.reanchored > before:
+            log.info("tile %d: the world frame re-anchored on the cameras (odometry was %.3f m off)", tile,
+                     fix.last_error_m)
+        return frames
+
     def begin(self, tile: int) -> None:
-        self._take(self.robot._zones_of[tile][0])
+        self.zones.take(self.robot._zones_of[tile][0])
 
     def step(self, tile: int, machine) -> None:  # type: ignore[no-untyped-def]
         cache, face = self.robot._zones_of[tile]
-        if machine.state == "to_structure" and face not in self.held:
-            self._take(face)
-            self._leave(cache)
+        if machine.state == "to_structure" and face not in self.zones.held:
+            self.zones.take(face)
+            self.zones.leave(cache)
 
     def end(self, tile: int, outcome) -> None:  # type: ignore[no-untyped-def]
         """A placement done frees its zones. One that failed keeps them: the robot stands where it
         failed, and another robot let into its zone drove up to it (a take-away run: m3-2 failed at
         the face, freed it, and m3-1's next placement there came within 10 cm of it)."""
         if outcome is None or not outcome.done:
-            if self.held:
-                log.warning("tile %d failed: %s stays held while this robot stands there", tile, ", ".join(self.held))
+            if self.zones.held:
+                log.warning("tile %d failed: %s stays held while this robot stands there", tile,
+                            ", ".join(self.zones.held))
             return
-        self.release_all()
-
-    def release_all(self) -> None:
-        for zone in list(self.held):
-            self._leave(zone)
-
-    def _leave(self, zone: str) -> None:
-        if zone in self.held:
-            self.held.remove(zone)
-            assert self.robot.zones is not None
-            self.robot.zones.release(zone)
+        self.zones.release_all()
 
 
 class _PatrolFaces:
@@ -789,7 +799,7 @@ class _PatrolFaces:
 
     def __init__(self, robot: RobotProcess, corridors) -> None:  # type: ignore[no-untyped-def]
         self.robot, self.corridors = robot, corridors
-        self.zones = _CycleZones(robot)
+        self.zones = _HeldZones(robot)
         self.asked: float | None = None
         self.freed: float | None = None
         self.views: float | None = None
@@ -804,13 +814,13 @@ class _PatrolFaces:
             if zone not in self.zones.held:
                 if self.asked is None:
                     self.asked = self.robot._t()
-                self.zones._take(zone)
+                self.zones.take(zone)
 
     def views_taken(self) -> None:
         self.views = self.robot._t()
 
     def _free(self, zone: str) -> None:
-        self.zones._leave(zone)
+        self.zones.leave(zone)
         self.freed = self.robot._t()
 
     def release_all(self) -> None:

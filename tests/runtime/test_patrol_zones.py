@@ -30,8 +30,9 @@ def test_the_testbed_is_placed_from_its_front_face_alone() -> None:
     corridors, _ = _demo_patrol()
     assert list(corridors) == ["face-front"]
     (approach, middle), (_, leave_1), (_, leave_2) = corridors["face-front"]   # in, and out to each side
-    assert approach == pytest.approx((0.31, 1.0), abs=0.01) and middle == pytest.approx((1.41, 1.0), abs=0.01)
-    assert leave_1 == pytest.approx((0.31, 1.7), abs=0.01) and leave_2 == pytest.approx((0.31, 0.3), abs=0.01)
+    # the face's station: 4.5 cm left of the base's middle (y 1.0), halfway along its tiles' span
+    assert approach == pytest.approx((0.31, 1.045), abs=0.01) and middle == pytest.approx((1.41, 1.045), abs=0.01)
+    assert leave_1 == pytest.approx((0.31, 1.745), abs=0.01) and leave_2 == pytest.approx((0.31, 0.345), abs=0.01)
 
 
 def test_the_demo_patrol_holds_the_front_face_on_the_two_legs_in_front_of_it() -> None:
@@ -42,7 +43,7 @@ def test_the_demo_patrol_holds_the_front_face_on_the_two_legs_in_front_of_it() -
     needs = [faces_for_leg(a[:2], b[:2], corridors) for a, b in legs]
     assert needs == [(), (), (), ("face-front",), ("face-front",), ()]
     front = points[3]
-    assert math.hypot(front[0] - 0.31, front[1] - 1.0) < PATROL_CLEARANCE_M   # the viewpoint stands in it
+    assert math.hypot(front[0] - 0.31, front[1] - 1.045) < PATROL_CLEARANCE_M   # the viewpoint stands in it
 
 
 def test_a_robot_backing_straight_to_its_leave_pose_would_have_swept_past_a_waiting_scanner() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -77,16 +78,20 @@ def test_the_testbed_is_placed_from_its_bases_front_edge_with_heights_from_the_f
     s = load_structure("testbed")
     places = place_all(s, (1.5, 1.0, 0.0), base_top_z_m=0.05)
     assert {p.face for p in places.values()} == {"front"}
-    assert places[3].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0, 0.0))
+    # from the face's station, halfway along the span of its tiles' centres (-12.3 .. +21.3 cm)
+    station = (-0.122777778 + 0.2125) / 2
+    assert places[3].approach == pytest.approx((1.5 - 0.085 - 1.1, 1.0 + station, 0.0))
+    assert places[3].face_middle_floor == pytest.approx((1.5 - 0.085, 1.0 + station))
     assert (places[3].target.behind_m, places[3].target.along_m, places[3].target.z_m) == pytest.approx(
-        (0.085, 0.1275, 0.01))
+        (0.085, 0.1275 - station, 0.01))
     assert places[4].target.z_m == pytest.approx(0.05)
     assert places[3].floor_xyz == pytest.approx((1.5, 1.1275, 0.0))
 
 
 def test_the_arm_reaches_every_testbed_tile_from_the_alignment_it_is_given() -> None:
     """From the cache's 13 cm the default arm reaches 2 of the testbed's 12 goals; the placement
-    alignment is the longest distance that reaches all, and the two blocks keep the cache's."""
+    alignment is the longest distance that reaches all with the robot up to 4 cm to a side of the
+    station, and the two blocks keep the cache's."""
     from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PICKUP_DISTANCE_M, PickupSettings
     from m3lab.drivers.crustcrawler.config import default_config
     from m3lab.runtime.placement import place_alignment_m
@@ -95,10 +100,35 @@ def test_the_arm_reaches_every_testbed_tile_from_the_alignment_it_is_given() -> 
     testbed = load_structure("testbed")
     goals = [p.target for t, p in place_all(testbed, (1.5, 1.0, 0.0)).items() if t not in testbed.prebuilt]
     d = place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M)
-    assert 0.05 <= d < 0.07
+    assert d == pytest.approx(0.06)    # the bumper 1.5 cm before the face
     blocks = load_structure(str(TWO_BLOCKS))
     goals = [p.target for p in place_all(blocks, (1.9, 0.0, 0.0)).values()]
     assert place_alignment_m(goals, arm, DEFAULT_LASER_MOUNT, approach, PICKUP_DISTANCE_M) == PICKUP_DISTANCE_M
+
+
+def test_from_the_station_the_testbed_is_in_reach_4_cm_to_either_side() -> None:
+    """Row 39 of docs/demo.md: from the base's middle, aligned at 6 cm, tiles 9 and 13 (16-21 cm to
+    its left) were out of reach with the robot 1 cm to the right; the tiles to the right had 10 cm
+    to spare. From the station each end has the same margin, 4 cm to either side or more."""
+    from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PickupSettings
+    from m3lab.drivers.crustcrawler.config import default_config
+    from m3lab.runtime.placement import _reaches, base_faces
+
+    arm, up = default_config(), PickupSettings().approach_m
+    testbed = load_structure("testbed")
+    places = place_all(testbed, (1.5, 1.0, 0.0))
+    mine = [t for t in places if t not in testbed.prebuilt]
+
+    def in_reach(side: float, from_middle: bool = False) -> bool:
+        shift = 0.0
+        if from_middle:    # the targets measured from the base's middle, not the station
+            shift = places[3].face_middle_floor[1] - 1.0
+        return all(_reaches(arm, DEFAULT_LASER_MOUNT, replace(places[t].target, along_m=places[t].target.along_m + shift),
+                            0.06, side, dz) for t in mine for dz in (0.0, up))
+
+    assert all(in_reach(side) for side in (-0.04, -0.02, 0.0, 0.02, 0.04))
+    assert in_reach(0.0, from_middle=True) and not in_reach(-0.01, from_middle=True)
+    assert base_faces(testbed)["front"].middle == pytest.approx((-0.085, 0.0))   # the geometry keeps the middle
 
 
 def test_each_robot_fetches_from_the_cache_of_the_type_nearest_its_home() -> None:

@@ -161,9 +161,9 @@ def test_a_failed_placement_keeps_its_zones_and_a_done_one_frees_them():
 
     released: list[str] = []
     zones = _CycleZones(SimpleNamespace(zones=SimpleNamespace(release=released.append)))
-    zones.held = ["face-front"]
+    zones.zones.held = ["face-front"]
     zones.end(3, SimpleNamespace(done=False))
     zones.end(3, None)
-    assert released == [] and zones.held == ["face-front"]
+    assert released == [] and zones.zones.held == ["face-front"]
     zones.end(3, SimpleNamespace(done=True))
-    assert released == ["face-front"] and zones.held == []
+    assert released == ["face-front"] and zones.zones.held == []
