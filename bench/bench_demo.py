@@ -7,6 +7,8 @@ the localizer, three `m3lab robot`, `m3lab run`), then from what it wrote:
 - wall time (median), tiles standing at the end by the World's truth, violations (mean, min, max);
 - tiles taken away, found missing by the scanning robot, given out again and rebuilt;
 - placement error by the truth (median, max of the releases that stood at their planned place);
+- the arm's failures, from the recording's behaviour transitions: places failed (out of the arm's reach:
+  the robot backs to the approach and aligns again, twice at most), pickups failed (came up empty);
 - localization error by the truth (p50, p95 of the localizer's poses against the picture each
   came from: `m3lab fake lab --truth`);
 - the discrete-event simulator given the run's measured times (m3lab.runtime.demo_sim: each tile's
@@ -48,7 +50,25 @@ def one_run(folder: Path, seed: int, extra: list[str]) -> dict:
     log = folder / "run.jsonl"
     if "simulator" not in out and log.exists():  # a demo that ended without its line: its log still compares
         out["simulator"] = comparison_summary(log, seed)
+    out["arm_failures"] = arm_failures(folder / "run.mcap")
     return out
+
+
+def arm_failures(recording: Path) -> dict[str, int]:
+    """How often a Placement or a CachePickup machine failed in a run's MCAP recording."""
+    from mcap.reader import make_reader
+
+    counts = {"Placement": 0, "CachePickup": 0}
+    if not recording.exists():
+        return counts
+    with recording.open("rb") as f:
+        reader = make_reader(f)
+        topics = [c.topic for c in reader.get_summary().channels.values() if c.topic.endswith("/behaviour")]
+        for _, _, msg in reader.iter_messages(topics=topics):
+            t = json.loads(msg.data)
+            if t["machine"] in counts and t["event"] == "fail":
+                counts[t["machine"]] += 1
+    return counts
 
 
 def spread(values: list[float]) -> str:
@@ -83,6 +103,8 @@ def main() -> int:
         print(f"  placement error median {mm(r.get('placement_error_median_m'))}, max {mm(r.get('placement_error_max_m'))}; "
               f"localization p50 {mm(r.get('localization_error_p50_m'))}, p95 {mm(r.get('localization_error_p95_m'))} "
               f"({r.get('localization_samples')} poses); near misses {r.get('near_misses')}, collisions {r.get('collisions')}")
+        failed = r["arm_failures"]
+        print(f"  arm: {failed['Placement']} places failed, {failed['CachePickup']} pickups failed")
         print("  " + describe(sim))
         if "problem" in r:
             print("  problem:", " | ".join(r["problem"]))
@@ -90,6 +112,7 @@ def main() -> int:
     print(f"\n{len(done)} of {len(runs)} runs completed; wall time median "
           f"{statistics.median([r['wall_s'] for r in done]):.0f} s" if done else f"\n0 of {len(runs)} runs completed")
     print("placed:", spread([r["placed"] for r in runs if r.get("placed") is not None]))
+    print("places failed (the arm's reach, or an empty gripper):", spread([r["arm_failures"]["Placement"] for r in runs]))
     return 0
 
 

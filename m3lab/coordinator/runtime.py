@@ -19,7 +19,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 from m3lab.coordinator.agent import AssemblyAgent, Build, PlacementDone, StartSignal, TimerFired
 from m3lab.coordinator.auth import Signer
@@ -27,6 +27,8 @@ from m3lab.coordinator.correction import Check, Checked
 from m3lab.coordinator.inspector import InspectorAgent, Scan, ScanDone
 from m3lab.coordinator.intake import Intake, KeySpace
 from m3lab.coordinator.messages import Message
+
+T = TypeVar("T")
 
 
 class Transport(Protocol):
@@ -123,10 +125,17 @@ class WallClockRunner:
         self._halted = threading.Event()
         self.killed = False   # `kill`: the robot's process is gone (m3lab team --fail); it handles nothing more
         self.alive_token = None   # its Zenoh liveliness token, while it has one
+        self._stepping = threading.Lock()   # held while the agent handles an event: `read` sees it between steps
         self.thread = threading.Thread(target=self._loop, name=f"robot-{agent.me}", daemon=True)
 
     def now(self) -> float:
         return self._clock()
+
+    def read(self, look: Callable[[AssemblyAgent | InspectorAgent], T]) -> T:
+        """`look(agent)` from another thread, between two of the agent's steps (a device thread's
+        view of the agent's state: what it returns must be a copy)."""
+        with self._stepping:
+            return look(self.agent)
 
     def deliver(self, msg: Message) -> None:
         self.events.put(msg)
@@ -173,7 +182,8 @@ class WallClockRunner:
         now = self.now()
         if self._on_delivery is not None and isinstance(event, Message):
             self._on_delivery(event, now)
-        out = self.agent.handle(event, now)
+        with self._stepping:
+            out = self.agent.handle(event, now)
         for msg in out.messages:
             assert self.transport is not None
             self.transport.send(msg)

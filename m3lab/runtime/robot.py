@@ -703,7 +703,7 @@ class _Scans:
         run = self.robot.run
         if run is None:
             return set()
-        return run.runner.agent.reported.copy()  # type: ignore[attr-defined]  # one step: safe beside the runner thread
+        return run.runner.read(lambda agent: set(agent.reported))  # type: ignore[union-attr]  # between its steps
 
     def _with_reported(self, tiles: tuple[int, ...]) -> tuple[int, ...]:
         """The scan's tiles and every tile reported placed by now: the scan was asked for before

@@ -145,8 +145,11 @@ def test_a_scan_also_asks_about_every_tile_reported_placed_while_it_waited_for_t
 
     from m3lab.runtime.robot import _Scans
 
+    from m3lab.coordinator.runtime import WallClockRunner
+
     scans = _Scans.__new__(_Scans)
-    scans.robot = SimpleNamespace(run=SimpleNamespace(runner=SimpleNamespace(agent=SimpleNamespace(reported={5, 9}))))
+    runner = WallClockRunner(SimpleNamespace(me=1, reported={5, 9}), None)   # type: ignore[arg-type]
+    scans.robot = SimpleNamespace(run=SimpleNamespace(runner=runner))
     assert scans._with_reported((4, 6, 7)) == (4, 5, 6, 7, 9)
     scans.robot = SimpleNamespace(run=None)           # no run (yet): the tiles asked for
     assert scans._with_reported((4,)) == (4,)
