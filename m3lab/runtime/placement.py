@@ -21,8 +21,8 @@ and the front. A tile is placed from the front when the arm reaches it from ther
 (`reach_m` behind the face), otherwise from the nearest other face. A robot places from the
 face's *station*: the point of the face halfway along the stretch its tiles span, which is not
 the face's middle when the tiles stand to one side of it (the testbed's span -12 to +21 cm of
-its base's middle: from the middle, tiles 9 and 13 were in the arm's reach only with the robot
-less than 1 cm to the side, docs/demo.md row 39). The robot, aligned to a
+its base's middle: from the middle, tile 9 was in the arm's reach only with the robot less than
+9 mm to its right, from the station 5.4 cm, docs/demo.md row 39). The robot, aligned to a
 face, looks along its inward normal, so a tile's yaw relative to the gripper is its yaw in the
 structure frame less the normal's; a tile that is symmetric under a half turn (the paper's
 square tiles, the blocks) is gripped the same either way, so the yaw is given in (-pi/2, pi/2].

@@ -107,9 +107,9 @@ def test_the_arm_reaches_every_testbed_tile_from_the_alignment_it_is_given() -> 
 
 
 def test_from_the_station_the_testbed_is_in_reach_4_cm_to_either_side() -> None:
-    """Row 39 of docs/demo.md: from the base's middle, aligned at 6 cm, tiles 9 and 13 (16-21 cm to
-    its left) were out of reach with the robot 1 cm to the right; the tiles to the right had 10 cm
-    to spare. From the station each end has the same margin, 4 cm to either side or more."""
+    """Row 39 of docs/demo.md: from the base's middle, aligned at 6 cm, tile 9 (21 cm to its left)
+    was out of reach with the robot 1 cm to the right, while tiles 7 and 10 at the other end had 11 cm
+    to spare. From the station every tile is in reach 4 cm to either side (5.4 cm right, 6.7 cm left)."""
     from m3lab.behaviours.pickup import DEFAULT_LASER_MOUNT, PickupSettings
     from m3lab.drivers.crustcrawler.config import default_config
     from m3lab.runtime.placement import _reaches, base_faces
