@@ -150,6 +150,26 @@ def load_lab_config(path: str | Path) -> LabConfig:
                      structure, spec.network, key_file, spec.allow_motion, spec.motion_limits, spec.time_dilation)
 
 
+def with_absolute_paths(doc: dict, base: Path) -> dict:
+    """A lab file's document (as read) with its paths made absolute from `base`, its folder: the
+    cameras' calibrations, a structure file, the network's key file, the arms' configs. A lab
+    file written elsewhere from it (a subset of its robots, its network moved) finds them still."""
+    for camera in doc.get("cameras") or []:
+        if camera.get("calibration"):
+            camera["calibration"] = str(_relative_to(camera["calibration"], base))
+    structure = doc.get("structure")
+    if structure and structure.get("file"):
+        structure["file"] = _resolve_if_file(structure["file"], base)
+    network = doc.get("network")
+    if network and network.get("key_file"):
+        network["key_file"] = str(_relative_to(network["key_file"], base))
+    for robot in doc.get("robots") or []:
+        arm = (robot.get("devices") or {}).get("arm")
+        if arm and arm.get("config"):
+            arm["config"] = str(_relative_to(arm["config"], base))
+    return doc
+
+
 def _relative_to(name: str | None, base: Path) -> Path | None:
     """A path from the lab file, relative to the lab file's folder."""
     if name is None:

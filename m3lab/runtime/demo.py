@@ -8,6 +8,11 @@ simulated lab (`--take-away`, the simulator's rule); the scanning robot's real i
 them, the auction gives them out again. At the end, one JSON line: the run's summary (the keys
 of `m3lab sim --json`) with what the truth says (the simulated lab's World log: tiles standing,
 placement errors, near misses).
+
+On a real lab (`DemoRequest.real_lab`, `m3lab demo --lab LAB`) the same experiment runs without
+the simulated lab: the robot processes (here, unless they run on the robots' own machines) and
+the localizer on the lab file, then `m3lab run`. Nothing knows the truth there: tiles are taken
+away by hand, `placed` is what the run log says was placed, and the truth's figures are None.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ import yaml
 
 import m3lab
 from m3lab.errors import ConfigError
-from m3lab.runtime.simlab import CLI, SimLabError, SimulatedLab
+from m3lab.runtime.simlab import CLI, LabProcesses, SimLabError, SimulatedLab
 
 #: the lab of the demo: section 6's testbed laid out so that the robots' drives never cross (examples/demo-lab.yaml)
 EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab.yaml"
@@ -53,12 +58,16 @@ class DemoRequest:
     localizer: bool = True
     lab: Path = EXAMPLE_LAB
     wheel_speedup: float = DEMO_WHEEL_SPEEDUP
+    real_lab: bool = False             # `lab` is a real lab's file: no simulated lab, no truth
+    start_robots: bool = True          # start the robot processes here (False: they run on the robots)
 
 
 def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
     """The lab file with its first `robots` assembly robots (and the scanning robot)."""
     if robots is None:
         return source
+    from m3lab.labconfig import with_absolute_paths
+
     doc = yaml.safe_load(source.read_text())
     assembly = [r for r in doc["robots"] if r.get("role", "assembly") == "assembly"]
     if not 1 <= robots <= len(assembly):
@@ -66,10 +75,7 @@ def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
     keep = {r["id"] for r in assembly[:robots]} | {r["id"] for r in doc["robots"] if r.get("role") == "scanning"}
     doc["robots"] = [r for r in doc["robots"] if r["id"] in keep]
     doc["park_poses"] = {k: v for k, v in (doc.get("park_poses") or {}).items() if k in keep}
-    base = source.resolve().parent
-    for camera in doc.get("cameras", []):
-        p = Path(camera["calibration"])
-        camera["calibration"] = str(p if p.is_absolute() else base / p)
+    with_absolute_paths(doc, source.resolve().parent)
     path = folder / f"lab-{robots}-robots.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -134,14 +140,28 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     t0 = time.monotonic()
     req.out.mkdir(parents=True, exist_ok=True)
     lab_file = lab_with_robots(req.lab, req.robots, req.out)
-    sim = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup, seed=req.seed,
-                       take_away=req.take_away, take_away_horizon_s=DEMO_TAKE_AWAY_HORIZON_S / req.wheel_speedup,
-                       localizer=req.localizer)
-    with sim:
-        show(f"simulated lab up: {sim.sim_lab} ({sim.robot_processes} robot processes)")
-        args = [*CLI, "run", "--lab", str(sim.sim_lab), "--log", str(req.out / "run.jsonl"),
+    elsewhere = 0   # robot processes running on the robots' own machines
+    if req.real_lab:
+        from m3lab.labconfig import load_lab_config
+
+        lab = load_lab_config(lab_file)
+        elsewhere = 0 if req.start_robots else len(lab.robots)
+        processes: LabProcesses = LabProcesses(lab_file, req.out, robots=None if req.start_robots else [],
+                                               localizer=req.localizer and bool(lab.cameras))
+    else:
+        processes = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup,
+                                 seed=req.seed, take_away=req.take_away,
+                                 take_away_horizon_s=DEMO_TAKE_AWAY_HORIZON_S / req.wheel_speedup,
+                                 localizer=req.localizer)
+    with processes:
+        run_lab = processes.sim_lab if isinstance(processes, SimulatedLab) else lab_file
+        where = "simulated lab up" if isinstance(processes, SimulatedLab) else "lab"
+        show(f"{where}: {run_lab} ({processes.robot_processes} robot processes started here)")
+        args = [*CLI, "run", "--lab", str(run_lab), "--log", str(req.out / "run.jsonl"),
                 "--record", str(req.out / "run.mcap"), "--report", str(req.out / "report.html"),
-                "--overwrite", "--json", "--timeout-s", "300", "--truth", str(req.out / "truth.jsonl")]
+                "--overwrite", "--json", "--timeout-s", "300"]
+        if not req.real_lab:
+            args += ["--truth", str(req.out / "truth.jsonl")]
         if req.live_view is not None:
             args += ["--live-view", str(req.live_view)]
         operator = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -167,26 +187,36 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
     if not summary:
         raise SimLabError(f"m3lab run ended ({operator.returncode}) without a summary"
                           + (f": stopped after the demo's {req.timeout_s:g} s" if timed_out.is_set() else ""))
-    world = truth(req.out / "world.jsonl")
     structure = load_structure(summary["structure"]) if summary.get("structure") else None
     to_build = set(structure.to_build()) if structure else set()
+    if req.real_lab:   # no truth: what the run log says
+        world = {"standing_ids": None, "placement_error_median_m": None, "placement_error_max_m": None,
+                 "near_misses": None, "collisions": None}
+        placed, taken_away = summary.get("placed"), None
+        located = {"localization_error_p50_m": None, "localization_error_p95_m": None, "localization_samples": 0}
+    else:
+        world = truth(req.out / "world.jsonl")
+        placed = len(to_build & set(world["standing_ids"]))
+        taken_away = len([1 for raw in (req.out / "world.jsonl").read_text().splitlines()
+                          if json.loads(raw).get("event") == "TakenAway"])
+        located = _localization_figures(req.out)
     return {"structure_size": summary.get("structure_size"),
-            "placed": len(to_build & set(world["standing_ids"])),
+            "placed": placed,
             "violations": summary.get("violations"),
             "order_violations": summary.get("order_violations"),
-            "taken_away": len([1 for raw in (req.out / "world.jsonl").read_text().splitlines()
-                               if json.loads(raw).get("event") == "TakenAway"]),
+            "taken_away": taken_away,
             "missing_detected": summary.get("missing_detected"),
             "tiles_reawarded": summary.get("tiles_reawarded"),
             "messages_sent": summary.get("messages_sent"),
-            "robot_processes": sim.robot_processes,
+            "robot_processes": processes.robot_processes + elsewhere,
             "wall_s": time.monotonic() - t0,
             "completed": summary.get("completed", False),
             "built_once": summary.get("built_once"),
+            "placed_by": "run log" if req.real_lab else "truth",
             "placement_error_median_m": world["placement_error_median_m"],
             "placement_error_max_m": world["placement_error_max_m"],
             "near_misses": world["near_misses"], "collisions": world["collisions"],
-            **_localization_figures(req.out),
+            **located,
             "report": summary.get("report"), "recording": summary.get("recording"),
             "log": str(req.out / "run.jsonl"),
             # the discrete-event simulator given this run's measured times (m3lab.runtime.demo_sim)

@@ -8,6 +8,8 @@
   poses, signed, on the lab's prefix; without it the robots drive on odometry alone);
 and then the operator's `m3lab run` (its own process, or the caller's). Every process this
 module starts is ended by its own pid (SIGTERM, then SIGKILL after a grace), on every exit.
+`LabProcesses` is the part a real lab runs too (`m3lab demo --lab LAB`): the robot processes and
+the localizer on a lab file whose network, devices and cameras are the lab's own.
 """
 
 from __future__ import annotations
@@ -36,95 +38,40 @@ class SimLabError(M3labError):
 
 
 @dataclass
-class SimulatedLab:
-    """`lab` is the lab file to simulate; everything written goes into `folder`."""
+class LabProcesses:
+    """One `m3lab robot` process per robot of `robots` (None: every robot of the lab file) and,
+    with `localizer`, the localizer (`m3lab localize --live --zenoh`), on the lab file `lab`;
+    their output goes into `folder`."""
 
     lab: Path
     folder: Path
-    speedup: float = 8.0
-    wheel_speedup: float = 1.0
-    seed: int = 0
-    take_away: str = ""
-    take_away_horizon_s: float = 300.0  # a random take-away's time is drawn from [0, this) of the World's clock
-    clear_floor_s: float | None = 10.0  # the operator picks up fallen tiles (None: never)
-    robots: list[str] | None = None     # None: every robot of the lab file
-    prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
-    localizer: bool = False             # run the localizer on the rendered cameras (OpenCV's detector)
-    endpoint: str = ""
-    sim_lab: Path | None = None
-    procs: dict[str, subprocess.Popen] = field(default_factory=dict)   # the fake lab and the robots
+    robots: list[str] | None = None
+    localizer: bool = False
+    detector: str = "apriltag"          # the localizer's tag detector
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     localizer_proc: subprocess.Popen | None = None
-    _router: object = None
 
-    def start(self, timeout_s: float = 120.0) -> "SimulatedLab":
-        from m3lab.coordinator.team import free_tcp_ports
-        from m3lab.runtime.network import open_router
-
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
-        self._router = open_router([self.endpoint])
-        source = self._lab_on_loopback()
-        out = self.folder / "sim-lab.yaml"
-        args = [*CLI, "fake", "lab", "--lab", str(source), "--out", str(out), "--overwrite", "--speedup",
-                str(self.speedup), "--wheel-speedup", str(self.wheel_speedup), "--seed", str(self.seed),
-                "--log", str(self.folder / "world.jsonl"), "--truth", str(self.folder / "truth.jsonl")]
-        if self.take_away:
-            args += ["--take-away", self.take_away, "--take-away-horizon-s", str(self.take_away_horizon_s)]
-        if self.clear_floor_s is not None:
-            args += ["--clear-floor-s", str(self.clear_floor_s)]
-        self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
-                                                  text=True)
-        line = self._first_line(self.procs["fake lab"], timeout_s)
-        self.sim_lab = Path(json.loads(line)["lab"])
+    def start_processes(self, lab_file: Path) -> None:
         from m3lab.labconfig import load_lab_config
 
-        ids = [r.id for r in load_lab_config(self.sim_lab).robots]
-        for robot in self.robots or ids:
-            self.procs[robot] = subprocess.Popen([*CLI, "robot", "--lab", str(self.sim_lab), "--robot", robot],
+        ids = [r.id for r in load_lab_config(lab_file).robots]
+        for robot in ids if self.robots is None else self.robots:
+            self.procs[robot] = subprocess.Popen([*CLI, "robot", "--lab", str(lab_file), "--robot", robot],
                                                  stdout=subprocess.DEVNULL,
                                                  stderr=open(self.folder / f"robot-{robot}.err", "w"))
         if self.localizer:
             self.localizer_proc = subprocess.Popen(
-                [*CLI, "localize", "--live", "--lab", str(self.sim_lab), "--zenoh", "--detector", "opencv"],
+                [*CLI, "localize", "--live", "--lab", str(lab_file), "--zenoh", "--detector", self.detector],
                 stdout=open(self.folder / "localizer.jsonl", "w"), stderr=open(self.folder / "localizer.err", "w"))
+
+    def start(self) -> "LabProcesses":
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.start_processes(self.lab)
         return self
 
     @property
     def robot_processes(self) -> int:
         return len(self.procs) - ("fake lab" in self.procs)
-
-    def _lab_on_loopback(self) -> Path:
-        """The lab file with its network on this router, a fresh prefix and a key of this run only."""
-        doc = yaml.safe_load(self.lab.read_text())
-        key = self.folder / "lab.key"
-        key.write_text(secrets.token_hex(32))
-        key.chmod(0o600)
-        doc["network"] = {"endpoints": [self.endpoint], "prefix": self.prefix or f"sim{secrets.token_hex(3)}", "key_file": str(key)}
-        base = self.lab.resolve().parent
-        for camera in doc.get("cameras", []):
-            calibration = Path(camera["calibration"])
-            camera["calibration"] = str(calibration if calibration.is_absolute() else base / calibration)
-        structure = doc.get("structure")
-        if structure and ("/" in structure["file"] or structure["file"].endswith((".yaml", ".yml"))):
-            structure["file"] = str((base / structure["file"]).resolve())
-        path = self.folder / "lab.yaml"
-        path.write_text(yaml.safe_dump(doc, sort_keys=False))
-        return path
-
-    def _first_line(self, proc: subprocess.Popen, timeout_s: float) -> str:
-        import selectors
-
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if proc.poll() is not None:
-                raise SimLabError(f"m3lab fake lab ended ({proc.returncode}): {self._tail('fake-lab.err')}")
-            if sel.select(timeout=0.5):
-                line = proc.stdout.readline()  # type: ignore[union-attr]
-                if line.strip():
-                    return line
-        raise SimLabError(f"m3lab fake lab wrote no lab file within {timeout_s:g} s")
 
     def _tail(self, name: str) -> str:
         try:
@@ -162,12 +109,83 @@ class SimulatedLab:
                     log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
                     proc.kill()
                     proc.wait(10)
-        if self._router is not None:
-            self._router.close()  # type: ignore[attr-defined]
-            self._router = None
 
-    def __enter__(self) -> "SimulatedLab":
+    def __enter__(self) -> "LabProcesses":
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+@dataclass
+class SimulatedLab(LabProcesses):
+    """`lab` is the lab file to simulate; everything written goes into `folder`."""
+
+    speedup: float = 8.0
+    wheel_speedup: float = 1.0
+    seed: int = 0
+    take_away: str = ""
+    take_away_horizon_s: float = 300.0  # a random take-away's time is drawn from [0, this) of the World's clock
+    clear_floor_s: float | None = 10.0  # the operator picks up fallen tiles (None: never)
+    prefix: str = ""                    # the key prefix ("": a fresh one, so runs never mix)
+    detector: str = "opencv"            # the rendered tags are clean: OpenCV's detector is enough
+    endpoint: str = ""
+    sim_lab: Path | None = None
+    _router: object = None
+
+    def start(self, timeout_s: float = 120.0) -> "SimulatedLab":
+        from m3lab.coordinator.team import free_tcp_ports
+        from m3lab.runtime.network import open_router
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.endpoint = f"tcp/127.0.0.1:{free_tcp_ports(1)[0]}"
+        self._router = open_router([self.endpoint])
+        source = self._lab_on_loopback()
+        out = self.folder / "sim-lab.yaml"
+        args = [*CLI, "fake", "lab", "--lab", str(source), "--out", str(out), "--overwrite", "--speedup",
+                str(self.speedup), "--wheel-speedup", str(self.wheel_speedup), "--seed", str(self.seed),
+                "--log", str(self.folder / "world.jsonl"), "--truth", str(self.folder / "truth.jsonl")]
+        if self.take_away:
+            args += ["--take-away", self.take_away, "--take-away-horizon-s", str(self.take_away_horizon_s)]
+        if self.clear_floor_s is not None:
+            args += ["--clear-floor-s", str(self.clear_floor_s)]
+        self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
+                                                  text=True)
+        line = self._first_line(self.procs["fake lab"], timeout_s)
+        self.sim_lab = Path(json.loads(line)["lab"])
+        self.start_processes(self.sim_lab)
+        return self
+
+    def _lab_on_loopback(self) -> Path:
+        """The lab file with its network on this router, a fresh prefix and a key of this run only."""
+        from m3lab.labconfig import with_absolute_paths
+
+        doc = with_absolute_paths(yaml.safe_load(self.lab.read_text()), self.lab.resolve().parent)
+        key = self.folder / "lab.key"
+        key.write_text(secrets.token_hex(32))
+        key.chmod(0o600)
+        doc["network"] = {"endpoints": [self.endpoint], "prefix": self.prefix or f"sim{secrets.token_hex(3)}", "key_file": str(key)}
+        path = self.folder / "lab.yaml"
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return path
+
+    def _first_line(self, proc: subprocess.Popen, timeout_s: float) -> str:
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise SimLabError(f"m3lab fake lab ended ({proc.returncode}): {self._tail('fake-lab.err')}")
+            if sel.select(timeout=0.5):
+                line = proc.stdout.readline()  # type: ignore[union-attr]
+                if line.strip():
+                    return line
+        raise SimLabError(f"m3lab fake lab wrote no lab file within {timeout_s:g} s")
+
+    def stop(self, grace_s: float = 15.0) -> None:
+        super().stop(grace_s)
+        if self._router is not None:
+            self._router.close()  # type: ignore[attr-defined]
+            self._router = None

@@ -7,6 +7,10 @@ scratch directory that the files below are written into first.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+DEMO_LAB = str(Path(__file__).parents[2] / "examples" / "demo-lab.yaml")
+
 BOMB = "name: bomb\n" + "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{n}: &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi"))
 TILES = "tiles:\n  - {id: 1, type: square, position: [0, 0, 0]}\n"
@@ -26,6 +30,7 @@ FILES: dict[str, bytes] = {
     "log_robots_two.jsonl": b"",
     "log_latin1.jsonl": b'{"kind": "run", "settings": {"structure": "caf\xe9"}}\n',
     "log_not_json.jsonl": b"{not json\n",
+    "lab_no_robots.yaml": b"robots: []\n",
 }
 S = ["--structure", "cube:2", "--robots", "2"]
 
@@ -108,4 +113,10 @@ CASES: list[tuple[str, list[str]]] = [
     ("fake urg --corrupt-byte-rate 2", ["fake", "urg", "--corrupt-byte-rate", "2"]),
     ("kinect render --height -1", ["kinect", "render", "--out", "{dir}/k", "--height", "-1"]),
     ("render-board --dpi 0", ["render-board", "--out", "{dir}/b.png", "--dpi", "0"]),
+    # demo on a real lab: the simulated lab's flags refused, the lab file checked before anything starts
+    ("demo --lab with --take-away", ["demo", "--out", "{dir}/d1", "--lab", DEMO_LAB, "--take-away", "random:1"]),
+    ("demo --lab with --speedup", ["demo", "--out", "{dir}/d2", "--lab", DEMO_LAB, "--speedup", "4"]),
+    ("demo --robots-elsewhere without --lab", ["demo", "--out", "{dir}/d3", "--robots-elsewhere"]),
+    ("demo --lab no such file", ["demo", "--out", "{dir}/d4", "--lab", "{dir}/none.yaml"]),
+    ("demo --lab a lab of no robots", ["demo", "--out", "{dir}/d5", "--lab", "{dir}/lab_no_robots.yaml"]),
 ]
