@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from m3lab.behaviours.patrol import PatrolPlan, ScanPatrol
-from m3lab.behaviours.runner import run_patrol
+from m3lab.behaviours.runner import PATROL_GOTO, run_patrol
 from m3lab.cli.main import main
 from m3lab.drivers.create_oi.device import Create
 from m3lab.errors import ConfigError
@@ -56,8 +56,16 @@ def test_the_simulated_create_goes_round_and_each_view_is_where_it_was_planned()
     assert outcome.done and len(outcome.views) == 4
     for view, (x, y, yaw) in zip(outcome.views, truth):
         px, py, pyaw = view["planned"]
-        assert math.hypot(px - x, py - y) <= 0.04                               # odometry over ~3 m of legs
-        assert abs(math.atan2(math.sin(pyaw - yaw), math.cos(pyaw - yaw))) <= 0.06
+        bx, by, byaw = view["believed"]
+        assert math.hypot(bx - x, by - y) <= 0.04                               # odometry over ~3 m of legs
+        assert abs(_turn(byaw - yaw)) <= 0.06
+        # the go-to stops within the patrol's tolerance of the viewpoint, by odometry (5 cm, 3 degrees)
+        assert math.hypot(px - bx, py - by) <= PATROL_GOTO.tolerance_m + 0.005
+        assert abs(_turn(pyaw - byaw)) <= PATROL_GOTO.tolerance_rad + 0.01
+
+
+def _turn(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
 
 
 @pytest.mark.slow
