@@ -60,6 +60,7 @@ class DemoRequest:
     wheel_speedup: float = DEMO_WHEEL_SPEEDUP
     real_lab: bool = False             # `lab` is a real lab's file: no simulated lab, no truth
     start_robots: bool = True          # start the robot processes here (False: they run on the robots)
+    detector: str = "opencv"           # the localizer's tag detector (m3lab localize --detector)
 
 
 def lab_with_robots(source: Path, robots: int | None, folder: Path) -> Path:
@@ -147,12 +148,12 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
         lab = load_lab_config(lab_file)
         elsewhere = 0 if req.start_robots else len(lab.robots)
         processes: LabProcesses = LabProcesses(lab_file, req.out, robots=None if req.start_robots else [],
-                                               localizer=req.localizer and bool(lab.cameras))
+                                               localizer=req.localizer and bool(lab.cameras), detector=req.detector)
     else:
         processes = SimulatedLab(lab_file, req.out, speedup=req.speedup, wheel_speedup=req.wheel_speedup,
                                  seed=req.seed, take_away=req.take_away,
                                  take_away_horizon_s=DEMO_TAKE_AWAY_HORIZON_S / req.wheel_speedup,
-                                 localizer=req.localizer)
+                                 localizer=req.localizer, detector=req.detector)
     with processes:
         run_lab = processes.sim_lab if isinstance(processes, SimulatedLab) else lab_file
         where = "simulated lab up" if isinstance(processes, SimulatedLab) else "lab"

@@ -46,7 +46,10 @@ def test_the_demo_runs_on_a_lab_it_did_not_start(tmp_path: Path) -> None:
     """Minutes: the testbed built by the robot processes the demo starts on the lab's file."""
     with SimulatedLab(EXAMPLE_LAB, tmp_path / "lab", speedup=8, wheel_speedup=DEMO_WHEEL_SPEEDUP, robots=[]) as lab:
         assert lab.robot_processes == 0
-        done = subprocess.run([*CLI, "demo", "--lab", str(lab.sim_lab), "--out", str(tmp_path / "demo"), "--json"],
+        # the lab's tags are rendered and its robots' time runs 4x: OpenCV's detector, as the demo's
+        # simulated lab has (with AprilTag 3 the localizer gave a sixth as many poses, and m3-2 lost a cache)
+        done = subprocess.run([*CLI, "demo", "--lab", str(lab.sim_lab), "--out", str(tmp_path / "demo"), "--json",
+                               "--detector", "opencv"],
                               capture_output=True, text=True, timeout=1500)
         assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.splitlines()[-1])

@@ -52,6 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--live-view", type=tcp_port, default=None, metavar="PORT",
                    help="serve the run live to the Foxglove app at ws://127.0.0.1:PORT")
     p.add_argument("--no-localizer", action="store_true", help="robots go by their start poses and odometry alone")
+    p.add_argument("--detector", choices=("opencv", "apriltag", "both"), default=None,
+                   help="the localizer's tag detector (default: opencv on the simulated lab's clean rendered tags, "
+                        "apriltag on a real lab: `m3lab localize --detector`)")
     p.add_argument("--timeout-s", type=positive_float, default=3600.0, metavar="S", help="give up after S (default 3600)")
     p.add_argument("--json", action="store_true", help="end with the one JSON line")
     p.set_defaults(func=run)
@@ -92,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     if args.lab is not None:
         request.lab, request.real_lab, request.take_away = Path(args.lab), True, ""
         request.start_robots = not args.robots_elsewhere
+    request.detector = args.detector or ("apriltag" if request.real_lab else "opencv")
     result = run_demo(request, show)
     if args.json:
         print(json.dumps(result))
