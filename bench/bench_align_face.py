@@ -30,7 +30,8 @@ from m3lab.world.poses import wrap
 
 LAB = Path(__file__).resolve().parent.parent / "examples" / "demo-lab.yaml"
 ROBOT = "m3-2"
-APPROACH = (0.315, 1.0)        # the testbed's front face approach on the demo lab (structure at 1.5, 1.0)
+APPROACH = (0.315, 1.0)        # the testbed's base's middle, 1.1 m before it, on the demo lab (structure at 1.5, 1.0):
+#                                where the figures of docs/demo.md row 31 were taken (the station is 4.5 cm left)
 PLACE_ALIGN_M = 0.06           # the laser's distance to the face for the testbed's placements
 #: the tiles standing beside the base's face: none, each that pulled the old fit, and together
 SETS = {"bare base": (), "tile 7 (trapezoid, -y)": (7,), "tile 6 (trapezoid, +y)": (6,),

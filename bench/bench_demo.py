@@ -54,18 +54,17 @@ def one_run(folder: Path, seed: int, extra: list[str]) -> dict:
     return out
 
 
-def arm_failures(recording: Path) -> dict[str, int]:
-    """How often a Placement or a CachePickup machine failed in a run's MCAP recording."""
-    from mcap.reader import make_reader
+def arm_failures(recording: Path) -> dict[str, int] | None:
+    """How often a Placement or a CachePickup machine failed in a run's MCAP recording (None
+    without one), read up to a tear: a run stopped by its timeout leaves a recording with no summary."""
+    from m3lab.viz.recording import messages
 
-    counts = {"Placement": 0, "CachePickup": 0}
     if not recording.exists():
-        return counts
-    with recording.open("rb") as f:
-        reader = make_reader(f)
-        topics = [c.topic for c in reader.get_summary().channels.values() if c.topic.endswith("/behaviour")]
-        for _, _, msg in reader.iter_messages(topics=topics):
-            t = json.loads(msg.data)
+        return None
+    counts = {"Placement": 0, "CachePickup": 0}
+    for topic, data in messages(recording):
+        if topic is not None and topic.endswith("/behaviour"):
+            t = json.loads(data)
             if t["machine"] in counts and t["event"] == "fail":
                 counts[t["machine"]] += 1
     return counts
@@ -104,7 +103,8 @@ def main() -> int:
               f"localization p50 {mm(r.get('localization_error_p50_m'))}, p95 {mm(r.get('localization_error_p95_m'))} "
               f"({r.get('localization_samples')} poses); near misses {r.get('near_misses')}, collisions {r.get('collisions')}")
         failed = r["arm_failures"]
-        print(f"  arm: {failed['Placement']} places failed, {failed['CachePickup']} pickups failed")
+        print("  arm: no recording" if failed is None else
+              f"  arm: {failed['Placement']} places failed, {failed['CachePickup']} pickups failed")
         print("  " + describe(sim))
         if "problem" in r:
             print("  problem:", " | ".join(r["problem"]))
@@ -112,7 +112,7 @@ def main() -> int:
     print(f"\n{len(done)} of {len(runs)} runs completed; wall time median "
           f"{statistics.median([r['wall_s'] for r in done]):.0f} s" if done else f"\n0 of {len(runs)} runs completed")
     print("placed:", spread([r["placed"] for r in runs if r.get("placed") is not None]))
-    print("places failed (the arm's reach, or an empty gripper):", spread([r["arm_failures"]["Placement"] for r in runs]))
+    print("places failed:", spread([r["arm_failures"]["Placement"] for r in runs if r["arm_failures"] is not None]))
     return 0
 
 

@@ -31,8 +31,9 @@ class Layout:
 
     cache_approach: tuple[float, float, float]
     structure_approach: tuple[float, float, float]
-    # the middle of the base's face (world x, y) that placement targets are measured along from; None:
-    # from the middle of the stretch the laser sees (which moves when tiles beside the base stand)
+    # the point of the base's face (world x, y) that placement targets are measured along from (its
+    # station: m3lab.runtime.placement.face_stations); None: from the middle of the stretch the laser
+    # sees (which moves when tiles beside the base stand)
     structure_face_middle: tuple[float, float] | None = None
 
     @classmethod

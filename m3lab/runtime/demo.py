@@ -12,7 +12,8 @@ placement errors, near misses).
 On a real lab (`DemoRequest.real_lab`, `m3lab demo --lab LAB`) the same experiment runs without
 the simulated lab: the robot processes (here, unless they run on the robots' own machines) and
 the localizer on the lab file, then `m3lab run`. Nothing knows the truth there: tiles are taken
-away by hand, `placed` is what the run log says was placed, and the truth's figures are None.
+away by hand, `placed` is the tiles the run log says were placed (once at least: a tile taken
+away and not rebuilt still counts), and the truth's figures are None.
 """
 
 from __future__ import annotations
@@ -194,7 +195,7 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
         world = {"standing_ids": None, "placement_error_median_m": None, "placement_error_max_m": None,
                  "near_misses": None, "collisions": None}
         placed, taken_away = summary.get("placed"), None
-        located = {"localization_error_p50_m": None, "localization_error_p95_m": None, "localization_samples": 0}
+        located = {"localization_error_p50_m": None, "localization_error_p95_m": None, "localization_samples": None}
     else:
         world = truth(req.out / "world.jsonl")
         placed = len(to_build & set(world["standing_ids"]))

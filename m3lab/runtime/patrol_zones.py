@@ -33,7 +33,7 @@ PATROL_CLEARANCE_M = 2 * CREATE_RADIUS_M + SAFETY_DISTANCE_M + 0.2
 def face_corridors(placements: Iterable[TilePlacement],
                    homes: Iterable[XY] = ()) -> dict[str, tuple[tuple[XY, XY], ...]]:
     """For each face some tile is placed from, in FACE_ZONES order: its zone -> the segments on the
-    floor an assembly robot drives holding it: from the approach to the face's middle, and from
+    floor an assembly robot drives holding it: from the approach to the face's station, and from
     the approach to its leave pose (runtime.placement.leave_path), for each robot's home in `homes`."""
     out: dict[str, tuple[tuple[XY, XY], ...]] = {}
     for p in placements:

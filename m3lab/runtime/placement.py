@@ -163,7 +163,8 @@ class TilePlacement:
     approach: Pose2                         # the robot's world pose in front of that face, facing it
     target: FacePoint                       # the point the placement aims at, in the face's frame
     gripper_yaw_rad: float                  # the tile's yaw relative to the robot squared up to the face
-    face_middle_floor: tuple[float, float] | None = None   # that face's station on the floor (world)
+    face_middle_floor: tuple[float, float] | None = None   # that face's station on the floor (world): the
+    # point targets are measured along from (the face's middle moved to halfway along its tiles' span)
 
 
 def place_tile(structure: Structure, tile_id: int, structure_pose: Pose2, base_top_z_m: float = 0.05,

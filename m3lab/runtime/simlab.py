@@ -111,7 +111,11 @@ class LabProcesses:
                     proc.wait(10)
 
     def __enter__(self) -> "LabProcesses":
-        return self.start()
+        try:
+            return self.start()
+        except BaseException:
+            self.stop()   # what did start (a robot before a localizer that did not) is ended too
+            raise
 
     def __exit__(self, *exc: object) -> None:
         self.stop()

@@ -6,6 +6,7 @@ stream reader takes every complete record before the cut, so what was flushed is
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,12 +22,24 @@ class RecordingCounts:
 
 
 def count_messages(path: str | Path) -> RecordingCounts:
+    counts: dict[str, int] = {}
+    complete = True
+    for topic, _ in messages(path):
+        if topic is None:
+            complete = False
+        else:
+            counts[topic] = counts.get(topic, 0) + 1
+    return RecordingCounts(dict(sorted(counts.items())), complete)
+
+
+def messages(path: str | Path) -> Iterator[tuple[str | None, bytes]]:
+    """Every message of the recording as (topic, data), in the file's order, up to a tear; then
+    (None, b"") once if the file has no footer (torn at the end, or cut)."""
     from mcap.exceptions import McapError
     from mcap.records import Channel, Footer, Message
     from mcap.stream_reader import StreamReader
 
     topics: dict[int, str] = {}
-    counts: dict[str, int] = {}
     complete = False
     try:
         with open(path, "rb") as f:
@@ -35,12 +48,12 @@ def count_messages(path: str | Path) -> RecordingCounts:
                     if isinstance(record, Channel):
                         topics[record.id] = record.topic
                     elif isinstance(record, Message):
-                        topic = topics.get(record.channel_id, str(record.channel_id))
-                        counts[topic] = counts.get(topic, 0) + 1
+                        yield topics.get(record.channel_id, str(record.channel_id)), record.data
                     elif isinstance(record, Footer):
                         complete = True
             except (McapError, EOFError, ValueError):
-                complete = False  # torn at the end: everything before it is counted
+                complete = False  # torn at the end: everything before it was given
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the recording ({exc.strerror or exc})") from None
-    return RecordingCounts(dict(sorted(counts.items())), complete)
+    if not complete:
+        yield None, b""

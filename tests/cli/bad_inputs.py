@@ -10,6 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 DEMO_LAB = str(Path(__file__).parents[2] / "examples" / "demo-lab.yaml")
+#: the demo's lab with a key of its own beside it, motion still not allowed (allow_motion: false)
+STILL_LAB = Path(DEMO_LAB).read_text().replace("/etc/m3lab/lab.key", "lab_still.key").encode()
 
 BOMB = "name: bomb\n" + "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{n}: &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi"))
@@ -31,6 +33,8 @@ FILES: dict[str, bytes] = {
     "log_latin1.jsonl": b'{"kind": "run", "settings": {"structure": "caf\xe9"}}\n',
     "log_not_json.jsonl": b"{not json\n",
     "lab_no_robots.yaml": b"robots: []\n",
+    "lab_still.yaml": STILL_LAB,
+    "lab_still.key": b"ab" * 32,
 }
 S = ["--structure", "cube:2", "--robots", "2"]
 
@@ -119,4 +123,8 @@ CASES: list[tuple[str, list[str]]] = [
     ("demo --robots-elsewhere without --lab", ["demo", "--out", "{dir}/d3", "--robots-elsewhere"]),
     ("demo --lab no such file", ["demo", "--out", "{dir}/d4", "--lab", "{dir}/none.yaml"]),
     ("demo --lab a lab of no robots", ["demo", "--out", "{dir}/d5", "--lab", "{dir}/lab_no_robots.yaml"]),
+    ("demo --lab its key file missing", ["demo", "--out", "{dir}/d6", "--lab", DEMO_LAB, "--robots-elsewhere"]),
+    ("demo --lab motion not allowed", ["demo", "--out", "{dir}/d7", "--lab", "{dir}/lab_still.yaml"]),
+    ("demo --robots with --robots-elsewhere", ["demo", "--out", "{dir}/d8", "--lab", "{dir}/lab_still.yaml",
+                                               "--robots", "1", "--robots-elsewhere"]),
 ]

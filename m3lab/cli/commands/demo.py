@@ -80,9 +80,19 @@ def run(args: argparse.Namespace) -> int:
                               "a real lab's tiles are taken away by hand")
         if not Path(args.lab).is_file():
             raise ConfigError(f"--lab {args.lab}: no such file")
+        if args.robots_elsewhere and args.robots is not None:
+            raise ConfigError(f"--robots {args.robots} with --robots-elsewhere: the robots' own machines run on "
+                              f"{args.lab}, all its robots; give the lab file of the robots that run")
         from m3lab.labconfig import load_lab_config
+        from m3lab.runtime.motion import require_motion
+        from m3lab.runtime.network import lab_key
 
-        load_lab_config(args.lab)   # checked before any process starts: one line naming what and where
+        # checked before any process starts, each a line naming what and where: the file, its key,
+        # and (for the robots started here) the lab's permission to move
+        lab = load_lab_config(args.lab)
+        if not args.robots_elsewhere:
+            require_motion("m3lab demo --lab", args.lab)
+        lab_key(lab)
 
     def show(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
@@ -100,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"m3lab demo: {result['placed']}/{result['structure_size']} tiles standing by the {result['placed_by']}, "
+        how = "standing by the truth" if result["placed_by"] == "truth" else "placed by the run log"
+        print(f"m3lab demo: {result['placed']}/{result['structure_size']} tiles {how}, "
               f"{result['violations']} violations, {result['taken_away']} taken away, {result['missing_detected']} "
               f"found missing, {result['tiles_reawarded']} re-awarded, {result['wall_s']:.0f} s; "
               f"report {result['report']}, recording {result['recording']}")
