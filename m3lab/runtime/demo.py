@@ -39,7 +39,8 @@ EXAMPLE_LAB = Path(m3lab.__file__).resolve().parents[1] / "examples" / "demo-lab
 #: the simulated lab's wheels, with the sensors their loops close on (the Create's stream, the laser),
 #: run this many times faster than real time (docs/simulated_lab.md, "Dilated time"). 4: with the
 #: alignment on the newest scan and camera poses judged in the host's time, demos at 4 complete;
-#: at 6 and 8 pickups missed three times in a row on 2 cores (docs/demo.md)
+#: at 6 and 8 pickups missed three times in a row on 2 cores (docs/demo.md row 27; one run at
+#: each completed after row 39, not benched over seeds)
 DEMO_WHEEL_SPEEDUP = 4.0
 
 #: a random take-away happens within this much of the robots' own time from the start (the host's
