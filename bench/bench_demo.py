@@ -57,13 +57,13 @@ def one_run(folder: Path, seed: int, extra: list[str]) -> dict:
 def arm_failures(recording: Path) -> dict[str, int] | None:
     """How often a Placement or a CachePickup machine failed in a run's MCAP recording (None
     without one), read up to a tear: a run stopped by its timeout leaves a recording with no summary."""
-    from m3lab.viz.recording import messages
+    from m3lab.viz.recording import RecordingMessages
 
     if not recording.exists():
         return None
     counts = {"Placement": 0, "CachePickup": 0}
-    for topic, data in messages(recording):
-        if topic is not None and topic.endswith("/behaviour"):
+    for topic, data in RecordingMessages(recording):
+        if topic.endswith("/behaviour"):
             t = json.loads(data)
             if t["machine"] in counts and t["event"] == "fail":
                 counts[t["machine"]] += 1

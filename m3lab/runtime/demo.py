@@ -157,10 +157,9 @@ def run_demo(req: DemoRequest, show) -> dict:  # type: ignore[no-untyped-def]
                                  take_away_horizon_s=DEMO_TAKE_AWAY_HORIZON_S / req.wheel_speedup,
                                  localizer=req.localizer, detector=req.detector)
     with processes:
-        run_lab = processes.sim_lab if isinstance(processes, SimulatedLab) else lab_file
-        where = "simulated lab up" if isinstance(processes, SimulatedLab) else "lab"
-        show(f"{where}: {run_lab} ({processes.robot_processes} robot processes started here)")
-        args = [*CLI, "run", "--lab", str(run_lab), "--log", str(req.out / "run.jsonl"),
+        show(f"{'lab' if req.real_lab else 'simulated lab up'}: {processes.run_lab} "
+             f"({processes.robot_processes} robot processes started here)")
+        args = [*CLI, "run", "--lab", str(processes.run_lab), "--log", str(req.out / "run.jsonl"),
                 "--record", str(req.out / "run.mcap"), "--report", str(req.out / "report.html"),
                 "--overwrite", "--json", "--timeout-s", "300"]
         if not req.real_lab:

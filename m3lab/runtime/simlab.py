@@ -37,6 +37,21 @@ class SimLabError(M3labError):
     """A process of the simulated lab ended or did not come up."""
 
 
+def end_processes(procs: dict[str, subprocess.Popen], grace_s: float) -> None:
+    """SIGTERM to each that runs, then SIGKILL to those still running after `grace_s` in all."""
+    for proc in procs.values():
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for name, proc in procs.items():
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
+            proc.kill()
+            proc.wait(10)
+
+
 @dataclass
 class LabProcesses:
     """One `m3lab robot` process per robot of `robots` (None: every robot of the lab file) and,
@@ -71,7 +86,12 @@ class LabProcesses:
 
     @property
     def robot_processes(self) -> int:
-        return len(self.procs) - ("fake lab" in self.procs)
+        return len(self.procs)
+
+    @property
+    def run_lab(self) -> Path:
+        """The lab file `m3lab run` is given: the lab's own."""
+        return self.lab
 
     def _tail(self, name: str) -> str:
         try:
@@ -83,32 +103,16 @@ class LabProcesses:
         """SimLabError naming a process of the lab that ended, with the end of its stderr."""
         for name, proc in self.procs.items():
             if proc.poll() is not None:
-                err = "fake-lab.err" if name == "fake lab" else f"robot-{name}.err"
-                raise SimLabError(f"{name} ended ({proc.returncode}): {self._tail(err)}")
+                raise SimLabError(f"{name} ended ({proc.returncode}): {self._tail(f'robot-{name}.err')}")
         if self.localizer_proc is not None and self.localizer_proc.poll() is not None:
             raise SimLabError(f"the localizer ended ({self.localizer_proc.returncode}): {self._tail('localizer.err')}")
 
     def stop(self, grace_s: float = 15.0) -> None:
-        """Every process this lab started, by its pid: robots first (they make their devices safe)."""
+        """Every process this lab started, by its pid (the robots make their devices safe)."""
         procs = dict(self.procs)
         if self.localizer_proc is not None:
             procs["localizer"] = self.localizer_proc
-        # the robots end before the fake lab: stopped together, each robot's last words to its
-        # devices (stop the wheels, hold the arm) found their ptys gone and were logged as errors
-        clients = [n for n in procs if n != "fake lab"]
-        for group in (clients, ["fake lab"] if "fake lab" in procs else []):
-            for name in group:
-                if procs[name].poll() is None:
-                    procs[name].send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + grace_s
-            for name in group:
-                proc = procs[name]
-                try:
-                    proc.wait(max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    log.warning("%s did not end on SIGTERM within %.0f s: killed", name, grace_s)
-                    proc.kill()
-                    proc.wait(10)
+        end_processes(procs, grace_s)
 
     def __enter__(self) -> "LabProcesses":
         try:
@@ -135,6 +139,7 @@ class SimulatedLab(LabProcesses):
     detector: str = "opencv"            # the rendered tags are clean: OpenCV's detector is enough
     endpoint: str = ""
     sim_lab: Path | None = None
+    fake_lab: subprocess.Popen | None = None
     _router: object = None
 
     def start(self, timeout_s: float = 120.0) -> "SimulatedLab":
@@ -153,9 +158,9 @@ class SimulatedLab(LabProcesses):
             args += ["--take-away", self.take_away, "--take-away-horizon-s", str(self.take_away_horizon_s)]
         if self.clear_floor_s is not None:
             args += ["--clear-floor-s", str(self.clear_floor_s)]
-        self.procs["fake lab"] = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
-                                                  text=True)
-        line = self._first_line(self.procs["fake lab"], timeout_s)
+        self.fake_lab = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=open(self.folder / "fake-lab.err", "w"),
+                                         text=True)
+        line = self._first_line(self.fake_lab, timeout_s)
         self.sim_lab = Path(json.loads(line)["lab"])
         self.start_processes(self.sim_lab)
         return self
@@ -188,8 +193,23 @@ class SimulatedLab(LabProcesses):
                     return line
         raise SimLabError(f"m3lab fake lab wrote no lab file within {timeout_s:g} s")
 
+    @property
+    def run_lab(self) -> Path:
+        """The lab file `m3lab run` is given: the one the fake lab wrote."""
+        assert self.sim_lab is not None, "the simulated lab is not started"
+        return self.sim_lab
+
+    def check_alive(self) -> None:
+        if self.fake_lab is not None and self.fake_lab.poll() is not None:
+            raise SimLabError(f"fake lab ended ({self.fake_lab.returncode}): {self._tail('fake-lab.err')}")
+        super().check_alive()
+
     def stop(self, grace_s: float = 15.0) -> None:
+        # the robots end before the fake lab: stopped together, each robot's last words to its
+        # devices (stop the wheels, hold the arm) found their ptys gone and were logged as errors
         super().stop(grace_s)
+        if self.fake_lab is not None:
+            end_processes({"fake lab": self.fake_lab}, grace_s)
         if self._router is not None:
             self._router.close()  # type: ignore[attr-defined]
             self._router = None

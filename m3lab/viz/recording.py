@@ -22,38 +22,39 @@ class RecordingCounts:
 
 
 def count_messages(path: str | Path) -> RecordingCounts:
+    recording = RecordingMessages(path)
     counts: dict[str, int] = {}
-    complete = True
-    for topic, _ in messages(path):
-        if topic is None:
-            complete = False
-        else:
-            counts[topic] = counts.get(topic, 0) + 1
-    return RecordingCounts(dict(sorted(counts.items())), complete)
+    for topic, _ in recording:
+        counts[topic] = counts.get(topic, 0) + 1
+    return RecordingCounts(dict(sorted(counts.items())), recording.complete)
 
 
-def messages(path: str | Path) -> Iterator[tuple[str | None, bytes]]:
-    """Every message of the recording as (topic, data), in the file's order, up to a tear; then
-    (None, b"") once if the file has no footer (torn at the end, or cut)."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Footer, Message
-    from mcap.stream_reader import StreamReader
+@dataclass
+class RecordingMessages:
+    """Iterated: every message of the recording as (topic, data), in the file's order, up to a
+    tear. `complete` (once iterated): whether the file ended in its footer."""
 
-    topics: dict[int, str] = {}
-    complete = False
-    try:
-        with open(path, "rb") as f:
-            try:
-                for record in StreamReader(f).records:
-                    if isinstance(record, Channel):
-                        topics[record.id] = record.topic
-                    elif isinstance(record, Message):
-                        yield topics.get(record.channel_id, str(record.channel_id)), record.data
-                    elif isinstance(record, Footer):
-                        complete = True
-            except (McapError, EOFError, ValueError):
-                complete = False  # torn at the end: everything before it was given
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the recording ({exc.strerror or exc})") from None
-    if not complete:
-        yield None, b""
+    path: str | Path
+    complete: bool = False
+
+    def __iter__(self) -> Iterator[tuple[str, bytes]]:
+        from mcap.exceptions import McapError
+        from mcap.records import Channel, Footer, Message
+        from mcap.stream_reader import StreamReader
+
+        topics: dict[int, str] = {}
+        self.complete = False
+        try:
+            with open(self.path, "rb") as f:
+                try:
+                    for record in StreamReader(f).records:
+                        if isinstance(record, Channel):
+                            topics[record.id] = record.topic
+                        elif isinstance(record, Message):
+                            yield topics.get(record.channel_id, str(record.channel_id)), record.data
+                        elif isinstance(record, Footer):
+                            self.complete = True
+                except (McapError, EOFError, ValueError):
+                    self.complete = False  # torn at the end: everything before it was given
+        except OSError as exc:
+            raise ConfigError(f"{self.path}: cannot read the recording ({exc.strerror or exc})") from None
