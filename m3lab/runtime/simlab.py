@@ -20,6 +20,7 @@ import secrets
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +66,7 @@ class LabProcesses:
     detector: str = "apriltag"          # the localizer's tag detector
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     localizer_proc: subprocess.Popen | None = None
+    _previous_signals: dict = field(default_factory=dict, repr=False)
 
     def start_processes(self, lab_file: Path) -> None:
         from m3lab.labconfig import load_lab_config
@@ -115,14 +117,35 @@ class LabProcesses:
         end_processes(procs, grace_s)
 
     def __enter__(self) -> "LabProcesses":
+        self._catch_signals()
         try:
             return self.start()
         except BaseException:
-            self.stop()   # what did start (a robot before a localizer that did not) is ended too
+            self.__exit__()   # what did start (a robot before a localizer that did not) is ended too
             raise
 
     def __exit__(self, *exc: object) -> None:
-        self.stop()
+        try:
+            self.stop()
+        finally:
+            for sig, previous in self._previous_signals.items():
+                signal.signal(sig, previous)
+            self._previous_signals.clear()
+
+    def _catch_signals(self) -> None:
+        """SIGTERM and SIGHUP end the `with` block as SIGINT does, so the processes are ended: a
+        `m3lab demo` killed with SIGTERM left its robots, fake lab and `m3lab run` running. A second
+        signal while they end is ignored (the first one's stop is under way)."""
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def end(signum: int, frame: object) -> None:
+            for sig in self._previous_signals:
+                signal.signal(sig, signal.SIG_IGN)
+            raise SystemExit(128 + signum)
+
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            self._previous_signals[sig] = signal.signal(sig, end)
 
 
 @dataclass

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ import yaml
 
 from m3lab.labconfig import load_lab_config, with_absolute_paths
 from m3lab.runtime.demo import DEMO_WHEEL_SPEEDUP, EXAMPLE_LAB, lab_with_robots
-from m3lab.runtime.simlab import CLI, SimulatedLab
+from m3lab.runtime.simlab import CLI, LabProcesses, SimulatedLab
 
 
 def test_a_lab_file_written_elsewhere_keeps_its_paths(tmp_path: Path) -> None:
@@ -61,3 +62,26 @@ def test_the_demo_runs_on_a_lab_it_did_not_start(tmp_path: Path) -> None:
     standing = {e["tile_id"] for e in world if e.get("event") == "Release" and e["state"] == "standing"}
     assert standing >= set(range(3, 15)), f"tiles standing by the truth: {sorted(standing)}"
     assert (tmp_path / "demo" / "localizer.jsonl").stat().st_size > 0   # the demo's localizer ran on the lab's cameras
+
+
+def test_sigterm_ends_the_lab_processes_it_holds(tmp_path: Path) -> None:
+    """`m3lab demo` killed with SIGTERM left its robot processes, fake lab and `m3lab run` running:
+    the `with` block now ends on SIGTERM as on SIGINT, and ends what it started."""
+    import os
+    import signal
+    import sys
+
+    class Sleepers(LabProcesses):
+        def start_processes(self, lab_file: Path) -> None:
+            for name in ("a", "b"):
+                self.procs[name] = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+
+    before = signal.getsignal(signal.SIGTERM)
+    lab = Sleepers(EXAMPLE_LAB, tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        with lab:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)   # the signal lands here
+    assert stop.value.code == 128 + signal.SIGTERM
+    assert all(p.poll() is not None for p in lab.procs.values())
+    assert signal.getsignal(signal.SIGTERM) is before
